@@ -45,12 +45,13 @@ SERVO_KP = 2000.0  # [N m / rad]
 SERVO_KV = 50.0  # [N m s / rad]
 ARMATURE = 0.05  # [kg m^2], reflected rotor inertia
 
-#: Half-sitting posture: joint angles [rad] not listed are zero.
+#: Half-sitting posture, joint angles [rad] (unlisted: zero): soles flat and 0.20 m apart,
+#: CoM 0.77 m above the floor, the paper's desired CoM height.
 HALF_SITTING: dict[str, float] = {
-    "R_HIP_P": -0.40, "R_KNEE_P": 0.80, "R_ANKLE_P": -0.40,
-    "L_HIP_P": -0.40, "L_KNEE_P": 0.80, "L_ANKLE_P": -0.40,
-    "R_SHOULDER_P": 0.0, "R_SHOULDER_R": -0.15, "R_ELBOW_P": -0.40,
+    "L_HIP_R": 0.05, "L_HIP_P": -0.40, "L_KNEE_P": 0.80, "L_ANKLE_P": -0.40, "L_ANKLE_R": -0.05,
+    "R_HIP_R": -0.05, "R_HIP_P": -0.40, "R_KNEE_P": 0.80, "R_ANKLE_P": -0.40, "R_ANKLE_R": 0.05,
     "L_SHOULDER_P": 0.0, "L_SHOULDER_R": 0.15, "L_ELBOW_P": -0.40,
+    "R_SHOULDER_P": 0.0, "R_SHOULDER_R": -0.15, "R_ELBOW_P": -0.40,
 }  # fmt: skip
 
 

@@ -397,7 +397,7 @@
   <joint name="l_sole_fixed" type="fixed">
     <parent link="l_ankle_r_link"/>
     <child link="l_sole"/>
-    <origin xyz="0 0 -0.186" rpy="0 0 0"/>
+    <origin xyz="0 0 -0.093" rpy="0 0 0"/>
   </joint>
   <link name="r_sole">
     <collision name="r_sole_box">
@@ -408,6 +408,6 @@
   <joint name="r_sole_fixed" type="fixed">
     <parent link="r_ankle_r_link"/>
     <child link="r_sole"/>
-    <origin xyz="0 0 -0.186" rpy="0 0 0"/>
+    <origin xyz="0 0 -0.093" rpy="0 0 0"/>
   </joint>
 </robot>

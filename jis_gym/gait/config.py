@@ -1,0 +1,185 @@
+"""Gait parameters: the velocity command, the step timing and the reference sizes.
+
+The defaults are the paper's *standard gait* (Section VII-A): 0.3 m/s with steps of
+1 s, split into 0.7 s of single support and 0.3 s of double support, a 0.06 m swing
+apex, a 0.1 m × 0.1 m moving ZMP box and a desired CoM height of 0.77 m. The other
+gaits of Section VII are available through :data:`GAIT_PRESETS` and :func:`gait_preset`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+__all__ = ["GAIT_PRESETS", "GRAVITY_MPS2", "Foot", "GaitConfig", "gait_preset", "other_foot"]
+
+#: A foot name. Arrays indexed by foot always use the order ``("left", "right")``.
+Foot = Literal["left", "right"]
+
+#: Standard gravity used for ``η`` [m/s²] (MuJoCo's default gravity).
+GRAVITY_MPS2 = 9.81
+
+#: Largest yaw change of the path during one step [rad]; beyond it the feet could cross.
+MAX_YAW_PER_STEP_RAD = 0.5
+
+
+def other_foot(foot: Foot) -> Foot:
+    """The foot that is not ``foot``."""
+    return "right" if foot == "left" else "left"
+
+
+def _check_range(name: str, value: float, low: float, high: float, *, open_low: bool = False) -> None:
+    """Raise ``ValueError`` naming ``name`` unless ``low (<|<=) value <= high``."""
+    ok = (low < value <= high) if open_low else (low <= value <= high)
+    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and ok):
+        bracket = "(" if open_low else "["
+        raise ValueError(f"{name} must be in {bracket}{low}, {high}], got {value!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class GaitConfig:
+    """Parameters of a velocity-commanded gait (paper Section VII, "Reference trajectories").
+
+    The footstep plan built from it (:func:`jis_gym.gait.footsteps.plan_from_velocity`)
+    starts and ends with the feet side by side; every step is a single-support phase
+    (the swing foot moves) followed by a double-support phase.
+
+    Attributes:
+        velocity_mps: Forward speed of the path along its heading [m/s], in [-1, 1].
+        lateral_velocity_mps: Sideways speed of the path [m/s], in [-0.5, 0.5]; one step
+            must move less than the foot separation sideways so that the feet never cross.
+        yaw_rate_rps: Turning rate of the path [rad/s], in [-1, 1] (beyond the paper, which
+            only walks straight); one step may turn by at most 0.5 rad.
+        single_support_s: Duration of a single-support (swing) phase [s], in (0, 5].
+        double_support_s: Duration of a double-support phase [s], in (0, 5].
+        num_steps: Number of walking footsteps (swings), in [1, 1000]; the first and the
+            last one are half steps.
+        foot_separation_m: Lateral distance between the sole centres [m], in [0.05, 0.5];
+            our HRP-4's soles stand at y = ±0.1066 m.
+        swing_height_m: Apex height of the parabolic swing trajectory [m], in (0, 0.3].
+        com_height_m: Desired constant CoM height ``z_c`` [m], in (0.2, 1.5]; it also sets
+            ``η = sqrt(g / z_c)`` of the stability constraint (eq. 13-15).
+        zmp_box_m: Size of the moving ZMP box along x and y [m], each in (0, 0.5]
+            (Section IV-A).
+        initial_double_support_s: Duration of the initial "dummy step" [s], in (0, 10]: both
+            feet are on the ground and the ZMP moves from the midpoint between the feet to
+            the first support foot.
+        final_double_support_s: Duration of the final double support [s], in (0, 10]: the
+            ZMP moves from the last support foot back to the midpoint between the feet.
+        first_support: The foot that supports the robot during the first swing. The
+            default ``"right"`` makes the *left* foot swing first.
+    """
+
+    velocity_mps: float = 0.3
+    lateral_velocity_mps: float = 0.0
+    yaw_rate_rps: float = 0.0
+    single_support_s: float = 0.7
+    double_support_s: float = 0.3
+    num_steps: int = 15
+    foot_separation_m: float = 0.2132
+    swing_height_m: float = 0.06
+    com_height_m: float = 0.77
+    zmp_box_m: tuple[float, float] = (0.1, 0.1)
+    initial_double_support_s: float = 1.0
+    final_double_support_s: float = 1.0
+    first_support: Foot = "right"
+
+    def __post_init__(self) -> None:
+        """Check every field against its valid range (``ValueError`` names the field)."""
+        _check_range("velocity_mps", self.velocity_mps, -1.0, 1.0)
+        _check_range("lateral_velocity_mps", self.lateral_velocity_mps, -0.5, 0.5)
+        _check_range("yaw_rate_rps", self.yaw_rate_rps, -1.0, 1.0)
+        _check_range("single_support_s", self.single_support_s, 0.0, 5.0, open_low=True)
+        _check_range("double_support_s", self.double_support_s, 0.0, 5.0, open_low=True)
+        if not (
+            isinstance(self.num_steps, int)
+            and not isinstance(self.num_steps, bool)
+            and 1 <= self.num_steps <= 1000
+        ):
+            raise ValueError(f"num_steps must be an integer in [1, 1000], got {self.num_steps!r}")
+        _check_range("foot_separation_m", self.foot_separation_m, 0.05, 0.5)
+        _check_range("swing_height_m", self.swing_height_m, 0.0, 0.3, open_low=True)
+        _check_range("com_height_m", self.com_height_m, 0.2, 1.5, open_low=True)
+        box = self.zmp_box_m
+        if not (isinstance(box, tuple) and len(box) == 2):
+            raise ValueError(f"zmp_box_m must be a tuple (size_x, size_y), got {box!r}")
+        for axis, size in zip("xy", box, strict=True):
+            _check_range(f"zmp_box_m[{axis}]", size, 0.0, 0.5, open_low=True)
+        _check_range(
+            "initial_double_support_s", self.initial_double_support_s, 0.0, 10.0, open_low=True
+        )
+        _check_range(
+            "final_double_support_s", self.final_double_support_s, 0.0, 10.0, open_low=True
+        )
+        if self.first_support not in ("left", "right"):
+            raise ValueError(
+                f"first_support must be 'left' or 'right', got {self.first_support!r}"
+            )
+        sideways_per_step = abs(self.lateral_velocity_mps) * self.step_duration_s
+        if sideways_per_step >= self.foot_separation_m:
+            raise ValueError(
+                "lateral_velocity_mps * step_duration_s must be below foot_separation_m "
+                f"(feet would cross): |{self.lateral_velocity_mps}| * {self.step_duration_s} "
+                f">= {self.foot_separation_m}"
+            )
+        if abs(self.yaw_rate_rps) * self.step_duration_s > MAX_YAW_PER_STEP_RAD:
+            raise ValueError(
+                "yaw_rate_rps * step_duration_s must be in "
+                f"[-{MAX_YAW_PER_STEP_RAD}, {MAX_YAW_PER_STEP_RAD}] rad per step, got "
+                f"{self.yaw_rate_rps * self.step_duration_s:.3f}"
+            )
+
+    @property
+    def step_duration_s(self) -> float:
+        """Duration of one step, single plus double support [s]."""
+        return self.single_support_s + self.double_support_s
+
+    @property
+    def step_length_m(self) -> float:
+        """Forward advance between consecutive footprints, ``v · T_step`` [m]."""
+        return self.velocity_mps * self.step_duration_s
+
+    @property
+    def eta_rps(self) -> float:
+        """Natural frequency of the LIP, ``η = sqrt(g / z_c)`` [1/s] (eq. 10, 13)."""
+        return math.sqrt(GRAVITY_MPS2 / self.com_height_m)
+
+    def replace(self, **changes: Any) -> GaitConfig:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+#: The gaits of the paper's Section VII.
+GAIT_PRESETS: dict[str, GaitConfig] = {
+    # VII-A: 0.3 m/s, steps of 1 s (0.7 s single + 0.3 s double support).
+    "standard": GaitConfig(),
+    # VII-B.1: 0.5 m/s, same timing, CoM lowered to 0.76 m.
+    "long-step": GaitConfig(velocity_mps=0.5, com_height_m=0.76),
+    # VII-B.2: 0.3 m/s, steps of 0.6 s (0.4 s single + 0.2 s double support).
+    "short-step": GaitConfig(velocity_mps=0.3, single_support_s=0.4, double_support_s=0.2),
+    # VII-C: 0.2 m/s, same timing as the standard gait (pushes at t = 3 s).
+    "push-recovery": GaitConfig(velocity_mps=0.2),
+}
+
+
+def gait_preset(name: str, **overrides: Any) -> GaitConfig:
+    """One of the paper's gaits, optionally with some fields overridden.
+
+    Args:
+        name: ``"standard"``, ``"long-step"``, ``"short-step"`` or ``"push-recovery"``.
+        **overrides: Fields of :class:`GaitConfig` to change, e.g. ``num_steps=8``.
+
+    Returns:
+        The validated configuration.
+
+    Raises:
+        ValueError: If ``name`` is not a preset (the message lists the valid names) or an
+            override is out of range.
+    """
+    try:
+        config = GAIT_PRESETS[name]
+    except KeyError:
+        valid = ", ".join(repr(key) for key in GAIT_PRESETS)
+        raise ValueError(f"unknown gait preset {name!r}; valid names: {valid}") from None
+    return config.replace(**overrides) if overrides else config

@@ -1,0 +1,162 @@
+"""Pinocchio side of the robot: the kinematic and centroidal quantities JIS-MPC needs.
+
+All vectors follow Pinocchio's free-flyer convention: ``q = (p_b, quat_xyzw, q_j)`` of size
+27 and ``ν = (v_b, ω_b, q̇_j)`` of size 26 with the base twist expressed in the base frame
+(paper Section III-A). Jacobians are expressed in the world-aligned frame at the frame
+origin, so that ``J ν`` is the world-frame linear and angular velocity of the frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from jis_gym.robot import description as desc
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass(frozen=True)
+class FrameKinematics:
+    """Pose, Jacobian and drift of one frame.
+
+    Attributes:
+        position: ``(3,)`` origin in world [m].
+        rotation: ``(3, 3)`` orientation in world.
+        jacobian: ``(6, nv)`` maps ν to (linear, angular) world velocity (eq. 3).
+        drift: ``(6,)`` ``J̇ ν``: classical (linear, angular) acceleration at ``ν̇ = 0``.
+    """
+
+    position: np.ndarray
+    rotation: np.ndarray
+    jacobian: np.ndarray
+    drift: np.ndarray
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Everything the controller reads from the model at one state ``(q, ν)``.
+
+    Attributes:
+        com: ``(3,)`` CoM position ``p_c`` [m].
+        com_velocity: ``(3,)`` ``ṗ_c`` [m/s].
+        com_jacobian: ``(3, nv)`` ``J_c`` with ``ṗ_c = J_c ν``.
+        com_drift: ``(3,)`` ``J̇_c ν`` [m/s²].
+        centroidal_matrix: ``(6, nv)`` ``A = (A_c; A_l)`` of eq. (4), about the CoM.
+        centroidal_drift: ``(6,)`` ``Ȧ ν`` of eq. (5).
+        momentum: ``(6,)`` ``h_c = (m ṗ_c, l)``.
+        frames: kinematics of ``l_sole``, ``r_sole`` and ``torso`` by name.
+    """
+
+    com: np.ndarray
+    com_velocity: np.ndarray
+    com_jacobian: np.ndarray
+    com_drift: np.ndarray
+    centroidal_matrix: np.ndarray
+    centroidal_drift: np.ndarray
+    momentum: np.ndarray
+    frames: dict[str, FrameKinematics]
+
+
+class RobotModel:
+    """Typed wrapper around the Pinocchio model of our HRP-4 description."""
+
+    #: Frames whose kinematics :meth:`kinematics` returns.
+    TASK_FRAMES: tuple[str, ...] = (desc.LEFT_SOLE, desc.RIGHT_SOLE, desc.TORSO_FRAME)
+
+    def __init__(self) -> None:
+        self.model: pin.Model = pin.buildModelFromUrdf(str(desc.urdf_path()), pin.JointModelFreeFlyer())
+        self.data: pin.Data = self.model.createData()
+        names = tuple(self.model.names)[2:]
+        if names != desc.ACTUATED_JOINTS:
+            raise RuntimeError(f"description joint order {names} differs from ACTUATED_JOINTS")
+        self.mass: float = float(sum(inertia.mass for inertia in self.model.inertias))
+        self._frame_ids = {name: self.model.getFrameId(name) for name in self.TASK_FRAMES}
+        self.gravity = 9.81
+        self._zero_v = np.zeros(self.model.nv)
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    @property
+    def joint_lower(self) -> np.ndarray:
+        """``(20,)`` lower position limits ``q_j^min`` [rad] (eq. 16)."""
+        return self.model.lowerPositionLimit[7:].copy()
+
+    @property
+    def joint_upper(self) -> np.ndarray:
+        """``(20,)`` upper position limits ``q_j^max`` [rad] (eq. 16)."""
+        return self.model.upperPositionLimit[7:].copy()
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """``(20,)`` joint torque limits [N m]."""
+        return self.model.effortLimit[6:].copy()
+
+    def neutral(self) -> np.ndarray:
+        """Configuration with the base at the origin and all joints at zero."""
+        return pin.neutral(self.model)
+
+    def integrate(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """``q ⊕ dq`` on the configuration manifold (base twist in the base frame)."""
+        return pin.integrate(self.model, q, dq)
+
+    def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+        """Tangent vector ``dq`` with ``q0 ⊕ dq = q1``."""
+        return pin.difference(self.model, q0, q1)
+
+    def com(self, q: np.ndarray) -> np.ndarray:
+        """CoM position ``p_c(q)`` [m]."""
+        return pin.centerOfMass(self.model, self.data, q, False).copy()
+
+    def frame_placement(self, q: np.ndarray, frame: str) -> pin.SE3:
+        """World placement of ``frame`` at ``q``."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self._frame_id(frame)].copy()
+
+    def kinematics(self, q: np.ndarray, v: np.ndarray) -> Kinematics:
+        """Evaluate all quantities of Section III at ``(q, ν)`` (one Pinocchio pass)."""
+        model, data = self.model, self.data
+        # Velocity-level kinematics with zero acceleration: data.a then holds J̇ν terms.
+        pin.forwardKinematics(model, data, q, v, self._zero_v)
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        com = pin.centerOfMass(model, data, q, v, self._zero_v, False)
+        com_velocity = data.vcom[0].copy()
+        com_drift = data.acom[0].copy()
+        com_jacobian = pin.jacobianCenterOfMass(model, data, q, False)
+        # dccrba gives A(q) and Ȧ(q, ν) about the CoM with world-aligned axes (eq. 4-5).
+        centroidal_dot = pin.computeCentroidalMapTimeVariation(model, data, q, v)
+        centroidal_matrix = data.Ag.copy()
+        frames = {}
+        for name, fid in self._frame_ids.items():
+            placement = data.oMf[fid]
+            acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
+            frames[name] = FrameKinematics(
+                position=placement.translation.copy(),
+                rotation=placement.rotation.copy(),
+                jacobian=pin.getFrameJacobian(model, data, fid, _LWA),
+                drift=np.concatenate([acc.linear, acc.angular]),
+            )
+        return Kinematics(
+            com=com.copy(),
+            com_velocity=com_velocity,
+            com_jacobian=com_jacobian.copy(),
+            com_drift=com_drift,
+            centroidal_matrix=centroidal_matrix,
+            centroidal_drift=centroidal_dot @ v,
+            momentum=centroidal_matrix @ v,
+            frames=frames,
+        )
+
+    def _frame_id(self, frame: str) -> int:
+        if not self.model.existFrame(frame):
+            raise ValueError(f"frame {frame!r} is not in the HRP-4 model")
+        return self.model.getFrameId(frame)

@@ -1,0 +1,266 @@
+"""The simulated HRP-4: position servos at 100 Hz, pushes, and per-tick measurements."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from jis_gym.robot import description as desc
+from jis_gym.robot.state import mujoco_to_pinocchio
+from jis_gym.sim.world import WorldConfig, build_model
+
+
+@dataclass(frozen=True, kw_only=True)
+class Push:
+    """An external force on the torso, constant over ``[start_s, start_s + duration_s)``.
+
+    Attributes:
+        angle_deg: direction the push comes *from*, in the ground plane, counter-clockwise
+            from the robot's forward axis +x (0° = from the front, 90° = from the left),
+            as in the paper's Fig. 4. The force points towards the robot.
+        magnitude_n: force magnitude [N], ≥ 0.
+        start_s: start time [s], ≥ 0.
+        duration_s: duration [s], > 0.
+    """
+
+    angle_deg: float
+    magnitude_n: float
+    start_s: float
+    duration_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("angle_deg", "magnitude_n", "start_s", "duration_s"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"push {name} must be finite, got {getattr(self, name)}")
+        if self.magnitude_n < 0:
+            raise ValueError(f"push magnitude_n must be >= 0 N, got {self.magnitude_n}")
+        if self.start_s < 0:
+            raise ValueError(f"push start_s must be >= 0 s, got {self.start_s}")
+        if self.duration_s <= 0:
+            raise ValueError(f"push duration_s must be > 0 s, got {self.duration_s}")
+
+    def force(self, t: float) -> np.ndarray:
+        """World-frame force ``(3,)`` [N] at time ``t``."""
+        if not self.start_s <= t < self.start_s + self.duration_s - 1e-9:
+            return np.zeros(3)
+        a = math.radians(self.angle_deg)
+        return -self.magnitude_n * np.array([math.cos(a), math.sin(a), 0.0])
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the controller may read after a tick.
+
+    Attributes:
+        time_s: simulation time [s].
+        qpos, qvel: MuJoCo state (27,), (26,).
+        q, v: the same state in Pinocchio's convention (see :mod:`jis_gym.robot.state`).
+        com: ``(3,)`` CoM position [m]; com_velocity: ``(3,)`` [m/s].
+        zmp: ``(2,)`` ZMP from the floor contact forces [m], NaN when nothing touches.
+        contact: ``(2,)`` bool, left and right sole touching the floor.
+        sole_positions: ``(2, 3)`` left and right sole frame origins [m].
+        sole_rotations: ``(2, 3, 3)`` their orientations.
+        other_contact: a robot geom other than the soles touches the floor.
+        push_force: ``(3,)`` force applied on the torso during the last tick [N].
+        normal_force: ``(2,)`` vertical force on the left and right sole [N].
+    """
+
+    time_s: float
+    qpos: np.ndarray
+    qvel: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    com: np.ndarray
+    com_velocity: np.ndarray
+    zmp: np.ndarray
+    contact: np.ndarray
+    sole_positions: np.ndarray
+    sole_rotations: np.ndarray
+    other_contact: bool
+    push_force: np.ndarray
+    normal_force: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+
+class SimulationDiverged(RuntimeError):
+    """MuJoCo reported an instability or produced a non-finite state."""
+
+
+class Simulator:
+    """HRP-4 in MuJoCo, driven by joint position/velocity references once per tick.
+
+    Args:
+        config: physics settings.
+    """
+
+    def __init__(self, config: WorldConfig | None = None) -> None:
+        self.config = config or WorldConfig()
+        self.model = build_model(self.config)
+        self.data = mujoco.MjData(self.model)
+        self._joint_qpos = np.array(
+            [self.model.jnt_qposadr[self.model.joint(n).id] for n in desc.ACTUATED_JOINTS]
+        )
+        self._joint_dof = np.array(
+            [self.model.jnt_dofadr[self.model.joint(n).id] for n in desc.ACTUATED_JOINTS]
+        )
+        self._torso = self.model.body(desc.TORSO_FRAME).id
+        self._root = self.model.body(desc.ROOT_LINK).id
+        self._soles = [self.model.body(n).id for n in desc.SOLE_FRAMES]
+        self._sole_geoms = [self.model.geom(n).id for n in desc.SOLE_GEOMS]
+        self._floor = self.model.geom("floor").id
+        self._kv_over_kp = self.config.servo_kv / max(self.config.servo_kp, 1e-12)
+        self._pushes: tuple[Push, ...] = ()
+        self._force6 = np.zeros(6)
+        self.reset()
+
+    @property
+    def time_s(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def dt(self) -> float:
+        """Control period [s]."""
+        return self.config.control_dt_s
+
+    def half_sitting(self) -> np.ndarray:
+        """``(20,)`` joint angles of the initial half-sitting posture."""
+        q = np.zeros(desc.N_JOINTS)
+        for name, angle in desc.HALF_SITTING.items():
+            q[desc.joint_index(name)] = angle
+        return q
+
+    def reset(
+        self,
+        joint_positions: np.ndarray | None = None,
+        base_xy_yaw: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        settle_s: float = 0.5,
+    ) -> Measurement:
+        """Place the robot at rest with both soles flat on the floor.
+
+        The servos hold ``joint_positions`` for ``settle_s`` seconds before the clock is set
+        to zero, so that an episode starts at rest, with the servos' gravity sag (a few
+        millimetres of CoM) and the contact penetration already settled.
+
+        Args:
+            joint_positions: ``(20,)`` joint angles; the half-sitting posture by default.
+            base_xy_yaw: planar placement of the base (x [m], y [m], yaw [rad]).
+            settle_s: settling time [s] in [0, 5].
+        """
+        if not 0.0 <= settle_s <= 5.0:
+            raise ValueError(f"settle_s must be in [0, 5] s, got {settle_s}")
+        joints = self.half_sitting() if joint_positions is None else self._check_joints(
+            joint_positions, "joint_positions"
+        )
+        mujoco.mj_resetData(self.model, self.data)
+        x, y, yaw = base_xy_yaw
+        self.data.qpos[:3] = [x, y, 1.0]
+        self.data.qpos[3:7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        self.data.qpos[self._joint_qpos] = joints
+        mujoco.mj_kinematics(self.model, self.data)
+        lowest = min(self.data.xpos[b][2] for b in self._soles)
+        self.data.qpos[2] -= lowest
+        self.data.ctrl[:] = joints
+        self._pushes = ()
+        self.data.xfrc_applied[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+        for _ in range(round(settle_s / self.config.physics_dt_s)):
+            mujoco.mj_step(self.model, self.data)
+        self.data.time = 0.0
+        self.data.qvel[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+        self._last_push = np.zeros(3)
+        return self.measure()
+
+    def set_pushes(self, pushes: tuple[Push, ...] | list[Push]) -> None:
+        """Schedule pushes on the torso (replacing earlier ones)."""
+        for p in pushes:
+            if not isinstance(p, Push):
+                raise ValueError(f"pushes must hold Push objects, got {type(p).__name__}")
+        self._pushes = tuple(pushes)
+
+    def joint_positions(self) -> np.ndarray:
+        return self.data.qpos[self._joint_qpos].copy()
+
+    def step(self, q_ref: np.ndarray, qdot_ref: np.ndarray | None = None) -> Measurement:
+        """Advance one control tick with servo references ``q_ref``, ``q̇_ref``.
+
+        Raises:
+            ValueError: non-finite or wrongly shaped references.
+            SimulationDiverged: MuJoCo became unstable.
+        """
+        q_ref = self._check_joints(q_ref, "q_ref")
+        qdot_ref = np.zeros(desc.N_JOINTS) if qdot_ref is None else self._check_joints(qdot_ref, "qdot_ref")
+        self.data.ctrl[:] = q_ref + self._kv_over_kp * qdot_ref
+        warnings_before = int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+        for _ in range(self.config.substeps):
+            force = sum((p.force(self.data.time) for p in self._pushes), np.zeros(3))
+            self.data.xfrc_applied[self._torso, :3] = force
+            mujoco.mj_step(self.model, self.data)
+        self._last_push = force
+        if (
+            int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) > warnings_before
+            or not np.all(np.isfinite(self.data.qpos))
+            or not np.all(np.isfinite(self.data.qvel))
+        ):
+            raise SimulationDiverged(f"MuJoCo simulation diverged at t = {self.data.time:.3f} s")
+        return self.measure()
+
+    def measure(self) -> Measurement:
+        """Measurements at the current state (after ``mj_step``'s forward pass)."""
+        model, data = self.model, self.data
+        mujoco.mj_subtreeVel(model, data)  # fills subtree_linvel for the CoM velocity
+        contact = np.zeros(2, dtype=bool)
+        normal = np.zeros(2)
+        other = False
+        f_total = 0.0
+        moment = np.zeros(2)
+        wrench = self._force6
+        for i in range(data.ncon):
+            c = data.contact[i]
+            pair = (c.geom1, c.geom2)
+            if self._floor not in pair:
+                continue
+            robot_geom = pair[1] if pair[0] == self._floor else pair[0]
+            mujoco.mj_contactForce(model, data, i, wrench)
+            # Contact-frame force to world: frame rows are the normal and tangents.
+            f_world = c.frame.reshape(3, 3).T @ wrench[:3]
+            fz = abs(f_world[2])
+            if fz <= 1e-6:
+                continue
+            f_total += fz
+            moment += fz * c.pos[:2]
+            if robot_geom in self._sole_geoms:
+                side = self._sole_geoms.index(robot_geom)
+                contact[side] = True
+                normal[side] += fz
+            else:
+                other = True
+        zmp = moment / f_total if f_total > 1e-6 else np.full(2, np.nan)
+        q, v = mujoco_to_pinocchio(data.qpos, data.qvel)
+        return Measurement(
+            time_s=float(data.time),
+            qpos=data.qpos.copy(),
+            qvel=data.qvel.copy(),
+            q=q,
+            v=v,
+            com=data.subtree_com[self._root].copy(),
+            com_velocity=data.subtree_linvel[self._root].copy(),
+            zmp=zmp,
+            contact=contact,
+            sole_positions=np.array([data.xpos[b] for b in self._soles]),
+            sole_rotations=np.array([data.xmat[b].reshape(3, 3) for b in self._soles]),
+            other_contact=other,
+            push_force=self._last_push.copy(),
+            normal_force=normal,
+        )
+
+    @staticmethod
+    def _check_joints(values: np.ndarray, field_name: str) -> np.ndarray:
+        arr = np.asarray(values, dtype=float)
+        if arr.shape != (desc.N_JOINTS,):
+            raise ValueError(f"{field_name} must have shape ({desc.N_JOINTS},), got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{field_name} must be finite, got {arr}")
+        return arr

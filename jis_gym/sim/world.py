@@ -1,0 +1,132 @@
+"""MuJoCo world: our HRP-4 description completed with floor, servos, sensors and cameras.
+
+The robot comes from the same URDF that Pinocchio reads (:func:`description.urdf_path`);
+:class:`mujoco.MjSpec` adds what a URDF cannot say: the free joint on the root link, the
+floor, the position servos, joint armature, contact filtering and a tracking camera.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from jis_gym.robot import description as desc
+
+#: Contact bits: the floor collides with every robot geom, robot geoms not with each other.
+_FLOOR_BIT, _ROBOT_BIT = 1, 2
+
+
+@dataclass(frozen=True, kw_only=True)
+class WorldConfig:
+    """Physics settings of the simulated world.
+
+    Attributes:
+        physics_dt_s: MuJoCo step [s], 1-2 ms.
+        control_dt_s: servo reference period [s]; the paper controls at 100 Hz.
+        friction: sliding friction coefficient sole-floor.
+        contact_solref: MuJoCo ``solref`` (time constant [s], damping ratio) of floor contacts.
+        servo_kp: servo stiffness [N m/rad]; servo_kv: servo damping [N m s/rad].
+        armature: reflected rotor inertia per joint [kg m²].
+    """
+
+    physics_dt_s: float = 0.002
+    control_dt_s: float = 0.01
+    friction: float = 1.0
+    contact_solref: tuple[float, float] = (0.01, 1.0)
+    servo_kp: float = desc.SERVO_KP
+    servo_kv: float = desc.SERVO_KV
+    armature: float = desc.ARMATURE
+
+    def __post_init__(self) -> None:
+        if not 0.0005 <= self.physics_dt_s <= 0.005:
+            raise ValueError(f"physics_dt_s must be in [0.0005, 0.005] s, got {self.physics_dt_s}")
+        ratio = self.control_dt_s / self.physics_dt_s
+        if self.control_dt_s <= 0 or abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ValueError(
+                f"control_dt_s must be a positive multiple of physics_dt_s ({self.physics_dt_s}),"
+                f" got {self.control_dt_s}"
+            )
+        if not 0.1 <= self.friction <= 3.0:
+            raise ValueError(f"friction must be in [0.1, 3], got {self.friction}")
+        for name in ("servo_kp", "servo_kv", "armature"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control tick."""
+        return round(self.control_dt_s / self.physics_dt_s)
+
+
+def build_spec(config: WorldConfig) -> mujoco.MjSpec:
+    """The world as an editable :class:`mujoco.MjSpec`."""
+    spec = mujoco.MjSpec.from_file(str(desc.urdf_path()))
+    spec.option.timestep = config.physics_dt_s
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 960
+
+    root = spec.body(desc.ROOT_LINK)
+    root.add_freejoint(name="root")
+
+    for geom in spec.geoms:
+        geom.contype, geom.conaffinity = _ROBOT_BIT, 0
+        geom.friction = [config.friction, 0.005, 0.0001]
+        geom.solref = list(config.contact_solref)
+        geom.condim = 3
+        geom.rgba = [0.75, 0.75, 0.8, 1.0]
+    for body in spec.bodies:
+        if "ankle" in body.name:  # the feet touch the floor only through their sole boxes
+            for geom in body.geoms:
+                geom.contype = geom.conaffinity = 0
+    for name in desc.SOLE_GEOMS:
+        spec.geom(name).rgba = [0.2, 0.3, 0.8, 1.0]
+
+    texture = spec.add_texture(
+        name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.35, 0.4, 0.45], rgb2=[0.25, 0.3, 0.35], width=512, height=512,
+    )  # fmt: skip
+    material = spec.add_material(name="grid", texrepeat=[8, 8])
+    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = texture.name
+    spec.worldbody.add_geom(
+        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], material="grid",
+        contype=_FLOOR_BIT, conaffinity=_FLOOR_BIT | _ROBOT_BIT,
+        friction=[config.friction, 0.005, 0.0001], solref=list(config.contact_solref), condim=3,
+    )  # fmt: skip
+    spec.worldbody.add_light(pos=[0, 0, 4], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8], castshadow=True)
+
+    # Tracking camera: follows the robot's CoM from the front-left, looking at it.
+    eye = np.array([1.3, -2.6, 0.35])
+    z_axis = eye / np.linalg.norm(eye)
+    x_axis = np.cross([0.0, 0.0, 1.0], z_axis)
+    x_axis /= np.linalg.norm(x_axis)
+    y_axis = np.cross(z_axis, x_axis)
+    root.add_camera(
+        name="track", mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM, pos=eye.tolist(),
+        xyaxes=[*x_axis, *y_axis], fovy=45,
+    )  # fmt: skip
+
+    # Position servos with a velocity reference: τ = kp (q_ref − q) + kv (q̇_ref − q̇),
+    # written as ctrl = q_ref + (kv / kp) q̇_ref so MuJoCo's affine actuator does it exactly.
+    for joint_name in desc.ACTUATED_JOINTS:
+        joint = spec.joint(joint_name)
+        joint.armature = config.armature
+        effort = joint.actfrcrange[1] if joint.actfrclimited else None
+        actuator = spec.add_actuator(name=joint_name, target=joint_name)
+        actuator.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        actuator.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        actuator.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+        actuator.gainprm[0] = config.servo_kp
+        actuator.biasprm[:3] = [0.0, -config.servo_kp, -config.servo_kv]
+        if effort is not None:
+            actuator.forcelimited = True
+            actuator.forcerange = [-effort, effort]
+    return spec
+
+
+def build_model(config: WorldConfig | None = None) -> mujoco.MjModel:
+    """Compile the world."""
+    return build_spec(config or WorldConfig()).compile()
