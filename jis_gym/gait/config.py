@@ -30,7 +30,9 @@ def other_foot(foot: Foot) -> Foot:
     return "right" if foot == "left" else "left"
 
 
-def _check_range(name: str, value: float, low: float, high: float, *, open_low: bool = False) -> None:
+def _check_range(
+    name: str, value: float, low: float, high: float, *, open_low: bool = False
+) -> None:
     """Raise ``ValueError`` naming ``name`` unless ``low (<|<=) value <= high``."""
     ok = (low < value <= high) if open_low else (low <= value <= high)
     if not (isinstance(value, (int, float)) and not isinstance(value, bool) and ok):
@@ -114,9 +116,7 @@ class GaitConfig:
             "final_double_support_s", self.final_double_support_s, 0.0, 10.0, open_low=True
         )
         if self.first_support not in ("left", "right"):
-            raise ValueError(
-                f"first_support must be 'left' or 'right', got {self.first_support!r}"
-            )
+            raise ValueError(f"first_support must be 'left' or 'right', got {self.first_support!r}")
         sideways_per_step = abs(self.lateral_velocity_mps) * self.step_duration_s
         if sideways_per_step >= self.foot_separation_m:
             raise ValueError(
@@ -149,6 +149,7 @@ class GaitConfig:
     def replace(self, **changes: Any) -> GaitConfig:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
+
 
 #: The gaits of the paper's Section VII.
 GAIT_PRESETS: dict[str, GaitConfig] = {

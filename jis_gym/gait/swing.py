@@ -1,0 +1,118 @@
+"""Swing-foot and torso-orientation references (paper Section VII).
+
+"The desired swing trajectory follows a linear profile for x and y and a parabolic profile
+along z, with maximum height equal to 0.06 m." With the swing progress
+``α = (t - t_start) / (t_land - t_start) ∈ [0, 1]`` between the lift-off footprint ``p⁰``
+and the landing footprint ``p¹``:
+
+    p_xy(t) = p⁰_xy + α (p¹_xy - p⁰_xy)
+    p_z(t)  = p⁰_z + α (p¹_z - p⁰_z) + 4 h α (1 - α)          (apex h at α = 1/2)
+    ψ(t)    = ψ¹ - (1 - α) wrap(ψ¹ - ψ⁰)                        (yaw, linear)
+
+whose analytic derivatives, with ``T_s = t_land - t_start``, are
+
+    ṗ_xy = (p¹_xy - p⁰_xy) / T_s,    ṗ_z = (p¹_z - p⁰_z) / T_s + 4 h (1 - 2 α) / T_s,
+    p̈_xy = 0,                        p̈_z = -8 h / T_s²,          ψ̇ = wrap(ψ¹ - ψ⁰) / T_s.
+
+A foot in contact returns its footprint with zero velocity and acceleration. The vertical
+velocity of a parabola does not vanish at its ends (it is ``±4 h / T_s`` there), so the
+reference velocity is discontinuous at lift-off and touch-down, as in the paper's
+reference implementation; the position is continuous.
+
+The torso yaw reference is the mean of the two feet yaws; when walking straight it equals
+the starting orientation, as in the paper ("the torso reference angle is always assumed to
+be equal to the starting orientation").
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from jis_gym.gait.config import Foot
+from jis_gym.gait.footsteps import FootstepPlan, wrap_angle
+
+__all__ = ["FootTrajectory", "feet_reference", "foot_reference", "torso_yaw_reference"]
+
+
+class FootTrajectory(NamedTuple):
+    """Reference of one foot's sole frame at ``N`` times (unpacks like a tuple).
+
+    Attributes:
+        position: ``(N, 3)`` position [m].
+        velocity: ``(N, 3)`` linear velocity [m/s].
+        acceleration: ``(N, 3)`` linear acceleration [m/s²].
+        yaw: ``(N,)`` yaw [rad].
+        yaw_rate: ``(N,)`` yaw rate [rad/s].
+    """
+
+    position: NDArray[np.float64]
+    velocity: NDArray[np.float64]
+    acceleration: NDArray[np.float64]
+    yaw: NDArray[np.float64]
+    yaw_rate: NDArray[np.float64]
+
+
+def foot_reference(plan: FootstepPlan, foot: Foot, t: ArrayLike) -> FootTrajectory:
+    """Reference pose and its derivatives for one foot (Section VII).
+
+    Args:
+        plan: The footstep plan.
+        foot: ``"left"`` or ``"right"``.
+        t: Times [s], shape ``(N,)``; before the start and after the end of the plan the
+            foot rests on its initial / final footprint.
+
+    Returns:
+        The :class:`FootTrajectory` (position, velocity, acceleration, yaw, yaw rate).
+    """
+    t = np.asarray(t, dtype=float)
+    target = plan.footprint_index(foot, t)  # footprint the foot is on or moving to
+    origin = np.where(target >= 2, target - 2, target)  # footprint it lifted off from
+    t_start, t_land = plan.t_start[target], plan.t_land[target]
+    swinging = (t >= t_start) & (t < t_land)
+    duration = np.where(swinging, t_land - t_start, 1.0)
+    alpha = np.where(swinging, (t - t_start) / duration, 1.0)
+
+    p0, p1 = plan.positions[origin], plan.positions[target]
+    delta = p1 - p0
+    height = plan.config.swing_height_m
+    moving = swinging[..., None]
+
+    position = p0 + alpha[..., None] * delta
+    position[..., 2] += 4.0 * height * alpha * (1.0 - alpha)
+    velocity = np.where(moving, delta / duration[..., None], 0.0)
+    velocity[..., 2] += np.where(swinging, 4.0 * height * (1.0 - 2.0 * alpha) / duration, 0.0)
+    acceleration = np.zeros_like(position)
+    acceleration[..., 2] = np.where(swinging, -8.0 * height / duration**2, 0.0)
+
+    yaw_change = wrap_angle(plan.yaws[target] - plan.yaws[origin])
+    yaw = plan.yaws[target] - (1.0 - alpha) * yaw_change
+    yaw_rate = np.where(swinging, yaw_change / duration, 0.0)
+    return FootTrajectory(position, velocity, acceleration, yaw, yaw_rate)
+
+
+def feet_reference(plan: FootstepPlan, t: ArrayLike) -> tuple[FootTrajectory, FootTrajectory]:
+    """References of both feet, ``(left, right)``; see :func:`foot_reference`."""
+    return foot_reference(plan, "left", t), foot_reference(plan, "right", t)
+
+
+def torso_yaw_reference(
+    plan: FootstepPlan, t: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Torso yaw reference: the mean of the two feet yaws (Section VII).
+
+    Walking straight, both feet keep the starting orientation, and so does the torso.
+
+    Args:
+        plan: The footstep plan.
+        t: Times [s], shape ``(N,)``.
+
+    Returns:
+        ``(yaw [rad], yaw_rate [rad/s])``, each of shape ``(N,)``.
+    """
+    left, right = feet_reference(plan, t)
+    yaw = left.yaw + 0.5 * wrap_angle(right.yaw - left.yaw)
+    yaw_rate = 0.5 * (left.yaw_rate + right.yaw_rate)
+    return yaw, yaw_rate
