@@ -1,0 +1,667 @@
+"""Dense QP solver interface for the JIS-MPC controller.
+
+Each 10-ms control tick the MPC solves one dense condensed QP
+
+    minimise   1/2 w^T H w + g^T w
+    subject to A_eq w = b_eq,    l <= A_in w <= u
+
+with n = 260 variables, 62-122 equality rows (single/double support) and
+~220 two-sided inequality rows (200 joint-limit rows, 20 ZMP rows).  The data
+change slowly from tick to tick, so every backend keeps warm-start state
+between calls; when the problem *structure* (n, number of equality rows,
+number of inequality rows) changes, the backend silently re-runs its setup.
+
+Backends
+--------
+* :class:`DaqpSolver`  - dual active-set (daqp).  Default ``form="ldp"``: the
+  Cholesky factor ``H = R^T R`` and ``M = A R^{-1}`` are computed with LAPACK /
+  BLAS (numpy/scipy) and daqp is handed the least-distance problem
+  ``min 1/2 |v|^2  s.t.  bl + M R^{-T} g <= M v <= bu + M R^{-T} g``
+  (identity Hessian).  ``form="qp"`` hands H to daqp, whose own (unblocked C)
+  Cholesky / ``A R^{-1}`` costs ~10 ms at this size.  The active set is warm
+  started by re-using daqp's internal working set (``Model.update`` without a
+  ``sense`` argument).  daqp's automatic equality reduction
+  (``eq_reduction=0``) roughly doubles the time at this size, so it is turned
+  off (``eq_reduction=-1``).
+* :class:`OsqpSolver` - ADMM (osqp 1.x), dense CSC patterns so that
+  ``update(Px=..., Ax=...)`` can be used tick to tick; eps_abs = eps_rel = 1e-5.
+* :class:`ProxsuiteSolver` - proximal augmented Lagrangian (proxsuite dense).
+
+Benchmark (``benchmarks/bench_qp.py --ticks 300``; synthetic slowly varying QPs
+with the real structure; Intel Xeon Processor (virtual), 2 cores, OpenBLAS;
+time = whole ``solve()`` call incl. data preparation; max|dx| vs. a
+proxsuite eps=1e-11 reference):
+
+    solver     median ms  p95 ms  mean iter  max|dx|   failures
+    daqp         2.21      2.65      1.6     3.5e-12      0
+    proxsuite    4.76      9.31      4.9     3.4e-06      0
+    osqp       113.4     165.8      74.4     1.2e-03      0
+
+daqp ("form='ldp'", warm started) is the fastest and exact up to rounding
+(active-set method), so it is the default (:data:`DEFAULT_SOLVER`).  Measured
+on the same data: daqp ``form="qp"`` ~11 ms; daqp LDP with
+``eq_reduction=0`` (auto) cold ~5 ms vs ~2.7 ms with it off.
+
+Status / result conventions
+---------------------------
+``solve()`` never raises because of a solver failure: it returns a
+:class:`QPResult` whose ``status`` says what happened (``found`` is True only
+for SOLVED / SOLVED_INACCURATE with a finite ``x``).  Invalid *input* (NaN,
+wrong shapes, l > u) raises ``ValueError`` naming the field when the
+:class:`QPProblem` is built.  After a failed solve the backend drops its
+warm-start state, so the next call starts cold.
+
+``solve_time_s`` is the wall-clock time of the whole ``solve()`` call
+(including data preparation and setup); ``setup_time_s`` is the part of it
+spent (re)building / updating the solver's data (factorisations, copies).
+``primal_residual`` is computed by this module, identically for all backends:
+``max(|A_eq x - b_eq|_inf, max(l - A_in x, A_in x - u, 0))``.
+"""
+
+from __future__ import annotations
+
+import abc
+import enum
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+__all__ = [
+    "DEFAULT_SOLVER",
+    "DaqpSolver",
+    "OsqpSolver",
+    "ProxsuiteSolver",
+    "QPProblem",
+    "QPResult",
+    "QPSolver",
+    "QPStatus",
+    "SOLVER_NAMES",
+    "make_solver",
+]
+
+SolverName = Literal["daqp", "osqp", "proxsuite"]
+SOLVER_NAMES: tuple[str, ...] = ("daqp", "osqp", "proxsuite")
+DEFAULT_SOLVER: SolverName = "daqp"
+
+_BIG = 1e30  # finite stand-in for infinite bounds (daqp / osqp use 1e30 internally)
+
+
+# --------------------------------------------------------------------------------------
+# Problem / result containers
+# --------------------------------------------------------------------------------------
+
+
+def _as_matrix(name: str, value: Any, n_cols: int | None) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"QPProblem.{name}: cannot convert to a float array ({exc})") from None
+    if arr.ndim != 2:
+        raise ValueError(f"QPProblem.{name}: expected a 2-D array, got shape {arr.shape}")
+    if n_cols is not None and arr.shape[1] != n_cols:
+        raise ValueError(
+            f"QPProblem.{name}: expected {n_cols} columns (number of variables), "
+            f"got shape {arr.shape}"
+        )
+    if not np.isfinite(arr).all():
+        raise ValueError(f"QPProblem.{name}: contains NaN or infinite entries")
+    return np.ascontiguousarray(arr)
+
+
+def _as_vector(name: str, value: Any, size: int, allow_inf: int = 0) -> np.ndarray:
+    """allow_inf: 0 -> all finite, -1 -> -inf allowed, +1 -> +inf allowed."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"QPProblem.{name}: cannot convert to a float array ({exc})") from None
+    if arr.ndim != 1 or arr.shape[0] != size:
+        raise ValueError(f"QPProblem.{name}: expected shape ({size},), got shape {arr.shape}")
+    if allow_inf == 0:
+        bad = ~np.isfinite(arr)
+    elif allow_inf < 0:
+        bad = np.isnan(arr) | (arr == np.inf)
+    else:
+        bad = np.isnan(arr) | (arr == -np.inf)
+    if bad.any():
+        what = "NaN or infinite" if allow_inf == 0 else "NaN or wrong-signed infinite"
+        raise ValueError(
+            f"QPProblem.{name}: contains {what} entries (first at index {int(np.argmax(bad))})"
+        )
+    return np.ascontiguousarray(arr)
+
+
+@dataclass
+class QPProblem:
+    """Dense QP ``min 1/2 w'Hw + g'w  s.t.  A_eq w = b_eq,  l <= A_in w <= u``.
+
+    ``A_eq``/``b_eq`` and ``A_in``/``l``/``u`` may be ``None`` (no such rows).
+    ``l`` may contain ``-inf`` and ``u`` ``+inf``; everything else must be finite.
+    Arrays are converted to C-contiguous float64 (no copy if already so) and
+    validated on construction; a ``ValueError`` names the offending field.
+    ``H`` must be symmetric (checked to a relative 1e-9); positive definiteness is
+    *not* checked here (a backend reports NUMERICAL_ERROR if it matters).
+    """
+
+    H: np.ndarray
+    g: np.ndarray
+    A_eq: np.ndarray | None = None
+    b_eq: np.ndarray | None = None
+    A_in: np.ndarray | None = None
+    l: np.ndarray | None = None  # noqa: E741 - conventional QP name
+    u: np.ndarray | None = None
+    check_symmetry: bool = field(default=True, repr=False)
+
+    def __post_init__(self) -> None:
+        H = _as_matrix("H", self.H, None)
+        n = H.shape[0]
+        if H.shape != (n, n) or n == 0:
+            raise ValueError(f"QPProblem.H: expected a non-empty square matrix, got {H.shape}")
+        if self.check_symmetry:
+            scale = float(np.abs(H).max())
+            asym = float(np.abs(H - H.T).max())
+            if asym > 1e-9 * max(scale, 1.0):
+                raise ValueError(f"QPProblem.H: not symmetric (max |H - H^T| = {asym:.3g})")
+        self.H = H
+        self.g = _as_vector("g", self.g, n)
+
+        if self.A_eq is None and self.b_eq is None:
+            self.A_eq = np.zeros((0, n))
+            self.b_eq = np.zeros(0)
+        elif self.A_eq is None or self.b_eq is None:
+            raise ValueError("QPProblem.A_eq/b_eq: give both or neither")
+        else:
+            self.A_eq = _as_matrix("A_eq", self.A_eq, n)
+            self.b_eq = _as_vector("b_eq", self.b_eq, self.A_eq.shape[0])
+
+        if self.A_in is None and self.l is None and self.u is None:
+            self.A_in = np.zeros((0, n))
+            self.l = np.zeros(0)
+            self.u = np.zeros(0)
+        elif self.A_in is None:
+            raise ValueError("QPProblem.A_in: missing while l/u are given")
+        else:
+            self.A_in = _as_matrix("A_in", self.A_in, n)
+            m = self.A_in.shape[0]
+            self.l = np.full(m, -np.inf) if self.l is None else _as_vector("l", self.l, m, -1)
+            self.u = np.full(m, np.inf) if self.u is None else _as_vector("u", self.u, m, +1)
+            bad = self.l > self.u
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise ValueError(
+                    f"QPProblem.l/u: l > u at row {i} ({self.l[i]:.6g} > {self.u[i]:.6g})"
+                )
+
+    @property
+    def n(self) -> int:
+        return self.H.shape[0]
+
+    @property
+    def n_eq(self) -> int:
+        return self.A_eq.shape[0]
+
+    @property
+    def n_in(self) -> int:
+        return self.A_in.shape[0]
+
+    @property
+    def structure(self) -> tuple[int, int, int]:
+        """(n, n_eq, n_in): a change forces the backends to re-run their setup."""
+        return (self.n, self.n_eq, self.n_in)
+
+    def objective(self, x: np.ndarray) -> float:
+        return float(0.5 * x @ (self.H @ x) + self.g @ x)
+
+    def primal_residual(self, x: np.ndarray) -> float:
+        """Max constraint violation (infinity norm) at ``x``."""
+        r = 0.0
+        if self.n_eq:
+            r = float(np.abs(self.A_eq @ x - self.b_eq).max())
+        if self.n_in:
+            z = self.A_in @ x
+            r = max(
+                r, float(np.max(self.l - z, initial=0.0)), float(np.max(z - self.u, initial=0.0))
+            )
+        return r
+
+
+class QPStatus(enum.Enum):
+    SOLVED = "solved"
+    SOLVED_INACCURATE = "solved_inaccurate"
+    INFEASIBLE = "infeasible"
+    UNBOUNDED = "unbounded"
+    MAX_ITER = "max_iter"
+    TIME_LIMIT = "time_limit"
+    NUMERICAL_ERROR = "numerical_error"
+
+    @property
+    def is_success(self) -> bool:
+        return self in (QPStatus.SOLVED, QPStatus.SOLVED_INACCURATE)
+
+
+@dataclass(frozen=True)
+class QPResult:
+    status: QPStatus
+    found: bool
+    x: np.ndarray | None
+    objective: float
+    iterations: int
+    solve_time_s: float
+    setup_time_s: float
+    primal_residual: float
+    solver: str
+    message: str = ""
+
+
+# --------------------------------------------------------------------------------------
+# Solver base class
+# --------------------------------------------------------------------------------------
+
+
+class QPSolver(abc.ABC):
+    """Stateful QP solver.  ``solve`` keeps warm-start state between calls.
+
+    Subclasses implement ``_solve(problem) -> (status, x, iterations,
+    setup_time_s, message)`` and ``_reset()``.  Any exception raised by the
+    backend is turned into a NUMERICAL_ERROR result; a failed solve resets the
+    warm-start state.
+    """
+
+    name: str = "base"
+
+    def __init__(self) -> None:
+        self._structure: tuple[int, int, int] | None = None
+
+    # public -------------------------------------------------------------------------
+    def solve(self, problem: QPProblem) -> QPResult:
+        if not isinstance(problem, QPProblem):
+            raise TypeError(f"{type(self).__name__}.solve expects a QPProblem")
+        t0 = time.perf_counter()
+        if problem.structure != self._structure:
+            self.reset()
+        try:
+            status, x, iters, setup_t, msg = self._solve(problem)
+        except Exception as exc:  # noqa: BLE001 - never raise on solver failure
+            status, x, iters, setup_t, msg = (
+                QPStatus.NUMERICAL_ERROR,
+                None,
+                0,
+                0.0,
+                f"{type(exc).__name__}: {exc}",
+            )
+        if x is not None and not np.all(np.isfinite(x)):
+            status, msg = QPStatus.NUMERICAL_ERROR, (msg + " non-finite solution").strip()
+            x = None
+        found = status.is_success and x is not None
+        if found:
+            self._structure = problem.structure
+            obj = problem.objective(x)
+            res = problem.primal_residual(x)
+        else:
+            self.reset()
+            obj, res = math.nan, math.inf
+            if x is not None:
+                res = problem.primal_residual(x)
+        return QPResult(
+            status=status,
+            found=found,
+            x=x,
+            objective=obj,
+            iterations=int(iters),
+            solve_time_s=time.perf_counter() - t0,
+            setup_time_s=float(setup_t),
+            primal_residual=res,
+            solver=self.name,
+            message=msg,
+        )
+
+    def reset(self) -> None:
+        """Forget all warm-start state; the next ``solve`` starts cold."""
+        self._structure = None
+        self._reset()
+
+    # to implement -------------------------------------------------------------------
+    @abc.abstractmethod
+    def _solve(self, p: QPProblem) -> tuple[QPStatus, np.ndarray | None, int, float, str]:
+        """Solve ``p``; ``self._structure`` is None iff setup must be (re)run."""
+
+    @abc.abstractmethod
+    def _reset(self) -> None: ...
+
+
+# --------------------------------------------------------------------------------------
+# daqp
+# --------------------------------------------------------------------------------------
+
+_DAQP_STATUS = {
+    2: QPStatus.SOLVED,  # soft optimal (no soft constraints are used here)
+    1: QPStatus.SOLVED,
+    -1: QPStatus.INFEASIBLE,
+    -2: QPStatus.NUMERICAL_ERROR,  # cycling
+    -3: QPStatus.UNBOUNDED,
+    -4: QPStatus.MAX_ITER,
+    -5: QPStatus.NUMERICAL_ERROR,  # non-convex
+    -6: QPStatus.INFEASIBLE,  # overdetermined (contradictory) equality set
+    -7: QPStatus.TIME_LIMIT,
+}
+
+
+class DaqpSolver(QPSolver):
+    """daqp dual active-set solver (see module docstring for the LDP transform).
+
+    Settings: ``form`` ("ldp" | "qp"), ``warm_start`` (bool), and any daqp
+    setting (``primal_tol``, ``dual_tol``, ``iter_limit``, ``eq_reduction``,
+    ``time_limit``, ...).  Defaults: ``eq_reduction=-1``, ``iter_limit=2000``.
+    """
+
+    name = "daqp"
+
+    def __init__(self, form: Literal["ldp", "qp"] = "ldp", warm_start: bool = True, **settings):
+        super().__init__()
+        import daqp  # noqa: F401 - fail early if missing
+
+        if form not in ("ldp", "qp"):
+            raise ValueError(f"DaqpSolver: form must be 'ldp' or 'qp', got {form!r}")
+        self.form = form
+        self.warm_start = bool(warm_start)
+        self.settings: dict[str, Any] = {"eq_reduction": -1, "iter_limit": 2000}
+        self.settings.update(settings)
+        self._model = None
+        self._eye: np.ndarray | None = None
+        self._A = self._bu = self._bl = self._sense = None
+
+    def _reset(self) -> None:
+        self._model = None
+
+    def _alloc(self, p: QPProblem) -> None:
+        n, me, mi = p.structure
+        m = me + mi
+        self._A = np.empty((m, n))
+        self._bu = np.empty(m)
+        self._bl = np.empty(m)
+        self._sense = np.zeros(m, dtype=np.int32)
+        self._sense[:me] = 5  # equality
+        self._eye = np.eye(n)
+
+    def _solve(self, p: QPProblem):
+        import daqp
+
+        ts = time.perf_counter()
+        n, me, mi = p.structure
+        if self._A is None or self._A.shape != (me + mi, n):
+            self._alloc(p)
+        A, bu, bl = self._A, self._bu, self._bl
+        A[:me] = p.A_eq
+        A[me:] = p.A_in
+        bu[:me] = p.b_eq
+        bl[:me] = p.b_eq
+        np.clip(p.u, -_BIG, _BIG, out=bu[me:])
+        np.clip(p.l, -_BIG, _BIG, out=bl[me:])
+
+        if self.form == "ldp":
+            # H = R^T R (R upper).  dpotrf reads the Fortran-ordered H^T == H.
+            R, info = sla.lapack.dpotrf(p.H.T, lower=0, clean=1, overwrite_a=0)
+            if info != 0:
+                return QPStatus.NUMERICAL_ERROR, None, 0, 0.0, f"Cholesky of H failed ({info})"
+            # M^T = R^{-T} A^T (in place on the Fortran view A.T)  ->  M = A R^{-1}
+            Mt = sla.blas.dtrsm(1.0, R, A.T, side=0, lower=0, trans_a=1, overwrite_b=1)
+            M = Mt.T
+            v = sla.blas.dtrsv(R, p.g, lower=0, trans=1)  # R^{-T} g
+            Mv = M @ v
+            bu += Mv
+            bl += Mv
+            Hq, fq, Aq = self._eye, np.zeros(n), M
+        else:
+            Hq, fq, Aq = p.H, p.g, A
+        np.clip(bu, -_BIG, _BIG, out=bu)
+        np.clip(bl, -_BIG, _BIG, out=bl)
+
+        if self._model is None or self._structure is None or not self.warm_start:
+            model = daqp.Model()
+            model.settings = self.settings
+            flag, _ = model.setup(Hq, fq, Aq, bu, bl, self._sense)
+            if flag < 0:
+                self._model = None
+                return (
+                    _DAQP_STATUS.get(flag, QPStatus.NUMERICAL_ERROR),
+                    None,
+                    0,
+                    0.0,
+                    (f"daqp setup exitflag {flag}"),
+                )
+            self._model = model
+        else:
+            # No `sense`: daqp re-uses the working set of the previous solve (warm start).
+            if self.form == "ldp":
+                flag = self._model.update(A=Aq, bupper=bu, blower=bl)
+            else:
+                flag = self._model.update(H=Hq, f=fq, A=Aq, bupper=bu, blower=bl)
+            if flag is not None and flag < 0:
+                return QPStatus.NUMERICAL_ERROR, None, 0, 0.0, f"daqp update exitflag {flag}"
+        setup_t = time.perf_counter() - ts
+
+        xs, _fval, exitflag, info = self._model.solve()
+        status = _DAQP_STATUS.get(int(exitflag), QPStatus.NUMERICAL_ERROR)
+        if not status.is_success:
+            return status, None, info.get("iterations", 0), setup_t, f"daqp exitflag {exitflag}"
+        xs = np.asarray(xs, dtype=np.float64)
+        if self.form == "ldp":
+            x = sla.blas.dtrsv(R, xs - v, lower=0)  # x = R^{-1}(u - v)
+        else:
+            x = xs.copy()
+        return status, x, info.get("iterations", 0), setup_t, ""
+
+
+# --------------------------------------------------------------------------------------
+# OSQP
+# --------------------------------------------------------------------------------------
+
+_OSQP_STATUS = {
+    1: QPStatus.SOLVED,
+    2: QPStatus.SOLVED_INACCURATE,
+    3: QPStatus.INFEASIBLE,
+    4: QPStatus.INFEASIBLE,
+    5: QPStatus.UNBOUNDED,
+    6: QPStatus.UNBOUNDED,
+    7: QPStatus.MAX_ITER,
+    8: QPStatus.TIME_LIMIT,
+    9: QPStatus.NUMERICAL_ERROR,
+    10: QPStatus.NUMERICAL_ERROR,
+    11: QPStatus.NUMERICAL_ERROR,
+}
+
+
+class OsqpSolver(QPSolver):
+    """OSQP 1.x with dense CSC patterns (P upper triangle, A = [A_eq; A_in]).
+
+    Defaults: eps_abs = eps_rel = 1e-5, polishing on, warm_starting on,
+    max_iter 10000.  Any osqp setting can be passed (osqp 1.x names, e.g.
+    ``polishing``, ``warm_starting``).  Tick to tick ``update(Px, Ax, q, l, u)``
+    is used; on a structure change a new setup is made and warm started with
+    the previous x (and the inequality part of y).
+    """
+
+    name = "osqp"
+
+    def __init__(self, **settings):
+        super().__init__()
+        import osqp  # noqa: F401
+
+        self.settings: dict[str, Any] = {
+            "eps_abs": 1e-5,
+            "eps_rel": 1e-5,
+            "polishing": True,
+            "warm_starting": True,
+            "max_iter": 10000,
+            "verbose": False,
+        }
+        for old, new in (("polish", "polishing"), ("warm_start", "warm_starting")):
+            if old in settings:  # osqp < 1.0 names
+                settings[new] = settings.pop(old)
+        self.settings.update(settings)
+        self._model = None
+        self._pat: tuple[int, int] | None = None
+        self._triu = None
+        self._x_prev: np.ndarray | None = None
+        self._y_in_prev: np.ndarray | None = None
+
+    def _reset(self) -> None:
+        self._model = None  # keep _x_prev: harmless cold-start hint for the next setup
+
+    def _patterns(self, n: int, m: int):
+        if self._pat != (n, m):
+            # P upper triangle, column-major: column j holds rows 0..j
+            cols, rows = np.tril_indices(n)  # (i, j<=i) row-major == (row j, col i) col-major
+            self._triu = (rows, cols)
+            self._P_indptr = np.concatenate([[0], np.cumsum(np.arange(1, n + 1))]).astype(np.int64)
+            self._P_indices = rows.astype(np.int64)
+            self._A_indptr = (np.arange(n + 1) * m).astype(np.int64)
+            self._A_indices = np.tile(np.arange(m), n).astype(np.int64)
+            self._pat = (n, m)
+
+    def _solve(self, p: QPProblem):
+        import osqp
+
+        ts = time.perf_counter()
+        n, me, mi = p.structure
+        m = me + mi
+        self._patterns(n, m)
+        Px = p.H[self._triu]
+        A = np.vstack([p.A_eq, p.A_in])
+        Ax = A.ravel(order="F")
+        lo = np.concatenate([p.b_eq, np.maximum(p.l, -_BIG)])
+        up = np.concatenate([p.b_eq, np.minimum(p.u, _BIG)])
+        if self._model is None or self._structure is None:
+            P = sp.csc_matrix((Px, self._P_indices, self._P_indptr), shape=(n, n))
+            Am = sp.csc_matrix((Ax, self._A_indices, self._A_indptr), shape=(m, n))
+            model = osqp.OSQP()
+            model.setup(P, p.g.copy(), Am, lo, up, **self.settings)
+            if self._x_prev is not None and self._x_prev.shape[0] == n:
+                y0 = np.zeros(m)
+                if self._y_in_prev is not None and self._y_in_prev.shape[0] == mi:
+                    y0[me:] = self._y_in_prev
+                model.warm_start(x=self._x_prev, y=y0)
+            self._model = model
+        else:
+            self._model.update(q=p.g, l=lo, u=up, Px=Px, Ax=Ax)
+        setup_t = time.perf_counter() - ts
+        res = self._model.solve(raise_error=False)
+        status = _OSQP_STATUS.get(int(res.info.status_val), QPStatus.NUMERICAL_ERROR)
+        if not status.is_success:
+            return status, None, res.info.iter, setup_t, f"osqp status {res.info.status}"
+        x = np.array(res.x, dtype=np.float64)
+        self._x_prev = x.copy()
+        self._y_in_prev = np.array(res.y[me:], dtype=np.float64)
+        return status, x, res.info.iter, setup_t, ""
+
+
+# --------------------------------------------------------------------------------------
+# proxsuite
+# --------------------------------------------------------------------------------------
+
+
+class ProxsuiteSolver(QPSolver):
+    """proxsuite ProxQP, dense backend.
+
+    Defaults: eps_abs = 1e-7, eps_rel = 0.  The first solve after a setup uses
+    the equality-constrained initial guess (or the previous x/z when the
+    structure just changed); only *after* a successful first solve is
+    WARM_START_WITH_PREVIOUS_RESULT enabled (setting it earlier segfaults
+    proxsuite 0.8.0).
+    """
+
+    name = "proxsuite"
+
+    def __init__(self, **settings):
+        super().__init__()
+        import proxsuite  # noqa: F401
+
+        self.settings: dict[str, Any] = {"eps_abs": 1e-7, "eps_rel": 0.0, "max_iter": 10000}
+        self.settings.update(settings)
+        self._qp = None
+        self._x_prev: np.ndarray | None = None
+        self._z_prev: np.ndarray | None = None
+
+    def _reset(self) -> None:
+        self._qp = None
+
+    def _solve(self, p: QPProblem):
+        import proxsuite
+
+        px = proxsuite.proxqp
+        ts = time.perf_counter()
+        n, me, mi = p.structure
+        lo = np.maximum(p.l, -_BIG)
+        up = np.minimum(p.u, _BIG)
+        first = self._qp is None or self._structure is None
+        if first:
+            qp = px.dense.QP(n, me, mi)
+            for k, v in self.settings.items():
+                setattr(qp.settings, k, v)
+            qp.settings.initial_guess = px.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+            qp.init(p.H, p.g, p.A_eq, p.b_eq, p.A_in, lo, up)
+            self._qp = qp
+        else:
+            qp = self._qp
+            qp.update(p.H, p.g, p.A_eq, p.b_eq, p.A_in, lo, up)
+        setup_t = time.perf_counter() - ts
+        if (
+            first
+            and self._x_prev is not None
+            and self._x_prev.shape[0] == n
+            and self._z_prev is not None
+            and self._z_prev.shape[0] == mi
+        ):
+            qp.settings.initial_guess = px.InitialGuess.WARM_START
+            qp.solve(self._x_prev, np.zeros(me), self._z_prev)
+        else:
+            qp.solve()
+        info = qp.results.info
+        st = info.status
+        out = px.QPSolverOutput
+        if st == out.PROXQP_SOLVED:
+            status = QPStatus.SOLVED
+        elif st == out.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE:
+            status = QPStatus.INFEASIBLE
+        elif st == out.PROXQP_PRIMAL_INFEASIBLE:
+            status = QPStatus.INFEASIBLE
+        elif st == out.PROXQP_DUAL_INFEASIBLE:
+            status = QPStatus.UNBOUNDED
+        elif st == out.PROXQP_MAX_ITER_REACHED:
+            status = QPStatus.MAX_ITER
+        else:
+            status = QPStatus.NUMERICAL_ERROR
+        if not status.is_success:
+            return status, None, info.iter, setup_t, f"proxsuite status {st}"
+        x = np.array(qp.results.x, dtype=np.float64)
+        self._x_prev = x.copy()
+        self._z_prev = np.array(qp.results.z, dtype=np.float64)
+        # safe only now that a first solve has completed (proxsuite 0.8.0 pitfall)
+        qp.settings.initial_guess = px.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        return status, x, info.iter, setup_t, ""
+
+
+# --------------------------------------------------------------------------------------
+# factory
+# --------------------------------------------------------------------------------------
+
+_SOLVERS: dict[str, type[QPSolver]] = {
+    "daqp": DaqpSolver,
+    "osqp": OsqpSolver,
+    "proxsuite": ProxsuiteSolver,
+}
+
+
+def make_solver(name: SolverName = DEFAULT_SOLVER, **settings) -> QPSolver:
+    """Build a QP backend by name (``"daqp"``, ``"osqp"``, ``"proxsuite"``)."""
+    try:
+        cls = _SOLVERS[name]
+    except (KeyError, TypeError):
+        raise ValueError(
+            f"unknown QP solver {name!r}; valid names: {', '.join(SOLVER_NAMES)}"
+        ) from None
+    return cls(**settings)
