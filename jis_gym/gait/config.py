@@ -71,7 +71,8 @@ class GaitConfig:
         final_double_support_s: Duration of the final double support [s], in (0, 10]: the
             ZMP moves from the last support foot back to the midpoint between the feet.
         first_support: The foot that supports the robot during the first swing. The
-            default ``"right"`` makes the *left* foot swing first.
+            default ``"right"`` makes the *left* foot swing first. When walking sideways,
+            let the foot on the side of the motion swing first.
     """
 
     velocity_mps: float = 0.3
