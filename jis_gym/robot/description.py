@@ -84,5 +84,6 @@ def joint_index(name: str) -> int:
         return ACTUATED_JOINTS.index(name)
     except ValueError:
         raise ValueError(
-            f"joint name {name!r} is not an actuated joint; valid names: {', '.join(ACTUATED_JOINTS)}"
+            f"joint name {name!r} is not an actuated joint; "
+            f"valid names: {', '.join(ACTUATED_JOINTS)}"
         ) from None

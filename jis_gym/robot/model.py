@@ -67,7 +67,9 @@ class RobotModel:
     TASK_FRAMES: tuple[str, ...] = (desc.LEFT_SOLE, desc.RIGHT_SOLE, desc.TORSO_FRAME)
 
     def __init__(self) -> None:
-        self.model: pin.Model = pin.buildModelFromUrdf(str(desc.urdf_path()), pin.JointModelFreeFlyer())
+        self.model: pin.Model = pin.buildModelFromUrdf(
+            str(desc.urdf_path()), pin.JointModelFreeFlyer()
+        )
         self.data: pin.Data = self.model.createData()
         names = tuple(self.model.names)[2:]
         if names != desc.ACTUATED_JOINTS:

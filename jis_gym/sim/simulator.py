@@ -191,13 +191,21 @@ class Simulator:
             SimulationDiverged: MuJoCo became unstable.
         """
         q_ref = self._check_joints(q_ref, "q_ref")
-        qdot_ref = np.zeros(desc.N_JOINTS) if qdot_ref is None else self._check_joints(qdot_ref, "qdot_ref")
+        qdot_ref = (
+            np.zeros(desc.N_JOINTS)
+            if qdot_ref is None
+            else self._check_joints(qdot_ref, "qdot_ref")
+        )
         self.data.ctrl[:] = q_ref + self._kv_over_kp * qdot_ref
         warnings_before = int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
         for _ in range(self.config.substeps):
             force = sum((p.force(self.data.time) for p in self._pushes), np.zeros(3))
             self.data.xfrc_applied[self._torso, :3] = force
             mujoco.mj_step(self.model, self.data)
+        # mj_step leaves the derived quantities (xpos, subtree CoM, contacts) of the state
+        # *before* its last integration; recompute them so that every field of the
+        # measurement refers to the same instant. This does not alter the trajectory.
+        mujoco.mj_forward(self.model, self.data)
         self._last_push = force
         if (
             int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) > warnings_before
@@ -208,7 +216,7 @@ class Simulator:
         return self.measure()
 
     def measure(self) -> Measurement:
-        """Measurements at the current state (after ``mj_step``'s forward pass)."""
+        """Measurements at the current state (derived quantities from the last forward pass)."""
         model, data = self.model, self.data
         mujoco.mj_subtreeVel(model, data)  # fills subtree_linvel for the CoM velocity
         contact = np.zeros(2, dtype=bool)

@@ -63,6 +63,10 @@ class WorldConfig:
 def build_spec(config: WorldConfig) -> mujoco.MjSpec:
     """The world as an editable :class:`mujoco.MjSpec`."""
     spec = mujoco.MjSpec.from_file(str(desc.urdf_path()))
+    # The description's <mujoco><compiler discardvisual="true"/> would drop every geom that
+    # collides with nothing (the ankle boxes below) and the floor's unreferenced-by-robot
+    # material and texture; the world wants both visible.
+    spec.compiler.discardvisual = False
     spec.option.timestep = config.physics_dt_s
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
@@ -86,7 +90,8 @@ def build_spec(config: WorldConfig) -> mujoco.MjSpec:
         spec.geom(name).rgba = [0.2, 0.3, 0.8, 1.0]
 
     texture = spec.add_texture(
-        name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
         rgb1=[0.35, 0.4, 0.45], rgb2=[0.25, 0.3, 0.35], width=512, height=512,
     )  # fmt: skip
     material = spec.add_material(name="grid", texrepeat=[8, 8])
@@ -96,9 +101,11 @@ def build_spec(config: WorldConfig) -> mujoco.MjSpec:
         contype=_FLOOR_BIT, conaffinity=_FLOOR_BIT | _ROBOT_BIT,
         friction=[config.friction, 0.005, 0.0001], solref=list(config.contact_solref), condim=3,
     )  # fmt: skip
-    spec.worldbody.add_light(pos=[0, 0, 4], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8], castshadow=True)
+    spec.worldbody.add_light(
+        pos=[0, 0, 4], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8], castshadow=True
+    )
 
-    # Tracking camera: follows the robot's CoM from the front-left, looking at it.
+    # Tracking camera: follows the robot's CoM from the front-right, looking at it.
     eye = np.array([1.3, -2.6, 0.35])
     z_axis = eye / np.linalg.norm(eye)
     x_axis = np.cross([0.0, 0.0, 1.0], z_axis)
