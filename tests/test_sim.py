@@ -1,0 +1,286 @@
+"""The simulated HRP-4: standing with the position servos, pushes, bad input, rendering."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from jis_gym.robot import description as desc
+from jis_gym.robot.model import RobotModel
+from jis_gym.sim.simulator import Measurement, Push, Simulator
+
+# --- helpers ---------------------------------------------------------------------------
+
+
+def _sole_corners(m: Measurement) -> np.ndarray:
+    """``(8, 2)`` ground-plane corners of both sole boxes."""
+    hx, hy = desc.SOLE_SIZE_M[0] / 2, desc.SOLE_SIZE_M[1] / 2
+    local = np.array([[hx, hy, 0], [hx, -hy, 0], [-hx, -hy, 0], [-hx, hy, 0]])
+    return np.vstack(
+        [(p + local @ R.T)[:, :2] for p, R in zip(m.sole_positions, m.sole_rotations, strict=True)]
+    )
+
+
+def _convex_hull(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise hull vertices (Andrew's monotone chain)."""
+    pts = sorted(map(tuple, points))
+
+    def cross(o, a, b) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    upper: list = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _inside_margin(hull: np.ndarray, point: np.ndarray) -> float:
+    """Signed distance of ``point`` to the hull boundary, > 0 inside."""
+    distances = []
+    for a, b in zip(hull, np.roll(hull, -1, axis=0), strict=True):
+        edge = b - a
+        normal = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)  # inward for CCW
+        distances.append(float(normal @ (point - a)))
+    return min(distances)
+
+
+def test_hull_helpers() -> None:
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]], dtype=float)
+    hull = _convex_hull(square)
+    assert len(hull) == 4
+    assert _inside_margin(hull, np.array([0.5, 0.5])) == pytest.approx(0.5)
+    assert _inside_margin(hull, np.array([1.5, 0.5])) < 0
+
+
+def _run(sim: Simulator, seconds: float, q_ref: np.ndarray) -> dict:
+    """Hold ``q_ref`` for ``seconds``; collect the standing statistics."""
+    start = sim.measure()
+    stats = {
+        "start": start, "slip": 0.0, "min_com_z": start.com[2], "lost_contact": 0,
+        "other_contact": 0, "min_zmp_margin": np.inf,
+    }  # fmt: skip
+    m = start
+    for _ in range(round(seconds / sim.dt)):
+        m = sim.step(q_ref)
+        slip = np.abs(m.sole_positions[:, :2] - start.sole_positions[:, :2]).max()
+        stats["slip"] = max(stats["slip"], float(slip))
+        stats["min_com_z"] = min(stats["min_com_z"], float(m.com[2]))
+        stats["lost_contact"] += int(not m.contact.all())
+        stats["other_contact"] += int(m.other_contact)
+        if np.all(np.isfinite(m.zmp)):
+            margin = _inside_margin(_convex_hull(_sole_corners(m)), m.zmp)
+        else:
+            margin = -np.inf
+        stats["min_zmp_margin"] = min(stats["min_zmp_margin"], margin)
+    stats["end"] = m
+    stats["drift"] = float(np.linalg.norm(m.com - start.com))
+    return stats
+
+
+# --- standing --------------------------------------------------------------------------
+
+
+def test_initial_posture() -> None:
+    sim = Simulator()
+    m = sim.measure()
+    assert m.time_s == 0.0
+    assert m.contact.all() and not m.other_contact
+    np.testing.assert_allclose(m.com[2], 0.77, atol=0.005)
+    np.testing.assert_allclose(m.sole_positions[:, 2], 0.0, atol=1e-3)
+    assert abs(m.sole_positions[0, 1] - m.sole_positions[1, 1]) == pytest.approx(0.20, abs=0.005)
+    for R in m.sole_rotations:  # soles flat
+        assert R[2, 2] == pytest.approx(1.0, abs=1e-4)
+    assert m.normal_force.sum() == pytest.approx(desc.TOTAL_MASS_KG * 9.81, rel=0.01)
+
+
+def test_stands_ten_seconds() -> None:
+    """Half-sitting held by the servos: the robot stays up for 10 s.
+
+    Measured: CoM drift 1.0 mm, sole slip 0.28 mm; about 0.3 s of wall time here, so this
+    runs with the fast tests.
+    """
+    sim = Simulator()
+    stats = _run(sim, 10.0, sim.half_sitting())
+    assert stats["end"].time_s == pytest.approx(10.0)
+    assert stats["drift"] < 0.005
+    assert stats["slip"] < 0.001
+    assert stats["lost_contact"] == 0
+    assert stats["other_contact"] == 0
+    assert stats["min_zmp_margin"] > 0.0
+    assert stats["min_com_z"] > 0.75
+
+
+def test_push_from_front_still_standing() -> None:
+    """40 N for 0.1 s from the front (measured: survives 80 N, falls at 100 N)."""
+    sim = Simulator()
+    sim.set_pushes([Push(angle_deg=0.0, magnitude_n=40.0, start_s=1.0, duration_s=0.1)])
+    stats = _run(sim, 4.0, sim.half_sitting())
+    assert stats["min_com_z"] > 0.7
+    assert stats["other_contact"] == 0
+    assert stats["end"].contact.all()
+    assert stats["end"].com[2] > 0.75
+
+
+def test_push_force_direction_and_timing() -> None:
+    sim = Simulator()
+    q_ref = sim.half_sitting()
+    sim.set_pushes([Push(angle_deg=90.0, magnitude_n=30.0, start_s=0.05, duration_s=0.02)])
+    forces = [sim.step(q_ref).push_force for _ in range(10)]
+    np.testing.assert_allclose(forces[0], 0.0)
+    np.testing.assert_allclose(forces[5], [0.0, -30.0, 0.0], atol=1e-12)  # from the left: −y
+    np.testing.assert_allclose(forces[9], 0.0)
+    front = Push(angle_deg=0.0, magnitude_n=10.0, start_s=0.0)
+    np.testing.assert_allclose(front.force(0.05), [-10.0, 0.0, 0.0])
+    np.testing.assert_allclose(front.force(0.1), 0.0)
+
+
+def test_measurement_is_consistent(robot: RobotModel) -> None:
+    """All fields of a measurement refer to the same state (also while moving)."""
+    sim = Simulator()
+    sim.set_pushes([Push(angle_deg=30.0, magnitude_n=60.0, start_s=0.0, duration_s=0.2)])
+    q_ref = sim.half_sitting()
+    for _ in range(15):
+        m = sim.step(q_ref)
+        kin = robot.kinematics(m.q, m.v)
+        np.testing.assert_allclose(m.com, kin.com, atol=1e-9)
+        np.testing.assert_allclose(m.com_velocity, kin.com_velocity, atol=1e-9)
+        for i, name in enumerate(desc.SOLE_FRAMES):
+            np.testing.assert_allclose(m.sole_positions[i], kin.frames[name].position, atol=1e-9)
+            np.testing.assert_allclose(m.sole_rotations[i], kin.frames[name].rotation, atol=1e-9)
+    assert np.linalg.norm(m.com_velocity) > 1e-3  # the check above ran on a moving robot
+
+
+def test_reset_placement() -> None:
+    sim = Simulator()
+    m = sim.reset(base_xy_yaw=(0.5, -0.3, math.pi / 2), settle_s=0.2)
+    assert m.time_s == 0.0
+    np.testing.assert_allclose(m.com[:2], [0.5, -0.3], atol=0.02)
+    assert m.sole_positions[0, 0] < m.sole_positions[1, 0]  # left sole on −x after +90° yaw
+    np.testing.assert_allclose(sim.joint_positions(), sim.half_sitting(), atol=0.02)
+
+
+# --- bad input -------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def sim() -> Simulator:
+    return Simulator()
+
+
+def test_command_with_nan_raises(sim: Simulator) -> None:
+    q = sim.half_sitting()
+    q[3] = np.nan
+    with pytest.raises(ValueError, match="q_ref"):
+        sim.step(q)
+    with pytest.raises(ValueError, match="qdot_ref"):
+        sim.step(sim.half_sitting(), np.full(desc.N_JOINTS, np.inf))
+
+
+def test_command_with_wrong_shape_raises(sim: Simulator) -> None:
+    with pytest.raises(ValueError, match=r"q_ref must have shape \(20,\)"):
+        sim.step(np.zeros(19))
+    with pytest.raises(ValueError, match="q_ref"):
+        sim.step(np.zeros((20, 1)))
+    with pytest.raises(ValueError, match="qdot_ref"):
+        sim.step(sim.half_sitting(), np.zeros(26))
+    with pytest.raises(ValueError, match="joint_positions"):
+        sim.reset(joint_positions=np.zeros(27))
+
+
+def test_unknown_joint_name_raises() -> None:
+    assert desc.joint_index("L_KNEE_P") == 11
+    with pytest.raises(ValueError, match="joint name 'NECK_Y'"):
+        desc.joint_index("NECK_Y")
+
+
+def test_bad_push_raises(sim: Simulator) -> None:
+    with pytest.raises(ValueError, match="duration_s"):
+        Push(angle_deg=0.0, magnitude_n=40.0, start_s=1.0, duration_s=-0.1)
+    with pytest.raises(ValueError, match="magnitude_n"):
+        Push(angle_deg=0.0, magnitude_n=-1.0, start_s=1.0)
+    with pytest.raises(ValueError, match="start_s"):
+        Push(angle_deg=0.0, magnitude_n=1.0, start_s=-1.0)
+    with pytest.raises(ValueError, match="angle_deg"):
+        Push(angle_deg=math.nan, magnitude_n=1.0, start_s=0.0)
+    with pytest.raises(ValueError, match="pushes"):
+        sim.set_pushes([(0.0, 40.0, 1.0)])  # type: ignore[list-item]
+
+
+def test_bad_settle_time_raises(sim: Simulator) -> None:
+    with pytest.raises(ValueError, match="settle_s"):
+        sim.reset(settle_s=-1.0)
+
+
+# --- rendering -------------------------------------------------------------------------
+
+
+def test_render_rgb_frame(sim: Simulator) -> None:
+    from jis_gym.sim.render import render_rgb
+
+    sim.reset(settle_s=0.0)
+    frame = render_rgb(sim.model, sim.data, width=320, height=240)
+    assert frame.dtype == np.uint8
+    assert frame.shape == (240, 320, 3)
+    assert frame.std() > 5.0  # not uniform
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 50
+
+
+def test_frame_renderer_png_and_mp4(sim: Simulator, tmp_path) -> None:
+    import imageio.v3 as iio
+
+    from jis_gym.sim.render import FrameRenderer, save_png, write_mp4
+
+    q_ref = sim.half_sitting()
+    sim.reset(settle_s=0.0)
+    with FrameRenderer(sim.model, width=160, height=120) as renderer:
+        frames = []
+        for _ in range(5):
+            sim.step(q_ref)
+            frames.append(renderer.render(sim.data))
+    assert all(f.shape == (120, 160, 3) and f.dtype == np.uint8 for f in frames)
+    with pytest.raises(RuntimeError, match="closed"):
+        renderer.render(sim.data)
+    png = save_png(tmp_path / "frame.png", frames[-1])
+    np.testing.assert_array_equal(iio.imread(png), frames[-1])
+    mp4 = write_mp4(tmp_path / "clip.mp4", frames, fps=10)
+    assert mp4.stat().st_size > 0
+
+
+def test_render_bad_input(sim: Simulator) -> None:
+    from jis_gym.sim.render import FrameRenderer, save_png
+
+    with pytest.raises(ValueError, match="camera"):
+        FrameRenderer(sim.model, camera="nose")
+    with pytest.raises(ValueError, match="width"):
+        FrameRenderer(sim.model, width=100000)
+    with pytest.raises(ValueError, match="rgb"):
+        save_png("unused.png", np.zeros((4, 4), dtype=np.uint8))
+
+
+# --- command line ----------------------------------------------------------------------
+
+
+def test_demo_stand(tmp_path, capsys) -> None:
+    from jis_gym.cli import demo_main
+
+    png = tmp_path / "stand.png"
+    assert demo_main(["stand", "--seconds", "0.5", "--png", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "CoM height" in out and "standing" in out and "wall time" in out
+    assert png.stat().st_size > 0
+
+
+def test_eval_stub(capsys) -> None:
+    from jis_gym.cli import eval_main
+
+    assert eval_main([]) == 2
+    assert "not available yet" in capsys.readouterr().out
