@@ -1,0 +1,88 @@
+"""Timings of the simulation and model building blocks.
+
+Run: ``python benchmarks/bench_model.py [--repeats N]``. Prints median and p95 [µs] of
+one MuJoCo physics step, one 10-ms control tick of :class:`Simulator` (5 physics steps,
+a forward pass and the measurement) and one :meth:`RobotModel.kinematics` evaluation,
+with the machine they ran on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from jis_gym.robot.model import RobotModel
+from jis_gym.sim.simulator import Simulator
+
+
+def cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine() -> str:
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return (
+        f"{cpu_model()}, {cores} cores available ({os.cpu_count()} logical), "
+        f"{platform.system()} {platform.release()}, Python {platform.python_version()}, "
+        f"MuJoCo {mujoco.__version__}, Pinocchio {pin.__version__}, NumPy {np.__version__}"
+    )
+
+
+def timeit(fn: Callable[[], object], repeats: int, warmup: int = 50) -> np.ndarray:
+    """Per-call wall times [µs]."""
+    for _ in range(warmup):
+        fn()
+    out = np.empty(repeats)
+    for i in range(repeats):
+        t0 = time.perf_counter_ns()
+        fn()
+        out[i] = (time.perf_counter_ns() - t0) / 1e3
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=2000)
+    args = parser.parse_args(argv)
+
+    print(f"machine: {machine()}")
+    sim = Simulator()
+    q_ref = sim.half_sitting()
+    robot = RobotModel()
+    m = sim.measure()
+
+    results = {
+        "MuJoCo physics step (mj_step, 2 ms)": timeit(
+            lambda: mujoco.mj_step(sim.model, sim.data), args.repeats
+        ),
+    }
+    sim.reset()
+    results["Simulator control tick (10 ms)"] = timeit(lambda: sim.step(q_ref), args.repeats)
+    rng = np.random.default_rng(0)
+    v = rng.normal(0.0, 0.5, robot.nv)
+    results["RobotModel.kinematics"] = timeit(lambda: robot.kinematics(m.q, v), args.repeats)
+
+    width = max(map(len, results))
+    print(f"{'':{width}}  {'median':>9}  {'p95':>9}   (µs, {args.repeats} calls each)")
+    for name, t in results.items():
+        print(f"{name:{width}}  {np.median(t):9.1f}  {np.percentile(t, 95):9.1f}")
+    tick = np.median(results["Simulator control tick (10 ms)"]) * 1e-6
+    print(f"real-time factor of the servo-only simulation: {sim.dt / tick:.0f}x")
+
+
+if __name__ == "__main__":
+    main()
