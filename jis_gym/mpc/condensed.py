@@ -1,0 +1,309 @@
+"""The condensed QP of Section V, assembled from the tasks and constraints of Sections III-IV.
+
+Decision variables ``w = (ν̇^0, …, ν̇^{C−1})`` (``C · nv``); states are not variables.
+Each task is linear in ``w`` through the auxiliary-trajectory Jacobians ``J^i`` and drifts
+``J̇^i ν̄^i`` (eq. 7-9): a task with prediction matrix ``Ψ`` (``C × C``) has
+``R = (Ψ ⊗ J) w + e``, so its Hessian block ``(i, l)`` is ``(ΨᵀΨ)_{il} J^iᵀ W J^l``.
+We exploit that structure: one ``m × (C·nv)`` product per group of tasks sharing ``Ψ``,
+then a Hadamard product with the precomputed mask ``(ΨᵀΨ) ⊗ 1``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from jis_gym.mpc.prediction import (
+    FeasibilityMaps,
+    position_matrix,
+    velocity_matrix,
+)
+
+
+@dataclass
+class HorizonKinematics:
+    """Jacobians and drifts along the auxiliary trajectory, samples ``i = 0..C−1``.
+
+    Attributes:
+        com_jacobian: ``(C, 3, nv)``; com_drift: ``(C, 3)`` (``J̇_c ν̄``).
+        momentum_jacobian: ``(C, 3, nv)`` ``A_l``; momentum_drift: ``(C, 3)`` ``Ȧ_l ν̄``.
+        foot_jacobian: ``(C, 2, 6, nv)`` left, right; foot_drift: ``(C, 2, 6)``.
+        torso_jacobian: ``(C, 3, nv)`` angular rows; torso_drift: ``(C, 3)``.
+    """
+
+    com_jacobian: np.ndarray
+    com_drift: np.ndarray
+    momentum_jacobian: np.ndarray
+    momentum_drift: np.ndarray
+    foot_jacobian: np.ndarray
+    foot_drift: np.ndarray
+    torso_jacobian: np.ndarray
+    torso_drift: np.ndarray
+
+    @classmethod
+    def allocate(cls, control_steps: int, nv: int) -> HorizonKinematics:
+        C = control_steps
+        return cls(
+            np.zeros((C, 3, nv)), np.zeros((C, 3)), np.zeros((C, 3, nv)), np.zeros((C, 3)),
+            np.zeros((C, 2, 6, nv)), np.zeros((C, 2, 6)), np.zeros((C, 3, nv)), np.zeros((C, 3)),
+        )  # fmt: skip
+
+
+@dataclass
+class TaskState:
+    """Current values ``r^0, ṙ^0`` of the tasks and their references over ``j = 1..C``.
+
+    Attributes:
+        com: ``(3,)``, com_velocity: ``(3,)`` filtered CoM state (Section VII).
+        angular_momentum: ``(3,)`` ``l^0``.
+        foot_pose: ``(2, 6)`` left/right pose ``r^0``: world position and rotation
+            vector, relative to the reference frame used by ``foot_reference``.
+        foot_velocity: ``(2, 6)`` current linear and angular velocity of the soles.
+        foot_reference: ``(C, 2, 6)`` desired poses at ``j = 1..C`` in the same coordinates.
+        torso_pose: ``(3,)`` rotation vector of the torso w.r.t. its reference at ``t_k``.
+        torso_velocity: ``(3,)``; torso_reference: ``(C, 3)``.
+        joint_position: ``(n,)``, joint_velocity: ``(n,)``, joint_reference: ``(n,)`` ``q_j^0``.
+        com_height: desired ``z_c,d``.
+        contact: ``(C, 2)`` bool, left/right in contact at ``j = 1..C``.
+        zmp_min, zmp_max: ``(2, C)`` moving-box bounds (x, y) at ``i = 0..C−1`` (eq. 12).
+        zmp_centre: ``(2, C)`` box centres at ``i = 0..C−1`` (ablation ``tracking="zmp"``).
+        dcm_tail: ``(2,)`` ``x̃_u^{k+C}, ỹ_u^{k+C}`` (eq. 15).
+        f_centre: ``(2, C)`` ``f̃^j`` at ``j = 1..C`` (Section VI-B).
+    """
+
+    com: np.ndarray
+    com_velocity: np.ndarray
+    angular_momentum: np.ndarray
+    foot_pose: np.ndarray
+    foot_velocity: np.ndarray
+    foot_reference: np.ndarray
+    torso_pose: np.ndarray
+    torso_velocity: np.ndarray
+    torso_reference: np.ndarray
+    joint_position: np.ndarray
+    joint_velocity: np.ndarray
+    joint_reference: np.ndarray
+    com_height: float
+    contact: np.ndarray
+    zmp_min: np.ndarray
+    zmp_max: np.ndarray
+    zmp_centre: np.ndarray
+    dcm_tail: np.ndarray
+    f_centre: np.ndarray
+
+
+@dataclass(frozen=True)
+class QPData:
+    """Arrays of one condensed QP (``½ wᵀ H w + gᵀ w``)."""
+
+    H: np.ndarray
+    g: np.ndarray
+    A_eq: np.ndarray
+    b_eq: np.ndarray
+    A_in: np.ndarray
+    l: np.ndarray  # noqa: E741
+    u: np.ndarray
+
+
+class CondensedQP:
+    """Builds the JIS-MPC QP each tick; constant matrices are computed once.
+
+    Args:
+        control_steps: ``C``; delta_t: ``δ_t``; nv: generalized velocity size;
+        maps: feasibility maps for ``(C, δ_t, η)``; mass: robot mass [kg]; gravity [m/s²];
+        weights: the ``MPCWeights`` dataclass; joint_lower, joint_upper: limits (16) or
+        None to drop them; tracking: ``"feasibility"`` or ``"zmp"``.
+    """
+
+    def __init__(
+        self, *, control_steps, delta_t, nv, maps: FeasibilityMaps, mass, gravity, weights,
+        joint_lower, joint_upper, tracking,
+    ) -> None:  # fmt: skip
+        C, self.C, self.nv, self.dt = control_steps, control_steps, nv, delta_t
+        self.n = C * nv
+        self.nj = nv - 6
+        self.maps = maps
+        self.mg = mass * gravity
+        self.tracking = tracking
+        self.Psi_p = position_matrix(C, delta_t)
+        self.Psi_v = velocity_matrix(C, delta_t)
+        self.Psi_f = maps.alpha * self.Psi_p + maps.beta * self.Psi_v
+        ones = np.ones((nv, nv))
+        self._mask_p = np.kron(self.Psi_p.T @ self.Psi_p, ones)
+        self._mask_v = np.kron(self.Psi_v.T @ self.Psi_v, ones)
+        self._mask_f = np.kron(self.Psi_f.T @ self.Psi_f, ones)
+        self._ramp = delta_t * np.arange(1, C + 1)  # j δ, j = 1..C
+        self._ramp0 = delta_t * np.arange(C)  # i δ, i = 0..C−1
+
+        wj = np.asarray(weights.joint_position, dtype=float)
+        # Position group: torso orientation (3), left foot (6), right foot (6), CoM z (1), joints.
+        self._w_p = np.concatenate(
+            [np.full(3, weights.torso_orientation), np.full(12, weights.foot_pose),
+             [weights.com_height], wj]
+        )  # fmt: skip
+        self._w_v = np.concatenate([weights.joint_velocity_ratio * wj, weights.angular_momentum])
+        self._w_f = np.full(2, weights.feasibility)
+        self._w_zmp = weights.zmp_tracking
+        self._w_acc = weights.acceleration
+        self._selector = np.zeros((self.nj, nv))
+        self._selector[:, 6:] = np.eye(self.nj)
+
+        self._limits = None
+        if joint_lower is not None:
+            self._limits = (np.asarray(joint_lower, float), np.asarray(joint_upper, float))
+            # (16): q_j^j = q_j^0 + j δ q̇_j^0 + Σ_i Ψ_{ji} u^i, one row per (j, joint).
+            self._A_limits = np.kron(self.Psi_p, self._selector)
+
+        # Preallocated work arrays.
+        self._J_p = np.zeros((C, self._w_p.size, nv))
+        self._J_p[:, 16:, :] = self._selector
+        self._J_v = np.zeros((C, self._w_v.size, nv))
+        self._J_v[:, : self.nj, :] = self._selector
+        self._H = np.zeros((self.n, self.n))
+
+    # ------------------------------------------------------------------ cost
+    @staticmethod
+    def _add_group(H, g, mask, Psi, J, e, w) -> None:
+        """Add ``Σ_j ‖Σ_i Ψ_{ji} J^i w_i + e_j‖²_W`` (halved) to ``H``, ``g``."""
+        C, m, nv = J.shape
+        sw = np.sqrt(w)
+        Jt = J * sw[None, :, None]
+        Jcat = Jt.transpose(1, 0, 2).reshape(m, C * nv)
+        H += (Jcat.T @ Jcat) * mask
+        Pe = Psi.T @ (e * sw)
+        g += np.einsum("imn,im->in", Jt, Pe).reshape(-1)
+
+    def build(self, hk: HorizonKinematics, ts: TaskState) -> QPData:
+        """Assemble the QP for the current tick."""
+        C, nv, dt = self.C, self.nv, self.dt
+        H = self._H
+        H[:] = 0.0
+        H[np.diag_indices(self.n)] = self._w_acc
+        g = np.zeros(self.n)
+
+        # Position-level tasks (eq. 8): residual e_j = r^0 + j δ ṙ^0 + (Ψ d)_j − r_d^j.
+        J_p = self._J_p
+        J_p[:, 0:3] = hk.torso_jacobian
+        J_p[:, 3:15] = hk.foot_jacobian.reshape(C, 12, nv)
+        J_p[:, 15] = hk.com_jacobian[:, 2]
+        d_p = np.concatenate(
+            [hk.torso_drift, hk.foot_drift.reshape(C, 12), hk.com_drift[:, 2:3],
+             np.zeros((C, self.nj))], axis=1,
+        )  # fmt: skip
+        r0 = np.concatenate(
+            [ts.torso_pose, ts.foot_pose.reshape(12), [ts.com[2]], ts.joint_position]
+        )
+        rdot0 = np.concatenate(
+            [ts.torso_velocity, ts.foot_velocity.reshape(12), [ts.com_velocity[2]],
+             ts.joint_velocity]
+        )  # fmt: skip
+        r_des = np.concatenate(
+            [ts.torso_reference, ts.foot_reference.reshape(C, 12), np.full((C, 1), ts.com_height),
+             np.broadcast_to(ts.joint_reference, (C, self.nj))], axis=1,
+        )  # fmt: skip
+        e_p = r0 + self._ramp[:, None] * rdot0 + self.Psi_p @ d_p - r_des
+        self._add_group(H, g, self._mask_p, self.Psi_p, J_p, e_p, self._w_p)
+
+        # Velocity-level tasks: joint velocities and angular momentum (eq. 9).
+        J_v = self._J_v
+        J_v[:, self.nj :] = hk.momentum_jacobian
+        d_v = np.concatenate([np.zeros((C, self.nj)), hk.momentum_drift], axis=1)
+        v0 = np.concatenate([ts.joint_velocity, ts.angular_momentum])
+        e_v = v0 + self.Psi_v @ d_v
+        self._add_group(H, g, self._mask_v, self.Psi_v, J_v, e_v, self._w_v)
+
+        # CoM rows used by the feasibility term, the ZMP and the stability constraints.
+        Jc_xy = hk.com_jacobian[:, :2]  # (C, 2, nv)
+        dc_xy = hk.com_drift[:, :2]  # (C, 2)
+        x0, xd0 = ts.com[:2], ts.com_velocity[:2]
+        zmp_rows, zmp_const = self._zmp_rows(hk, x0, xd0)
+
+        if self.tracking == "feasibility":
+            # ‖f^j − f̃^j‖², f^j = α x_c^j + β ẋ_c^j (Section VI).
+            a, b = self.maps.alpha, self.maps.beta
+            f_free = a * x0 + (a * self._ramp[:, None] + b) * xd0  # (C, 2)
+            e_f = f_free + self.Psi_f @ dc_xy - ts.f_centre.T
+            self._add_group(H, g, self._mask_f, self.Psi_f, Jc_xy, e_f, self._w_f)
+        else:
+            # Ablation: ZMP tracks the moving-box centre over i = 0..C−1.
+            for axis in range(2):
+                Z = zmp_rows[axis]
+                r = zmp_const[axis] - ts.zmp_centre[axis]
+                H += self._w_zmp * (Z.T @ Z)
+                g += self._w_zmp * (Z.T @ r)
+
+        # Equalities: stability (15) in x and y, contact (17).
+        Phi_u = self.maps.Phi_u
+        A_stab = np.zeros((2, self.n))
+        b_stab = np.zeros(2)
+        for axis in range(2):
+            A_stab[axis] = (Phi_u[:, None] * Jc_xy[:, axis]).reshape(-1)
+            phi = x0[axis] + (1.0 / self.maps.eta + C * dt) * xd0[axis]
+            b_stab[axis] = ts.dcm_tail[axis] - phi - Phi_u @ dc_xy[:, axis]
+        A_contact, b_contact = self._contact_rows(hk, ts)
+        A_eq = np.vstack([A_stab, A_contact])
+        b_eq = np.concatenate([b_stab, b_contact])
+
+        # Inequalities: ZMP (12) and joint limits (16).
+        A_in = [zmp_rows[0], zmp_rows[1]]
+        lower = [ts.zmp_min[0] - zmp_const[0], ts.zmp_min[1] - zmp_const[1]]
+        upper = [ts.zmp_max[0] - zmp_const[0], ts.zmp_max[1] - zmp_const[1]]
+        if self._limits is not None:
+            q_free = (ts.joint_position + self._ramp[:, None] * ts.joint_velocity).reshape(-1)
+            A_in.append(self._A_limits)
+            lower.append(np.tile(self._limits[0], C) - q_free)
+            upper.append(np.tile(self._limits[1], C) - q_free)
+        return QPData(
+            H=H, g=g, A_eq=A_eq, b_eq=b_eq,
+            A_in=np.vstack(A_in), l=np.concatenate(lower), u=np.concatenate(upper),
+        )  # fmt: skip
+
+    # ------------------------------------------------------------ constraints
+    def _zmp_rows(self, hk: HorizonKinematics, x0, xd0):
+        """ZMP (10-11) along x and y: ``X_z = Z w + z_const`` over ``i = 0..C−1``.
+
+        ``x_z^i = x_c^i − ẍ_c^i / η² − l̇_y^i / (m g)``,
+        ``y_z^i = y_c^i − ÿ_c^i / η² + l̇_x^i / (m g)``.
+        """
+        C, nv = self.C, self.nv
+        M = self.maps.M
+        rows, consts = [], []
+        for axis, (l_axis, sign) in enumerate(((1, -1.0), (0, 1.0))):
+            Jc = hk.com_jacobian[:, axis]  # (C, nv)
+            Z = (M[:, :, None] * Jc[None, :, :]).reshape(C, C * nv)
+            # Angular-momentum term on the diagonal blocks (M_l = ∓ I / (m g)).
+            for i in range(C):
+                Z[i, i * nv : (i + 1) * nv] += sign / self.mg * hk.momentum_jacobian[i, l_axis]
+            mu = x0[axis] + self._ramp0 * xd0[axis]
+            const = mu + M @ hk.com_drift[:, axis] + sign / self.mg * hk.momentum_drift[:, l_axis]
+            rows.append(Z)
+            consts.append(const)
+        return rows, consts
+
+    def _contact_rows(self, hk: HorizonKinematics, ts: TaskState):
+        """Contact (17): ``ṗ_sf^j = 0`` for every foot in contact at ``j = 1..C``.
+
+        ``ṗ^j = ṗ^0 + δ Σ_{i<j} (J^i ν̇^i + J̇^i ν̄^i)``. When the foot is also in contact at
+        ``j − 1`` the row reduces to ``J^{j−1} ν̇^{j−1} = −J̇^{j−1} ν̄^{j−1}`` (same set,
+        block-sparse); the first sample of a contact keeps the full sum.
+        """
+        C, nv, dt = self.C, self.nv, self.dt
+        rows, rhs = [], []
+        for foot in range(2):
+            for j in range(1, C + 1):
+                if not ts.contact[j - 1, foot]:
+                    continue
+                A = np.zeros((6, self.n))
+                if j > 1 and ts.contact[j - 2, foot]:
+                    A[:, (j - 1) * nv : j * nv] = hk.foot_jacobian[j - 1, foot]
+                    b = -hk.foot_drift[j - 1, foot]
+                else:
+                    for i in range(j):
+                        A[:, i * nv : (i + 1) * nv] = dt * hk.foot_jacobian[i, foot]
+                    b = -ts.foot_velocity[foot] - dt * hk.foot_drift[:j, foot].sum(axis=0)
+                rows.append(A)
+                rhs.append(b)
+        if not rows:
+            return np.zeros((0, self.n)), np.zeros(0)
+        return np.vstack(rows), np.concatenate(rhs)

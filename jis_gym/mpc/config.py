@@ -1,0 +1,154 @@
+"""Configuration of JIS-MPC: the paper's Section VII values as defaults."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from jis_gym.robot import description as desc
+
+Tracking = Literal["feasibility", "zmp"]
+TRACKING_MODES: tuple[str, ...] = ("feasibility", "zmp")
+SOLVERS: tuple[str, ...] = ("daqp", "osqp", "proxsuite")
+#: Which state the MPC starts each prediction from (see :class:`MPCConfig`).
+FEEDBACK_MODES: tuple[str, ...] = ("measured", "hybrid", "internal")
+
+
+def _joint_regulation_weights() -> tuple[float, ...]:
+    """``W_qj`` of Section VII in the joint order of :data:`ACTUATED_JOINTS`.
+
+    The paper lists 1e-3·diag{10, 5, 10, 50, 5, 5, 10, 50, 5, 5, 0×10} "on chest pitch, chest
+    yaw, left/right shoulder pitch and roll, elbow pitch, hip yaw". We read the ten entries as
+    chest pitch, chest yaw, then per side (left, right) shoulder pitch, shoulder roll, elbow
+    pitch and hip yaw, the one reading that treats both sides alike; the legs' other joints
+    are not regulated.
+    """
+    per_side = {"SHOULDER_P": 10.0, "SHOULDER_R": 50.0, "ELBOW_P": 5.0, "HIP_Y": 5.0}
+    weights = dict.fromkeys(desc.ACTUATED_JOINTS, 0.0)
+    weights["CHEST_P"], weights["CHEST_Y"] = 10.0, 5.0
+    for side in "LR":
+        for joint, w in per_side.items():
+            weights[f"{side}_{joint}"] = w
+    return tuple(1e-3 * weights[name] for name in desc.ACTUATED_JOINTS)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MPCWeights:
+    """Cost weights of Section V (diagonal entries), defaults from Section VII.
+
+    Attributes:
+        acceleration: ``W_v̇`` on every generalized acceleration.
+        feasibility: ``W_f`` on ``f − f̃`` (x, y).
+        angular_momentum: ``W_l`` on ``l`` (x, y, z).
+        torso_orientation: ``W_ϑt``.
+        foot_pose: ``W_lf = W_rf`` on each foot's position and orientation.
+        com_height: ``W_zc``.
+        joint_position: ``W_qj`` per actuated joint (see :func:`_joint_regulation_weights`).
+        joint_velocity_ratio: ``W_q̇j = ratio · W_qj`` (the paper: 1e-2).
+        zmp_tracking: weight of the ZMP-box-centre term that replaces ``W_f`` in the
+            ablation ``tracking="zmp"`` (not given by the paper; the reference implementation
+            ships ``zmp_pos = 100``, commented out).
+    """
+
+    acceleration: float = 1e-4
+    feasibility: float = 0.5
+    angular_momentum: tuple[float, float, float] = (1e-4, 1e-4, 1.0)
+    torso_orientation: float = 1e-2
+    foot_pose: float = 500.0
+    com_height: float = 1.0
+    joint_position: tuple[float, ...] = field(default_factory=_joint_regulation_weights)
+    joint_velocity_ratio: float = 1e-2
+    zmp_tracking: float = 100.0
+
+    def __post_init__(self) -> None:
+        scalars = (
+            "acceleration", "feasibility", "torso_orientation", "foot_pose", "com_height",
+            "joint_velocity_ratio", "zmp_tracking",
+        )  # fmt: skip
+        for name in scalars:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"weights.{name} must be finite and >= 0, got {value}")
+        if self.acceleration <= 0:
+            raise ValueError(
+                "weights.acceleration must be > 0 (it makes the QP strictly convex), "
+                f"got {self.acceleration}"
+            )
+        if len(self.angular_momentum) != 3 or min(self.angular_momentum) < 0:
+            raise ValueError(
+                f"weights.angular_momentum must be 3 values >= 0, got {self.angular_momentum}"
+            )
+        if len(self.joint_position) != desc.N_JOINTS or min(self.joint_position) < 0:
+            raise ValueError(
+                f"weights.joint_position must be {desc.N_JOINTS} values >= 0,"
+                f" got {len(self.joint_position)}"
+            )
+
+
+@dataclass(frozen=True, kw_only=True)
+class MPCConfig:
+    """JIS-MPC settings (Section VII).
+
+    Attributes:
+        delta_t: prediction sampling ``δ_t`` [s].
+        control_steps: ``C``: control horizon ``T_C = C δ_t``.
+        preview_steps: ``H``: preview horizon of the anticipative tail ``T_H = H δ_t``.
+        weights: cost weights.
+        tracking: ``"feasibility"`` tracks the feasibility-region centre ``f̃`` (the paper);
+            ``"zmp"`` tracks the ZMP-box centre instead (the paper's ablation).
+        joint_limits: enforce the joint position limits (16); False for the ablation.
+        solver: QP backend.
+        joint_limit_margin: the limits (16) are shrunk by this much [rad].
+        com_height: desired CoM height ``z_c,d`` [m]; also sets ``η = √(g / z_c)``.
+        feedback: initial state of each prediction. ``"measured"``: the full measured state
+            (as in the paper's simulations, where joints are acceleration-controlled);
+            ``"hybrid"``: measured floating base with the controller's own joint state, so
+            that the position servos' tracking lag does not close a loop through the MPC;
+            ``"internal"``: the controller's own integrated state. The CoM is always the
+            measured one, through the Kalman filter.
+    """
+
+    delta_t: float = 0.1
+    control_steps: int = 10
+    preview_steps: int = 20
+    weights: MPCWeights = field(default_factory=MPCWeights)
+    tracking: Tracking = "feasibility"
+    joint_limits: bool = True
+    solver: str = "daqp"
+    joint_limit_margin: float = 0.01
+    com_height: float = 0.77
+    gravity: float = 9.81
+    feedback: str = "hybrid"
+    def __post_init__(self) -> None:
+        if not 0.01 <= self.delta_t <= 0.5:
+            raise ValueError(f"delta_t must be in [0.01, 0.5] s, got {self.delta_t}")
+        if not 2 <= self.control_steps <= 50:
+            raise ValueError(f"control_steps must be in [2, 50], got {self.control_steps}")
+        if not self.control_steps < self.preview_steps <= 100:
+            raise ValueError(
+                f"preview_steps must be in ({self.control_steps}, 100], got {self.preview_steps}"
+            )
+        if self.tracking not in TRACKING_MODES:
+            raise ValueError(f"tracking must be one of {TRACKING_MODES}, got {self.tracking!r}")
+        if self.feedback not in FEEDBACK_MODES:
+            raise ValueError(f"feedback must be one of {FEEDBACK_MODES}, got {self.feedback!r}")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
+        if not 0.3 <= self.com_height <= 1.0:
+            raise ValueError(f"com_height must be in [0.3, 1.0] m, got {self.com_height}")
+        if not 0 <= self.joint_limit_margin < 0.2:
+            raise ValueError(
+                f"joint_limit_margin must be in [0, 0.2) rad, got {self.joint_limit_margin}"
+            )
+
+    @property
+    def eta(self) -> float:
+        """``η = √(g / z_c)`` [1/s] (eq. 10)."""
+        return math.sqrt(self.gravity / self.com_height)
+
+
+def joint_weight_vector(weights: MPCWeights) -> np.ndarray:
+    return np.asarray(weights.joint_position, dtype=float)

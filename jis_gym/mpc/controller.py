@@ -1,0 +1,326 @@
+"""JIS-MPC as a controller: measured state and time in, joint servo references out.
+
+One tick (Section V): evaluate the model along the auxiliary trajectory (the previous
+solution integrated from the current state), sample the gait references over the horizons,
+compute the feasibility region (Section VI), build and solve one condensed QP, apply the
+first optimal acceleration, and integrate it into the servo position and velocity references.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from jis_gym.gait.footsteps import FootstepPlan
+from jis_gym.gait.swing import feet_reference, torso_yaw_reference
+from jis_gym.gait.zmp import ZmpPreview
+from jis_gym.mpc.condensed import CondensedQP, HorizonKinematics, TaskState
+from jis_gym.mpc.config import MPCConfig
+from jis_gym.mpc.kalman import ComKalmanFilter
+from jis_gym.mpc.prediction import FeasibilityMaps
+from jis_gym.mpc.qp import QPProblem, make_solver
+from jis_gym.robot import description as desc
+from jis_gym.robot.model import RobotModel
+
+
+@dataclass(frozen=True)
+class FeasibilityRegion:
+    """The centroidal feasibility region ``F^k`` of Prop. 1 (eq. 18) at one tick.
+
+    Attributes:
+        lower: ``(2,)`` ``(f_x^min, f_y^min)``; upper: ``(2,)`` ``(f_x^max, f_y^max)``.
+        f: ``(2,)`` the current ``f^k`` (from the filtered CoM state).
+        centre: ``(2,)`` ``f̃^k``.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    f: np.ndarray
+    centre: np.ndarray
+
+    @property
+    def half_width(self) -> np.ndarray:
+        return 0.5 * (self.upper - self.lower)
+
+    @property
+    def contains_f(self) -> bool:
+        return bool(np.all(self.f >= self.lower) and np.all(self.f <= self.upper))
+
+    def normalised_offset(self) -> np.ndarray:
+        """``(f − f̃) / half width``: inside the region iff every entry is in [−1, 1]."""
+        return (self.f - self.centre) / np.maximum(self.half_width, 1e-9)
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """Result of one tick.
+
+    Attributes:
+        q_ref, qdot_ref: ``(20,)`` servo references [rad], [rad/s].
+        joint_acceleration: ``(20,)`` applied ``u = q̈_j`` [rad/s²].
+        qp_status: solver status string; qp_ok: the QP was solved this tick.
+        region: the feasibility region and ``f``.
+        mpc_time_s: QP preparation + solve; solve_time_s: solver only.
+        com, com_velocity: filtered CoM state used by the MPC.
+        predicted_com: ``(C + 1, 3)`` CoM over the horizon (from the linear prediction).
+        predicted_zmp: ``(C, 2)`` ZMP over the horizon (eq. 10).
+    """
+
+    q_ref: np.ndarray
+    qdot_ref: np.ndarray
+    joint_acceleration: np.ndarray
+    qp_status: str
+    qp_ok: bool
+    region: FeasibilityRegion
+    mpc_time_s: float
+    solve_time_s: float
+    com: np.ndarray
+    com_velocity: np.ndarray
+    predicted_com: np.ndarray
+    predicted_zmp: np.ndarray
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def _yaw_rotation(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+class JisMpc:
+    """The Joint-Level IS-MPC controller.
+
+    Args:
+        model: Pinocchio model of the robot.
+        plan: footstep plan to execute (replaceable between ticks, see :attr:`plan`).
+        config: MPC settings.
+        q0: ``(27,)`` initial configuration (Pinocchio convention); its joint angles are the
+            regulation reference ``q_j^0`` and the initial servo reference.
+        control_dt: control period [s] (the paper: 0.01).
+    """
+
+    def __init__(
+        self, model: RobotModel, plan: FootstepPlan, config: MPCConfig, q0: np.ndarray,
+        control_dt: float = 0.01,
+    ) -> None:  # fmt: skip
+        self.model = model
+        self.config = config
+        self._plan = plan
+        self.control_dt = control_dt
+        C, nv = config.control_steps, model.nv
+        self.C, self.nv = C, nv
+        self.maps = FeasibilityMaps.build(C, config.delta_t, config.eta)
+        lower = model.joint_lower + config.joint_limit_margin
+        upper = model.joint_upper - config.joint_limit_margin
+        self.qp = CondensedQP(
+            control_steps=C, delta_t=config.delta_t, nv=nv, maps=self.maps, mass=model.mass,
+            gravity=config.gravity, weights=config.weights,
+            joint_lower=lower if config.joint_limits else None,
+            joint_upper=upper if config.joint_limits else None, tracking=config.tracking,
+        )  # fmt: skip
+        self._servo_lower, self._servo_upper = model.joint_lower, model.joint_upper
+        self.preview = ZmpPreview(
+            eta=config.eta, delta_t_s=config.delta_t, control_steps=C,
+            preview_steps=config.preview_steps,
+        )  # fmt: skip
+        self.solver = make_solver(config.solver)
+        self.kalman = ComKalmanFilter()
+        self._hk = HorizonKinematics.allocate(C, nv)
+        self._offsets = config.delta_t * np.arange(1, C + 1)
+        self.q_joint_reference = np.asarray(q0[7:], dtype=float).copy()
+        self.reset(q0)
+
+    # ------------------------------------------------------------ state
+    @property
+    def plan(self) -> FootstepPlan:
+        """Footstep plan being executed; assign a modified plan between ticks."""
+        return self._plan
+
+    @plan.setter
+    def plan(self, plan: FootstepPlan) -> None:
+        if not isinstance(plan, FootstepPlan):
+            raise ValueError(f"plan must be a FootstepPlan, got {type(plan).__name__}")
+        self._plan = plan
+
+    def reset(self, q0: np.ndarray) -> None:
+        """Start from rest at ``q0``: zero initial guess, servo references at ``q0``."""
+        self.solution = np.zeros((self.C, self.nv))  # w of the last tick, (C, nv)
+        self._solution_time = 0.0
+        self.q_ref = np.asarray(q0[7:], dtype=float).copy()
+        self.qdot_ref = np.zeros(self.nv - 6)
+        self.qp_failures = 0
+        self.ticks = 0
+        self._q_int = np.asarray(q0, dtype=float).copy()
+        self._v_int = np.zeros(self.nv)
+        self.solver.reset()
+        com = self.model.com(q0)
+        self.kalman.reset(com, np.zeros(3))
+        self._last_com_acc = np.zeros(3)
+
+    def _shifted_solution(self, t: float) -> np.ndarray:
+        """Previous solution resampled at ``t + i δ`` (piecewise constant, last one held)."""
+        shift = int(round((t - self._solution_time) / self.config.delta_t - 0.5 + 1e-9))
+        idx = np.minimum(np.arange(self.C) + max(shift, 0), self.C - 1)
+        return self.solution[idx]
+
+    # ------------------------------------------------------------ one tick
+    def step(self, q: np.ndarray, v: np.ndarray, t: float) -> ControlOutput:
+        """Run one MPC iteration at time ``t`` from the measured state ``(q, ν)``."""
+        t0 = time.perf_counter()
+        cfg, C, nv, dt = self.config, self.C, self.nv, self.config.delta_t
+        model, hk = self.model, self._hk
+        guess = self._shifted_solution(t)
+        q_meas, v_meas = q, v
+        if cfg.feedback == "hybrid":
+            q = np.concatenate([q_meas[:7], self._q_int[7:]])
+            v = np.concatenate([v_meas[:6], self._v_int[6:]])
+        elif cfg.feedback == "internal":
+            q, v = self._q_int, self._v_int
+
+        # Auxiliary trajectory: the previous solution integrated from the current state.
+        q_bar, v_bar = q, v
+        kin0 = None
+        for i in range(C):
+            kin = model.kinematics(q_bar, v_bar)
+            if i == 0:
+                kin0 = kin
+            hk.com_jacobian[i] = kin.com_jacobian
+            hk.com_drift[i] = kin.com_drift
+            hk.momentum_jacobian[i] = kin.centroidal_matrix[3:]
+            hk.momentum_drift[i] = kin.centroidal_drift[3:]
+            for s, name in enumerate(desc.SOLE_FRAMES):
+                hk.foot_jacobian[i, s] = kin.frames[name].jacobian
+                hk.foot_drift[i, s] = kin.frames[name].drift
+            hk.torso_jacobian[i] = kin.frames[desc.TORSO_FRAME].jacobian[3:]
+            hk.torso_drift[i] = kin.frames[desc.TORSO_FRAME].drift[3:]
+            a = guess[i]
+            q_bar = model.integrate(q_bar, dt * v_bar + 0.5 * dt * dt * a)
+            v_bar = v_bar + dt * a
+        t_kin = time.perf_counter()
+
+        # CoM through the Kalman filter (double integrator, CoM acceleration input).
+        self.kalman.predict(self._last_com_acc, self.control_dt)
+        if cfg.feedback == "measured":
+            com_meas, com_vel_meas = kin0.com, kin0.com_velocity
+        else:
+            meas_kin = model.kinematics(q_meas, v_meas)
+            com_meas, com_vel_meas = meas_kin.com, meas_kin.com_velocity
+        com, com_vel = self.kalman.update(com_meas, com_vel_meas)
+
+        ts = self._task_state(kin0, q, v, t, com, com_vel)
+        qp_data = self.qp.build(hk, ts)
+        t_build = time.perf_counter()
+        problem = QPProblem(
+            H=qp_data.H, g=qp_data.g, A_eq=qp_data.A_eq, b_eq=qp_data.b_eq,
+            A_in=qp_data.A_in, l=qp_data.l, u=qp_data.u, check_symmetry=False,
+        )  # fmt: skip
+        result = self.solver.solve(problem)
+        t_solve = time.perf_counter()
+
+        if result.found:
+            w = result.x.reshape(C, nv)
+            self.solution = w.copy()
+            self._solution_time = t
+        else:
+            self.qp_failures += 1
+            w = guess
+        u = w[0, 6:]
+        self._last_com_acc = hk.com_jacobian[0] @ w[0] + hk.com_drift[0]
+
+        # Servo references: integrate the first acceleration over one control period.
+        h = self.control_dt
+        self.q_ref = np.clip(
+            self.q_ref + h * self.qdot_ref + 0.5 * h * h * u, self._servo_lower, self._servo_upper
+        )
+        self.qdot_ref = self.qdot_ref + h * u
+        self._q_int = model.integrate(q, h * v + 0.5 * h * h * w[0])
+        self._v_int = v + h * w[0]
+        self.ticks += 1
+
+        region = self._region(ts, com, com_vel)
+        predicted_com, predicted_zmp = self._predictions(w, hk, ts)
+        t_end = time.perf_counter()
+        return ControlOutput(
+            q_ref=self.q_ref.copy(), qdot_ref=self.qdot_ref.copy(), joint_acceleration=u.copy(),
+            qp_status=result.status.value, qp_ok=result.found, region=region,
+            mpc_time_s=t_solve - t0, solve_time_s=result.solve_time_s, com=com,
+            com_velocity=com_vel,
+            predicted_com=predicted_com, predicted_zmp=predicted_zmp,
+            timings={"kinematics_s": t_kin - t0, "build_s": t_build - t_kin,
+                     "solve_s": t_solve - t_build, "total_s": t_end - t0},
+        )  # fmt: skip
+
+    # ------------------------------------------------------------ pieces
+    def _task_state(self, kin0, q, v, t, com, com_vel) -> TaskState:
+        C = self.C
+        times = t + self._offsets
+        plan = self._plan
+        left, right = feet_reference(plan, np.concatenate([[t], times]))
+        torso_yaw, _ = torso_yaw_reference(plan, np.concatenate([[t], times]))
+
+        foot_pose = np.zeros((2, 6))
+        foot_velocity = np.zeros((2, 6))
+        foot_reference = np.zeros((C, 2, 6))
+        for s, (name, ref) in enumerate(zip(desc.SOLE_FRAMES, (left, right), strict=True)):
+            fk = kin0.frames[name]
+            foot_pose[s, :3] = fk.position
+            # Orientation coordinates: rotation vector w.r.t. the reference at t_k.
+            foot_pose[s, 3:] = pin.log3(fk.rotation @ _yaw_rotation(ref.yaw[0]).T)
+            foot_velocity[s] = fk.jacobian @ v
+            foot_reference[:, s, :3] = ref.position[1:]
+            foot_reference[:, s, 5] = ref.yaw[1:] - ref.yaw[0]
+
+        tk = kin0.frames[desc.TORSO_FRAME]
+        torso_pose = pin.log3(tk.rotation @ _yaw_rotation(torso_yaw[0]).T)
+        torso_reference = np.zeros((C, 3))
+        torso_reference[:, 2] = torso_yaw[1:] - torso_yaw[0]
+
+        contact = plan.contact_flags(times)
+        sample = self.preview(plan, t)
+        b = sample.bounds
+        zmp_min = np.stack([b.x_min, b.y_min])  # (2, P)
+        zmp_max = np.stack([b.x_max, b.y_max])
+        # f̃^j, j = 1..C: tail x̃_u^{k+j+C} and the bounds over samples j..j+C−1.
+        win_min = np.lib.stride_tricks.sliding_window_view(zmp_min, C, axis=1)[:, 1 : C + 1]
+        win_max = np.lib.stride_tricks.sliding_window_view(zmp_max, C, axis=1)[:, 1 : C + 1]
+        f_centre = self.maps.centre(sample.tails[1:].T, win_min, win_max)  # (2, C)
+        self._region_inputs = (sample.tails[0], zmp_min[:, :C], zmp_max[:, :C])
+        return TaskState(
+            com=com, com_velocity=com_vel, angular_momentum=kin0.momentum[3:],
+            foot_pose=foot_pose, foot_velocity=foot_velocity, foot_reference=foot_reference,
+            torso_pose=torso_pose, torso_velocity=tk.jacobian[3:] @ v,
+            torso_reference=torso_reference, joint_position=q[7:], joint_velocity=v[6:],
+            joint_reference=self.q_joint_reference, com_height=self.config.com_height,
+            contact=contact, zmp_min=zmp_min[:, :C], zmp_max=zmp_max[:, :C],
+            zmp_centre=sample.centre[:C].T, dcm_tail=sample.tails[0], f_centre=f_centre,
+        )  # fmt: skip
+
+    def _region(self, ts: TaskState, com, com_vel) -> FeasibilityRegion:
+        tail, zmin, zmax = self._region_inputs
+        lower, upper = self.maps.region(tail, zmin, zmax)
+        return FeasibilityRegion(
+            lower=lower, upper=upper, f=self.maps.f(com[:2], com_vel[:2]),
+            centre=0.5 * (lower + upper),
+        )
+
+    def _predictions(self, w, hk, ts):
+        """CoM and ZMP over the horizon from the linear prediction models (eq. 7, 10)."""
+        C, dt = self.C, self.config.delta_t
+        acc = np.einsum("ijn,in->ij", hk.com_jacobian, w) + hk.com_drift  # (C, 3)
+        com = np.zeros((C + 1, 3))
+        vel = ts.com_velocity.copy()
+        com[0] = ts.com
+        for i in range(C):
+            com[i + 1] = com[i] + dt * vel + 0.5 * dt * dt * acc[i]
+            vel = vel + dt * acc[i]
+        ldot = np.einsum("ijn,in->ij", hk.momentum_jacobian, w) + hk.momentum_drift
+        eta2 = self.config.eta**2
+        mg = self.model.mass * self.config.gravity
+        zmp = np.stack(
+            [com[:C, 0] - acc[:, 0] / eta2 - ldot[:, 1] / mg,
+             com[:C, 1] - acc[:, 1] / eta2 + ldot[:, 0] / mg], axis=1,
+        )  # fmt: skip
+        return com, zmp
