@@ -30,7 +30,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from jis_gym.mpc.qp import SOLVER_NAMES, QPProblem, make_solver  # noqa: E402
+from jis_gym.mpc.qp import SOLVER_NAMES, QPProblem, blas_threads, make_solver  # noqa: E402
 
 N_STEPS = 10
 NV = 26
@@ -121,7 +121,11 @@ def machine_info() -> str:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:
         pass
-    return f"{model}, {cores} cores available, Python {platform.python_version()}"
+    try:
+        load = "load avg " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        load = "load avg n/a"
+    return f"{model}, {cores} cores available, {load}, Python {platform.python_version()}"
 
 
 def reference_solutions(problems):
@@ -149,9 +153,10 @@ def main(argv=None) -> int:
     print(f"machine: {machine_info()}")
     print(f"numpy {np.__version__}")
     t0 = time.perf_counter()
-    seq = QPSequence(args.seed, args.drift)
-    problems = [seq.problem(t) for t in range(args.ticks)]
-    refs = reference_solutions(problems)
+    with blas_threads(1):  # data generation only; not timed
+        seq = QPSequence(args.seed, args.drift)
+        problems = [seq.problem(t) for t in range(args.ticks)]
+        refs = reference_solutions(problems)
     n_act = []
     for p, x in zip(problems, refs, strict=True):
         if x is not None:
@@ -169,28 +174,34 @@ def main(argv=None) -> int:
     )
     print(hdr)
     print("-" * len(hdr))
+    # Solvers are interleaved tick by tick so that background load hits all alike.
+    solvers = {}
     for name in args.solvers:
         kw = {"form": args.daqp_form} if name == "daqp" else {}
-        solver = make_solver(name, **kw)
-        times, iters, devs, resid, fails = [], [], [], [], 0
-        for p, xr in zip(problems, refs, strict=True):
+        solvers[name] = make_solver(name, **kw)
+    stats = {name: {"t": [], "it": [], "dev": [], "res": [], "fail": 0} for name in solvers}
+    for p, xr in zip(problems, refs, strict=True):
+        for name, solver in solvers.items():
+            st = stats[name]
             if args.cold:
                 solver.reset()
             r = solver.solve(p)
-            times.append(r.solve_time_s)
-            iters.append(r.iterations)
+            st["t"].append(r.solve_time_s)
+            st["it"].append(r.iterations)
             if not r.found:
-                fails += 1
+                st["fail"] += 1
                 continue
-            resid.append(r.primal_residual)
+            st["res"].append(r.primal_residual)
             if xr is not None:
-                devs.append(float(np.abs(r.x - xr).max()))
-        t = np.array(times) * 1e3
+                st["dev"].append(float(np.abs(r.x - xr).max()))
+    for name, st in stats.items():
+        t = np.array(st["t"]) * 1e3
         print(
             f"{name:<10} {np.median(t):>10.3f} {np.percentile(t, 95):>9.3f} {t.max():>9.3f} "
-            f"{np.mean(iters):>10.1f} {max(devs, default=np.nan):>9.1e} "
-            f"{max(resid, default=np.nan):>9.1e} {fails:>9d}"
+            f"{np.mean(st['it']):>10.1f} {max(st['dev'], default=np.nan):>9.1e} "
+            f"{max(st['res'], default=np.nan):>9.1e} {st['fail']:>9d}"
         )
+    print(f"machine after run: {machine_info()}")
     return 0
 
 

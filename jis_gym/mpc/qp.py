@@ -28,19 +28,26 @@ Backends
 * :class:`ProxsuiteSolver` - proximal augmented Lagrangian (proxsuite dense).
 
 Benchmark (``benchmarks/bench_qp.py --ticks 300``; synthetic slowly varying QPs
-with the real structure; Intel Xeon Processor (virtual), 2 cores, OpenBLAS;
-time = whole ``solve()`` call incl. data preparation; max|dx| vs. a
-proxsuite eps=1e-11 reference):
+with the real structure, ~12 active inequalities; solvers interleaved tick by
+tick; Intel Xeon Processor (virtual), 2 cores, OpenBLAS, machine shared with
+other jobs (load average ~3); time = whole ``solve()`` call incl. data
+preparation; max|dx| vs. a proxsuite eps=1e-11 reference):
 
-    solver     median ms  p95 ms  mean iter  max|dx|   failures
-    daqp         2.21      2.65      1.6     3.5e-12      0
-    proxsuite    4.76      9.31      4.9     3.4e-06      0
-    osqp       113.4     165.8      74.4     1.2e-03      0
+    solver     median ms  p95 ms  max ms  mean iter  max|dx|  failures
+    daqp         3.40      3.99    4.99      1.9     4.0e-10      0
+    proxsuite    4.29      5.29    9.79      6.3     3.7e-06      0
+    osqp        50.6      70.5   136.2     101.1     8.9e-04      0
 
-daqp ("form='ldp'", warm started) is the fastest and exact up to rounding
-(active-set method), so it is the default (:data:`DEFAULT_SOLVER`).  Measured
-on the same data: daqp ``form="qp"`` ~11 ms; daqp LDP with
-``eq_reduction=0`` (auto) cold ~5 ms vs ~2.7 ms with it off.
+On a quieter machine (load ~1): daqp 2.35 / 3.56 ms (median / p95), proxsuite
+3.09 / 4.20 ms, osqp 52 / 79 ms.  Cold (``--cold``): daqp 2.9 ms / 12.8 iter,
+proxsuite 8.9 ms.  daqp (``form="ldp"``, warm started, 1 BLAS thread) is the
+fastest and exact up to rounding (active-set method), so it is the default
+(:data:`DEFAULT_SOLVER`).  Measured on the same data: daqp ``form="qp"`` ~10-11
+ms (daqp's own unblocked Cholesky / ``A R^{-1}``); daqp LDP with
+``eq_reduction=0`` (auto) ~5 ms cold vs ~2.7 ms with it off; a multi-threaded
+OpenBLAS gave 100-300 ms outliers under load (see :func:`blas_threads`).
+osqp's accuracy relies on polishing (max|dx| 8.9e-4 is a tick where polishing
+failed; eps 1e-5 without polishing gives ~3e-3).
 
 Status / result conventions
 ---------------------------
@@ -61,6 +68,8 @@ spent (re)building / updating the solver's data (factorisations, copies).
 from __future__ import annotations
 
 import abc
+import contextlib
+import ctypes
 import enum
 import math
 import time
@@ -81,6 +90,7 @@ __all__ = [
     "QPSolver",
     "QPStatus",
     "SOLVER_NAMES",
+    "blas_threads",
     "make_solver",
 ]
 
@@ -89,6 +99,68 @@ SOLVER_NAMES: tuple[str, ...] = ("daqp", "osqp", "proxsuite")
 DEFAULT_SOLVER: SolverName = "daqp"
 
 _BIG = 1e30  # finite stand-in for infinite bounds (daqp / osqp use 1e30 internally)
+
+
+# --------------------------------------------------------------------------------------
+# BLAS threading
+# --------------------------------------------------------------------------------------
+
+_BLAS_HANDLES: list[tuple[Any, Any]] | None = None
+
+
+def _blas_handles() -> list[tuple[Any, Any]]:
+    """(get, set) thread-count functions of every OpenBLAS loaded in this process.
+
+    numpy and scipy wheels each bundle their own (symbol-prefixed) OpenBLAS.  Found
+    through /proc/self/maps; empty (no-op) where that is unavailable.
+    """
+    global _BLAS_HANDLES
+    if _BLAS_HANDLES is not None:
+        return _BLAS_HANDLES
+    handles: list[tuple[Any, Any]] = []
+    try:
+        with open("/proc/self/maps") as f:
+            paths = sorted({ln.split()[-1] for ln in f if "openblas" in ln and ".so" in ln})
+    except OSError:
+        paths = []
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for prefix, suffix in (("", ""), ("scipy_", ""), ("scipy_", "64_"), ("", "64_")):
+            get = getattr(lib, f"{prefix}openblas_get_num_threads{suffix}", None)
+            put = getattr(lib, f"{prefix}openblas_set_num_threads{suffix}", None)
+            if get is not None and put is not None:
+                get.restype = ctypes.c_int
+                put.argtypes = [ctypes.c_int]
+                handles.append((get, put))
+                break
+    _BLAS_HANDLES = handles
+    return handles
+
+
+@contextlib.contextmanager
+def blas_threads(n: int | None):
+    """Temporarily limit OpenBLAS (numpy's and scipy's) to ``n`` threads.
+
+    At n = 260 a multi-threaded OpenBLAS gains little and, on a loaded machine
+    (other processes competing for the cores), its spinning worker threads turned
+    2-ms solves into 100-300-ms outliers in the benchmark; with one thread the p95
+    stays ~3 ms.  ``None`` leaves the thread count alone.  Cost ~1 us.
+    """
+    if n is None:
+        yield
+        return
+    handles = _blas_handles()
+    old = [get() for get, _ in handles]
+    try:
+        for _, put in handles:
+            put(int(n))
+        yield
+    finally:
+        for (_, put), k in zip(handles, old, strict=True):
+            put(k)
 
 
 # --------------------------------------------------------------------------------------
@@ -353,21 +425,32 @@ _DAQP_STATUS = {
 class DaqpSolver(QPSolver):
     """daqp dual active-set solver (see module docstring for the LDP transform).
 
-    Settings: ``form`` ("ldp" | "qp"), ``warm_start`` (bool), and any daqp
-    setting (``primal_tol``, ``dual_tol``, ``iter_limit``, ``eq_reduction``,
+    Settings: ``form`` ("ldp" | "qp"), ``warm_start`` (bool), ``blas_threads``
+    (OpenBLAS threads used for the Cholesky / triangular solves, default 1, None
+    = leave unchanged; see :func:`blas_threads`), and any daqp setting
+    (``primal_tol``, ``dual_tol``, ``iter_limit``, ``eq_reduction``,
     ``time_limit``, ...).  Defaults: ``eq_reduction=-1``, ``iter_limit=2000``.
     """
 
     name = "daqp"
 
-    def __init__(self, form: Literal["ldp", "qp"] = "ldp", warm_start: bool = True, **settings):
+    def __init__(
+        self,
+        form: Literal["ldp", "qp"] = "ldp",
+        warm_start: bool = True,
+        blas_threads: int | None = 1,
+        **settings,
+    ):
         super().__init__()
         import daqp  # noqa: F401 - fail early if missing
 
         if form not in ("ldp", "qp"):
             raise ValueError(f"DaqpSolver: form must be 'ldp' or 'qp', got {form!r}")
+        if blas_threads is not None and int(blas_threads) < 1:
+            raise ValueError(f"DaqpSolver: blas_threads must be >= 1 or None, got {blas_threads}")
         self.form = form
         self.warm_start = bool(warm_start)
+        self.blas_threads = None if blas_threads is None else int(blas_threads)
         self.settings: dict[str, Any] = {"eq_reduction": -1, "iter_limit": 2000}
         self.settings.update(settings)
         self._model = None
@@ -388,6 +471,10 @@ class DaqpSolver(QPSolver):
         self._eye = np.eye(n)
 
     def _solve(self, p: QPProblem):
+        with blas_threads(self.blas_threads):
+            return self._solve_impl(p)
+
+    def _solve_impl(self, p: QPProblem):
         import daqp
 
         ts = time.perf_counter()
