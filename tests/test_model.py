@@ -121,12 +121,13 @@ def test_sole_frames_below_ankles(robot: RobotModel, random_states) -> None:
 
 
 def test_sole_boxes(mj_model: mujoco.MjModel) -> None:
+    outward = {"l_sole": 0.01, "r_sole": -0.01}  # as the reference sole boxes
     for geom_name, body_name in zip(desc.SOLE_GEOMS, desc.SOLE_FRAMES, strict=True):
         g = mj_model.geom(geom_name)
         assert g.type[0] == mujoco.mjtGeom.mjGEOM_BOX
         np.testing.assert_allclose(2 * g.size[:2], [0.18, 0.10], atol=1e-12)
         assert mj_model.body(g.bodyid[0]).name == body_name
-        np.testing.assert_allclose(g.pos[:2], [0.0, 0.0], atol=1e-12)  # centred on the sole
+        np.testing.assert_allclose(g.pos[:2], [0.0, outward[body_name]], atol=1e-12)
         assert g.pos[2] - g.size[2] == pytest.approx(0.0, abs=1e-12)  # bottom face on the frame
 
 

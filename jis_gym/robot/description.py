@@ -41,8 +41,13 @@ SOLE_BELOW_ANKLE_M = 0.093
 TOTAL_MASS_KG = 38.05
 
 #: Servo gains (position control as on the real HRP-4), shared by all 20 joints.
-SERVO_KP = 2000.0  # [N m / rad]
-SERVO_KV = 50.0  # [N m s / rad]
+#: kp = 2000, kv = 50 holds the robot standing but leaves the whole-body sway mode
+#: (about 18 kg m² about the ankles) at 1.7 Hz with a damping ratio of 0.13: the joints then
+#: lag the MPC's accelerations and the walk fell at the first single support. kp = 1e4,
+#: kv = 300 (ratio about 0.35, lag kv/kp = 30 ms) tracks closely without the contact
+#: chatter seen at kp = 1e5.
+SERVO_KP = 10000.0  # [N m / rad]
+SERVO_KV = 300.0  # [N m s / rad]
 ARMATURE = 0.05  # [kg m^2], reflected rotor inertia
 
 #: Half-sitting posture, joint angles [rad] (unlisted: zero): soles flat and 0.20 m apart,

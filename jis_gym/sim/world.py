@@ -31,7 +31,7 @@ class WorldConfig:
         armature: reflected rotor inertia per joint [kg m²].
     """
 
-    physics_dt_s: float = 0.002
+    physics_dt_s: float = 0.001
     control_dt_s: float = 0.01
     friction: float = 1.0
     contact_solref: tuple[float, float] = (0.01, 1.0)

@@ -390,7 +390,7 @@
   </joint>
   <link name="l_sole">
     <collision name="l_sole_box">
-      <origin xyz="0 0 0.005" rpy="0 0 0"/>
+      <origin xyz="0 0.01 0.005" rpy="0 0 0"/>
       <geometry><box size="0.18 0.1 0.01"/></geometry>
     </collision>
   </link>
@@ -401,7 +401,7 @@
   </joint>
   <link name="r_sole">
     <collision name="r_sole_box">
-      <origin xyz="0 0 0.005" rpy="0 0 0"/>
+      <origin xyz="0 -0.01 0.005" rpy="0 0 0"/>
       <geometry><box size="0.18 0.1 0.01"/></geometry>
     </collision>
   </link>
