@@ -1,0 +1,74 @@
+"""Closed-loop JIS-MPC: on its own prediction model, and in MuJoCo from rest."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from jis_gym.gait.config import gait_preset
+from jis_gym.gait.footsteps import plan_from_velocity
+from jis_gym.gait.zmp import zmp_bounds
+from jis_gym.mpc.config import MPCConfig
+from jis_gym.mpc.controller import JisMpc
+from jis_gym.robot.model import RobotModel
+from jis_gym.sim.simulator import Simulator
+
+
+def _sole_xy_yaw(meas, side: int) -> tuple[float, float, float]:
+    rotation = meas.sole_rotations[side]
+    x, y = meas.sole_positions[side, :2]
+    return float(x), float(y), float(np.arctan2(rotation[1, 0], rotation[0, 0]))
+
+
+@pytest.fixture(scope="module")
+def start():
+    sim = Simulator()
+    meas = sim.reset()
+    gait = gait_preset("standard", num_steps=4)
+    plan = plan_from_velocity(gait, _sole_xy_yaw(meas, 0), _sole_xy_yaw(meas, 1))
+    return sim, meas, plan
+
+
+@pytest.mark.slow
+def test_walks_on_its_own_prediction_model(start) -> None:
+    """Integrating the MPC's own accelerations, it walks 4 steps: QPs solved, ZMP in the box."""
+    _, meas, plan = start
+    model = RobotModel()
+    ctrl = JisMpc(model, plan, MPCConfig(feedback="measured"), meas.q)
+    q, v, h = meas.q.copy(), meas.v.copy(), ctrl.control_dt
+    ticks = int(4.0 / h)
+    zmp_ok = 0
+    for k in range(ticks):
+        out = ctrl.step(q, v, k * h)
+        assert out.qp_ok, f"QP failed at t = {k * h:.2f} s: {out.qp_status}"
+        lo = np.array([b[0] for b in zmp_bounds(plan, np.array([k * h]))[0::2]])
+        hi = np.array([b[0] for b in zmp_bounds(plan, np.array([k * h]))[1::2]])
+        zmp = out.predicted_zmp[0]
+        zmp_ok += bool(np.all(zmp >= lo - 1e-6) and np.all(zmp <= hi + 1e-6))
+        a = ctrl.solution[0]
+        q = model.integrate(q, h * v + 0.5 * h * h * a)
+        v = v + h * a
+    kin = model.kinematics(q, v)
+    assert zmp_ok == ticks
+    assert kin.com[0] > 0.6  # the CoM has travelled with the plan (2 strides at 0.3 m/s)
+    assert abs(kin.com[2] - 0.77) < 0.05
+    assert ctrl.qp_failures == 0
+
+
+def test_holds_the_initial_double_support_in_mujoco(start) -> None:
+    """In MuJoCo, the first second (ZMP moving to the first support foot) is tracked."""
+    sim, meas, plan = start
+    sim.reset()
+    ctrl = JisMpc(RobotModel(), plan, MPCConfig(), meas.q)
+    y_com = []
+    for _ in range(100):
+        out = ctrl.step(meas.q, meas.v, meas.time_s)
+        assert out.qp_ok, out.qp_status
+        assert out.region.contains_f
+        meas = sim.step(out.q_ref, out.qdot_ref)
+        # The left sole unloads as the ZMP reaches the right foot near the end.
+        assert meas.contact[1] and not meas.other_contact
+        assert meas.contact[0] or meas.time_s > 0.7
+        y_com.append(meas.com[1])
+    # The CoM has moved towards the first support foot (the right one, y < 0).
+    assert y_com[-1] < -0.04
