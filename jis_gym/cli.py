@@ -127,10 +127,258 @@ def demo_main(argv: list[str] | None = None) -> int:
     raise AssertionError(f"unhandled command {args.command}")  # argparse rejects others
 
 
+def _eval_parser() -> argparse.ArgumentParser:
+    from jis_gym.evaluation.campaign import PAPER_PUSH_DIRECTIONS_DEG, PAPER_PUSH_FORCES_N
+    from jis_gym.evaluation.controllers import controller_names
+
+    names = controller_names()
+    parser = argparse.ArgumentParser(
+        prog="jis-eval", description="Closed-loop evaluation of the walking controllers."
+    )
+    sub = parser.add_subparsers(dest="command")
+    gait = sub.add_parser(
+        "gait", help="walk one of the paper's gaits and print its metrics",
+        description="Walk a gait in closed loop (MuJoCo, 100 Hz) until the plan ends + 1 s "
+        "or a fall; exit code 0 on success, 1 on a fall.",
+    )  # fmt: skip
+    gait.add_argument("gait", choices=["standard", "long-step", "short-step", "push-recovery"])
+    gait.add_argument("--controller", default="jis", choices=names)
+    gait.add_argument(
+        "--track",
+        choices=["feasibility", "zmp"],
+        default="feasibility",
+        help="MPC tracking: the feasibility-region centre (paper) or the ZMP box",
+    )
+    gait.add_argument(
+        "--no-joint-limits", action="store_true", help="drop the joint-limit constraints (ablation)"
+    )
+    gait.add_argument("--steps", type=int, default=None, help="number of footsteps")
+    gait.add_argument("--speed", type=_finite_float, default=None, help="forward speed [m/s]")
+    gait.add_argument(
+        "--push-force",
+        type=_nonnegative_float,
+        default=0.0,
+        help="push on the torso [N] (0 = none)",
+    )
+    gait.add_argument(
+        "--push-angle",
+        type=_finite_float,
+        default=0.0,
+        help="direction the push comes from [deg], 0 front, 90 left",
+    )
+    gait.add_argument(
+        "--push-time", type=_nonnegative_float, default=3.0, help="push start [s] (default 3)"
+    )
+    gait.add_argument(
+        "--push-duration", type=_positive_float, default=0.1, help="push duration [s] (default 0.1)"
+    )
+    gait.add_argument(
+        "--max-duration", type=_positive_float, default=None, help="cap on the simulated time [s]"
+    )
+    gait.add_argument("--video", default=None, help="write an MP4 of the run")
+    gait.add_argument("--json", default=None, help="write metrics, footsteps and the log (JSON)")
+    gait.add_argument("--plot", default=None, help="footsteps/CoM/ZMP plot (PNG)")
+    gait.add_argument("--progress", action="store_true", help="progress bar over the ticks")
+
+    camp = sub.add_parser(
+        "push-campaign", help="push-recovery grid (paper Section VII-C, Fig. 4)",
+        description="Pushes on the torso from every direction and force, one independent run "
+        "each, in parallel; resumable (finished runs in OUT/results.jsonl are not redone).",
+    )  # fmt: skip
+    camp.add_argument(
+        "--controller",
+        nargs="+",
+        default=["jis"],
+        help=f"controllers to compare (registered: {', '.join(names)})",
+    )
+    camp.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    camp.add_argument("--out", default="push-campaign", help="output folder")
+    camp.add_argument(
+        "--directions",
+        type=_finite_float,
+        nargs="+",
+        default=list(PAPER_PUSH_DIRECTIONS_DEG),
+        help="push directions [deg] (default: 0..330 every 30)",
+    )
+    camp.add_argument(
+        "--forces",
+        type=_nonnegative_float,
+        nargs="+",
+        default=list(PAPER_PUSH_FORCES_N),
+        help="push forces [N] (default: 30..180 every 10)",
+    )
+    camp.add_argument("--push-time", type=_nonnegative_float, default=3.0, help="[s] (default 3)")
+    camp.add_argument(
+        "--push-duration", type=_positive_float, default=0.1, help="[s] (default 0.1)"
+    )
+    camp.add_argument("--speed", type=_finite_float, default=0.2, help="[m/s] (default 0.2)")
+    camp.add_argument(
+        "--steps", type=int, default=8, help="footsteps per run (default 8: plan ends at 10 s)"
+    )
+    camp.add_argument("--track", choices=["feasibility", "zmp"], default="feasibility")
+    camp.add_argument("--no-joint-limits", action="store_true")
+    camp.add_argument("--retry-errors", action="store_true", help="rerun runs that raised")
+    camp.add_argument("--no-progress", action="store_true")
+
+    summ = sub.add_parser("summarize", help="rewrite a push campaign's summary and plot")
+    summ.add_argument("out", help="campaign folder (holding results.jsonl)")
+    return parser
+
+
+def _fmt(value, spec: str = ".3f", unit: str = "") -> str:
+    if value is None:
+        return "n/a"
+    if isinstance(value, float):
+        return f"{value:{spec}}{unit}"
+    return f"{value}{unit}"
+
+
+def _eval_gait(args: argparse.Namespace) -> int:
+    from jis_gym.evaluation.plots import plot_scenario
+    from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
+
+    try:
+        config = ScenarioConfig(
+            gait=args.gait, num_steps=args.steps, velocity_mps=args.speed,
+            controller=args.controller, tracking=args.track,
+            joint_limits=not args.no_joint_limits, push_force_n=args.push_force,
+            push_angle_deg=args.push_angle, push_time_s=args.push_time,
+            push_duration_s=args.push_duration, max_duration_s=args.max_duration,
+        )  # fmt: skip
+    except ValueError as exc:
+        print(f"jis-eval: {exc}", file=sys.stderr)
+        return 2
+    result = run_scenario(config, video_path=args.video, progress=args.progress)
+    m = result.metrics
+    push = (
+        f"{args.push_force:g} N from {args.push_angle:g} deg at t = {args.push_time:g} s, "
+        f"{args.push_duration:g} s"
+        if args.push_force > 0
+        else "none"
+    )
+    status = (
+        "SUCCESS" if m["success"] else f"FELL at t = {m['fell_at_s']:.2f} s ({m['fall_reason']})"
+    )
+    print(f"jis-eval gait {args.gait}: controller {config.controller}, tracking {config.tracking}, "
+          f"joint limits {'on' if config.joint_limits else 'off'}")  # fmt: skip
+    if m["success"] and not m.get("completed_plan", True):
+        status += (
+            f" (no fall within the capped {m['duration_s']:.2f} s;"
+            f" plan ends at {m['plan_end_s']:.2f} s)"
+        )
+    print(f"  result             {status}")
+    print(f"  push               {push}")
+    print(f"  simulated          {m['duration_s']:.2f} s ({m['ticks']} ticks)")
+    print(f"  steps completed    {m['steps_completed']} / {m['steps_planned']}")
+    print(f"  distance, speed    {m['distance_m']:.3f} m, {m['mean_speed_mps']:.3f} m/s (CoM)")
+    print(f"  ZMP in support     {_fmt(m['zmp_inside_fraction'], '.1%')} of ticks with contact")
+    print(f"  joint-limit viol.  {m['max_joint_limit_violation_rad']:.4f} rad (max)")
+    print(f"  QP failures        {m['qp_failures']}")
+    print(f"  MPC time           median {_fmt(m['mpc_ms_median'], '.1f')} ms, "
+          f"p95 {_fmt(m['mpc_ms_p95'], '.1f')} ms; "
+          f"tick median {_fmt(m['tick_ms_median'], '.1f')} ms; "
+          f"real-time factor {_fmt(m['real_time_factor'], '.2f')}")  # fmt: skip
+    print(f"  torso pitch        max {m['torso_pitch_max_deg']:.1f} deg")
+    print(f"  arm swing          amplitude {_fmt(m['arm_swing_amplitude_deg'], '.1f')} deg, "
+          f"{m['arm_swing_phase']} with the same-side hip (corr "
+          f"{_fmt(m['arm_hip_correlation'], '+.2f')})")  # fmt: skip
+    if args.video:
+        print(f"  video              {args.video}")
+    if args.json:
+        print(f"  json               {result.save_json(args.json)}")
+    if args.plot:
+        print(f"  plot               {plot_scenario(result, args.plot)}")
+    return 0 if m["success"] else 1
+
+
+def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
+    from jis_gym.evaluation.campaign import (
+        format_push_summary,
+        push_campaign_configs,
+        run_campaign,
+        summarize_push_campaign,
+        write_push_summary,
+    )
+    from jis_gym.evaluation.controllers import controller_names
+
+    unknown = [c for c in args.controller if c not in controller_names()]
+    if unknown:
+        valid = ", ".join(controller_names())
+        print(f"jis-eval: unknown controller(s) {', '.join(unknown)}; valid names: {valid}",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    try:
+        configs = push_campaign_configs(
+            args.controller, directions_deg=args.directions, forces_n=args.forces,
+            push_time_s=args.push_time, push_duration_s=args.push_duration,
+            speed_mps=args.speed, num_steps=args.steps, tracking=args.track,
+            joint_limits=not args.no_joint_limits,
+        )  # fmt: skip
+    except ValueError as exc:
+        print(f"jis-eval: {exc}", file=sys.stderr)
+        return 2
+    info = {
+        "campaign": "push-recovery", "controllers": args.controller,
+        "directions_deg": args.directions, "forces_n": args.forces,
+        "push_time_s": args.push_time, "push_duration_s": args.push_duration,
+        "speed_mps": args.speed, "num_steps": args.steps, "tracking": args.track,
+        "joint_limits": not args.no_joint_limits,
+    }  # fmt: skip
+    cmd = ["jis-eval", *(sys.argv[1:] if argv is None else argv)]
+    res = run_campaign(
+        configs, args.out, workers=args.workers, progress=not args.no_progress,
+        retry_errors=args.retry_errors, command_line=cmd, campaign_info=info,
+    )  # fmt: skip
+    keys = {c.key() for c in configs}
+    rows = [r for r in res.rows if r["key"] in keys]
+    paths = write_push_summary(args.out, rows)
+    print(f"jis-eval push-campaign: {len(keys)} runs ({res.skipped} already done, "
+          f"{res.computed} computed, {res.errors} errors) -> {res.results_path}")  # fmt: skip
+    print(format_push_summary(summarize_push_campaign(rows)))
+    for name, p in paths.items():
+        print(f"  {name:<14} {p}")
+    return 0
+
+
+def _eval_summarize(args: argparse.Namespace) -> int:
+    from jis_gym.evaluation.campaign import (
+        format_push_summary,
+        load_results,
+        summarize_push_campaign,
+        write_push_summary,
+    )
+
+    rows = load_results(args.out)
+    if not rows:
+        print(f"jis-eval: no results in {args.out}", file=sys.stderr)
+        return 2
+    paths = write_push_summary(args.out, rows)
+    print(format_push_summary(summarize_push_campaign(rows)))
+    for name, p in paths.items():
+        print(f"  {name:<14} {p}")
+    return 0
+
+
 def eval_main(argv: list[str] | None = None) -> int:
-    """``jis-eval``: placeholder until the evaluation lands."""
-    print("jis-eval: not available yet")
-    return 2
+    """``jis-eval``: closed-loop evaluation; returns the process exit code.
+
+    ``gait``: 0 on success, 1 on a fall, 2 on bad input. ``push-campaign``: 0 once every run
+    is recorded (falls are results, not errors). Without a command: usage, exit code 2.
+    """
+    import jis_gym  # noqa: F401 - sets the headless MUJOCO_GL default before mujoco loads
+
+    parser = _eval_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    if args.command == "gait":
+        return _eval_gait(args)
+    if args.command == "push-campaign":
+        return _eval_campaign(args, argv)
+    if args.command == "summarize":
+        return _eval_summarize(args)
+    raise AssertionError(f"unhandled command {args.command}")
 
 
 if __name__ == "__main__":

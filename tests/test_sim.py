@@ -282,5 +282,6 @@ def test_demo_stand(tmp_path, capsys) -> None:
 def test_eval_stub(capsys) -> None:
     from jis_gym.cli import eval_main
 
-    assert eval_main([]) == 2
-    assert "not available yet" in capsys.readouterr().out
+    assert eval_main([]) == 2  # no command: usage
+    out = capsys.readouterr().out
+    assert "usage: jis-eval" in out and "push-campaign" in out

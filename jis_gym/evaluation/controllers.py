@@ -1,0 +1,154 @@
+"""Controllers the evaluation can run, behind one small interface and a name registry.
+
+A controller is reset once per episode with the first measurement and the footstep plan,
+then asked once per control tick for the joint servo references. ``"jis"`` is JIS-MPC;
+IS-MPC (``"ismpc"``) and a learned ``"policy"`` can be added with
+:func:`register_controller` without touching the scenario runner.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from jis_gym.gait.footsteps import FootstepPlan
+    from jis_gym.mpc.config import MPCConfig
+    from jis_gym.sim.simulator import Measurement
+
+__all__ = [
+    "CONTROLLERS",
+    "Controller",
+    "ControllerOutput",
+    "JisController",
+    "controller_names",
+    "make_controller",
+    "register_controller",
+]
+
+
+@dataclass(frozen=True)
+class ControllerOutput:
+    """What a controller returns each tick.
+
+    Attributes:
+        q_ref, qdot_ref: ``(20,)`` servo references [rad], [rad/s].
+        ok: the controller's optimisation (if any) succeeded this tick.
+        status: solver status text (``"solved"``, ``"infeasible"``, ...; ``"n/a"``).
+        compute_time_s: time of one controller iteration as the controller measures it
+            (for JIS-MPC: QP preparation + solve, ``ControlOutput.mpc_time_s``).
+        timings: optional breakdown [s].
+        predicted_zmp: optional ``(C, 2)`` ZMP over the horizon.
+    """
+
+    q_ref: np.ndarray
+    qdot_ref: np.ndarray
+    ok: bool = True
+    status: str = "n/a"
+    compute_time_s: float = math.nan
+    timings: dict[str, float] = field(default_factory=dict)
+    predicted_zmp: np.ndarray | None = None
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """Interface of a walking controller driven by :func:`run_scenario`."""
+
+    name: str
+
+    def reset(self, measurement: Measurement, plan: FootstepPlan) -> None:
+        """Start an episode from ``measurement`` (at rest) executing ``plan``."""
+        ...
+
+    def step(self, measurement: Measurement) -> ControllerOutput:
+        """One control tick from the latest measurement."""
+        ...
+
+
+#: name -> factory(mpc_config=..., control_dt=..., **options) -> Controller
+CONTROLLERS: dict[str, Callable[..., Controller]] = {}
+
+
+def register_controller(name: str, factory: Callable[..., Controller], *, replace: bool = False):
+    """Make ``factory`` available as ``name`` to :func:`make_controller` and the CLI.
+
+    The factory is called with keyword arguments ``mpc_config`` (an ``MPCConfig``, which
+    non-MPC controllers may ignore), ``control_dt`` [s] and any extra options.
+    """
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"controller name must be a non-empty string, got {name!r}")
+    if name in CONTROLLERS and not replace:
+        raise ValueError(f"controller {name!r} is already registered")
+    CONTROLLERS[name] = factory
+    return factory
+
+
+def unregister_controller(name: str) -> None:
+    CONTROLLERS.pop(name, None)
+
+
+def controller_names() -> tuple[str, ...]:
+    return tuple(CONTROLLERS)
+
+
+def check_controller_name(name: str, field_name: str = "controller") -> None:
+    if name not in CONTROLLERS:
+        valid = ", ".join(repr(n) for n in CONTROLLERS)
+        raise ValueError(f"{field_name}: unknown controller {name!r}; valid names: {valid}")
+
+
+def make_controller(
+    name: str, *, mpc_config: MPCConfig | None = None, control_dt: float = 0.01, **options: Any
+) -> Controller:
+    """Build the controller registered as ``name``.
+
+    Raises:
+        ValueError: unknown name (the message lists the valid names).
+    """
+    check_controller_name(name)
+    return CONTROLLERS[name](mpc_config=mpc_config, control_dt=control_dt, **options)
+
+
+class JisController:
+    """JIS-MPC (:class:`jis_gym.mpc.controller.JisMpc`) behind :class:`Controller`."""
+
+    name = "jis"
+
+    def __init__(self, *, mpc_config: MPCConfig | None = None, control_dt: float = 0.01) -> None:
+        from jis_gym.mpc.config import MPCConfig
+        from jis_gym.robot.model import RobotModel
+
+        self.config = mpc_config or MPCConfig()
+        self.control_dt = control_dt
+        self.model = RobotModel()
+        self.mpc = None
+
+    def reset(self, measurement: Measurement, plan: FootstepPlan) -> None:
+        from jis_gym.mpc.controller import JisMpc
+
+        self.mpc = JisMpc(self.model, plan, self.config, measurement.q, self.control_dt)
+
+    @property
+    def qp_failures(self) -> int:
+        return 0 if self.mpc is None else int(self.mpc.qp_failures)
+
+    def step(self, measurement: Measurement) -> ControllerOutput:
+        if self.mpc is None:
+            raise RuntimeError("JisController.step called before reset")
+        t0 = time.perf_counter()
+        out = self.mpc.step(measurement.q, measurement.v, measurement.time_s)
+        timings = dict(out.timings)
+        timings.setdefault("total_s", time.perf_counter() - t0)
+        return ControllerOutput(
+            q_ref=out.q_ref, qdot_ref=out.qdot_ref, ok=bool(out.qp_ok), status=str(out.qp_status),
+            compute_time_s=float(out.mpc_time_s), timings=timings,
+            predicted_zmp=out.predicted_zmp,
+        )  # fmt: skip
+
+
+register_controller("jis", JisController)

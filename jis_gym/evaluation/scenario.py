@@ -1,0 +1,398 @@
+"""One evaluation scenario: a gait, a controller, an optional push, run in closed loop.
+
+:func:`run_scenario` drives :class:`~jis_gym.sim.simulator.Simulator` and a controller at
+the simulator's control rate (100 Hz) until the footstep plan has ended plus
+``settle_after_s`` (1 s), or until a fall: CoM below 0.5 m, torso tilted more than 45°,
+a robot geom other than the soles touching the floor, or the simulation diverging.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from jis_gym.evaluation.controllers import check_controller_name, make_controller
+from jis_gym.evaluation.metrics import (
+    ScenarioLog,
+    compute_metrics,
+    convex_hull,
+    point_in_convex_polygon,
+)
+
+__all__ = [
+    "FALL_COM_HEIGHT_M",
+    "FALL_TILT_DEG",
+    "ScenarioConfig",
+    "ScenarioResult",
+    "run_scenario",
+]
+
+FALL_COM_HEIGHT_M = 0.5
+FALL_TILT_DEG = 45.0
+TRACKING_MODES = ("feasibility", "zmp")
+
+
+def _is_number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ScenarioConfig:
+    """Settings of one closed-loop run (validated; ``ValueError`` names the field).
+
+    Attributes:
+        gait: gait preset name (:data:`jis_gym.gait.config.GAIT_PRESETS`).
+        num_steps: number of footsteps; None keeps the preset's.
+        velocity_mps: forward speed overriding the preset's; None keeps it.
+        controller: registered controller name (:func:`make_controller`).
+        tracking: MPC tracking mode override, ``"feasibility"`` or ``"zmp"``.
+        joint_limits: MPC joint-limit constraints on/off.
+        push_force_n: push magnitude [N]; 0 means no push.
+        push_angle_deg: direction the push comes from (0 front, 90 left) [deg].
+        push_time_s: push start [s]; push_duration_s: its duration [s].
+        max_duration_s: cap on the simulated time [s]; None: plan end + settle_after_s.
+        settle_after_s: simulated time after the plan's end [s].
+        name: label; derived from the settings when empty.
+    """
+
+    gait: str = "standard"
+    num_steps: int | None = None
+    velocity_mps: float | None = None
+    controller: str = "jis"
+    tracking: str = "feasibility"
+    joint_limits: bool = True
+    push_force_n: float = 0.0
+    push_angle_deg: float = 0.0
+    push_time_s: float = 3.0
+    push_duration_s: float = 0.1
+    max_duration_s: float | None = None
+    settle_after_s: float = 1.0
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        from jis_gym.gait.config import GAIT_PRESETS
+
+        if self.gait not in GAIT_PRESETS:
+            valid = ", ".join(repr(k) for k in GAIT_PRESETS)
+            raise ValueError(f"gait: unknown preset {self.gait!r}; valid names: {valid}")
+        if self.num_steps is not None and not (
+            isinstance(self.num_steps, int) and not isinstance(self.num_steps, bool)
+            and 1 <= self.num_steps <= 1000
+        ):  # fmt: skip
+            raise ValueError(f"num_steps must be an integer in [1, 1000] or None, got "
+                             f"{self.num_steps!r}")  # fmt: skip
+        if self.velocity_mps is not None and not (
+            _is_number(self.velocity_mps) and -1.0 <= self.velocity_mps <= 1.0
+        ):
+            raise ValueError(
+                f"velocity_mps must be in [-1, 1] m/s or None, got {self.velocity_mps!r}"
+            )
+        if not isinstance(self.controller, str):
+            raise ValueError(f"controller must be a string, got {self.controller!r}")
+        check_controller_name(self.controller, "controller")
+        if self.tracking not in TRACKING_MODES:
+            raise ValueError(f"tracking must be one of {TRACKING_MODES}, got {self.tracking!r}")
+        if not isinstance(self.joint_limits, bool):
+            raise ValueError(f"joint_limits must be a bool, got {self.joint_limits!r}")
+        if not (_is_number(self.push_force_n) and 0 <= self.push_force_n <= 5000):
+            raise ValueError(f"push_force_n must be in [0, 5000] N, got {self.push_force_n!r}")
+        if not _is_number(self.push_angle_deg):
+            raise ValueError(f"push_angle_deg must be a finite number, got {self.push_angle_deg!r}")
+        if not (_is_number(self.push_time_s) and self.push_time_s >= 0):
+            raise ValueError(f"push_time_s must be >= 0 s, got {self.push_time_s!r}")
+        if not (_is_number(self.push_duration_s) and 0 < self.push_duration_s <= 10):
+            raise ValueError(f"push_duration_s must be in (0, 10] s, got {self.push_duration_s!r}")
+        if self.max_duration_s is not None and not (
+            _is_number(self.max_duration_s) and self.max_duration_s > 0
+        ):
+            raise ValueError(f"max_duration_s must be > 0 s or None, got {self.max_duration_s!r}")
+        if not (_is_number(self.settle_after_s) and 0 <= self.settle_after_s <= 60):
+            raise ValueError(f"settle_after_s must be in [0, 60] s, got {self.settle_after_s!r}")
+        if not isinstance(self.name, str):
+            raise ValueError(f"name must be a string, got {self.name!r}")
+        self.gait_config()  # the combined gait overrides must be valid too
+
+    # ----------------------------------------------------------------- derived
+    @property
+    def label(self) -> str:
+        if self.name:
+            return self.name
+        parts = [self.gait, self.controller]
+        if self.tracking != "feasibility":
+            parts.append(f"track-{self.tracking}")
+        if not self.joint_limits:
+            parts.append("no-joint-limits")
+        if self.push_force_n > 0:
+            parts.append(f"push{self.push_force_n:g}N@{self.push_angle_deg:g}deg")
+        return "/".join(parts)
+
+    def gait_config(self):
+        from jis_gym.gait.config import gait_preset
+
+        overrides: dict[str, Any] = {}
+        if self.num_steps is not None:
+            overrides["num_steps"] = self.num_steps
+        if self.velocity_mps is not None:
+            overrides["velocity_mps"] = float(self.velocity_mps)
+        try:
+            return gait_preset(self.gait, **overrides)
+        except ValueError as exc:
+            raise ValueError(f"gait overrides: {exc}") from None
+
+    def mpc_config(self):
+        from jis_gym.mpc.config import MPCConfig
+
+        return MPCConfig(
+            tracking=self.tracking, joint_limits=self.joint_limits,
+            com_height=self.gait_config().com_height_m,
+        )  # fmt: skip
+
+    def push(self):
+        from jis_gym.sim.simulator import Push
+
+        if self.push_force_n <= 0:
+            return None
+        return Push(
+            angle_deg=float(self.push_angle_deg), magnitude_n=float(self.push_force_n),
+            start_s=float(self.push_time_s), duration_s=float(self.push_duration_s),
+        )  # fmt: skip
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ScenarioConfig:
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - names
+        if unknown:
+            raise ValueError(f"unknown ScenarioConfig fields: {sorted(unknown)}")
+        return cls(**data)
+
+    def key(self) -> str:
+        """Stable hash of the settings (16 hex digits): the identity of a run."""
+        d = self.to_dict()
+        d.pop("name")
+        for k, v in d.items():  # 30 and 30.0 are the same setting
+            if isinstance(v, int) and not isinstance(v, bool) and k != "num_steps":
+                d[k] = float(v)
+        text = json.dumps(d, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@dataclass
+class ScenarioResult:
+    """Outcome of :func:`run_scenario`.
+
+    Attributes:
+        config: the settings; metrics: see :func:`compute_metrics`; log: per tick;
+        footsteps: the planned footprints (dicts with foot, position, yaw, t_start,
+        t_land); timings: controller timing breakdown medians [s].
+    """
+
+    config: ScenarioConfig
+    metrics: dict[str, Any]
+    log: ScenarioLog
+    footsteps: list[dict[str, Any]]
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        return bool(self.metrics["success"])
+
+    def to_dict(self, *, include_log: bool = False) -> dict[str, Any]:
+        d: dict[str, Any] = {
+            "config": self.config.to_dict(), "key": self.config.key(),
+            "metrics": self.metrics, "footsteps": self.footsteps, "timings": self.timings,
+        }  # fmt: skip
+        if include_log:
+            d["log"] = self.log.to_dict()
+        return d
+
+    def save_json(self, path: str | Path, *, include_log: bool = True) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(self.to_dict(include_log=include_log), indent=1))
+        return path
+
+
+def _footstep_dicts(plan) -> list[dict[str, Any]]:
+    return [
+        {"index": j, "foot": fs.foot, "position": list(fs.position), "yaw": fs.yaw,
+         "t_start": fs.t_start, "t_land": fs.t_land}
+        for j, fs in enumerate(plan.footsteps)
+    ]  # fmt: skip
+
+
+def _yaw(R: np.ndarray) -> float:
+    return math.atan2(R[1, 0], R[0, 0])
+
+
+class _SoleGeometry:
+    """Corners of the sole boxes' bottom faces in the world, from the MuJoCo state."""
+
+    def __init__(self, sim) -> None:
+        from jis_gym.robot import description as desc
+
+        self.sim = sim
+        self.ids = [sim.model.geom(n).id for n in desc.SOLE_GEOMS]
+        self.torso = sim.model.body(desc.TORSO_FRAME).id
+        signs = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]], dtype=float)
+        self.local = []
+        for g in self.ids:
+            sx, sy, sz = sim.model.geom_size[g]
+            self.local.append(np.column_stack([signs[:, 0] * sx, signs[:, 1] * sy,
+                                               np.full(4, -sz)]))  # fmt: skip
+
+    def corners(self, side: int) -> np.ndarray:
+        g = self.ids[side]
+        R = self.sim.data.geom_xmat[g].reshape(3, 3)
+        return (self.sim.data.geom_xpos[g] + self.local[side] @ R.T)[:, :2]
+
+    def torso_rotation(self) -> np.ndarray:
+        return self.sim.data.xmat[self.torso].reshape(3, 3).copy()
+
+
+def run_scenario(
+    config: ScenarioConfig,
+    *,
+    video_path: str | Path | None = None,
+    progress: bool = False,
+    video_fps: float = 30.0,
+    video_size: tuple[int, int] = (640, 480),
+) -> ScenarioResult:
+    """Run ``config`` in closed loop and measure it.
+
+    Args:
+        video_path: write an MP4 of the run (tracking camera) there.
+        progress: show a tqdm bar over the simulated ticks.
+
+    The controller's own exceptions propagate; a diverging simulation counts as a fall.
+    """
+    import jis_gym  # noqa: F401 - headless MUJOCO_GL before mujoco loads
+    from jis_gym.gait.footsteps import plan_from_velocity
+    from jis_gym.robot import description as desc
+    from jis_gym.sim.simulator import SimulationDiverged, Simulator
+
+    wall0 = time.perf_counter()
+    sim = Simulator()
+    m = sim.measure()
+    gait = config.gait_config()
+    left = (*m.sole_positions[0, :2], _yaw(m.sole_rotations[0]))
+    right = (*m.sole_positions[1, :2], _yaw(m.sole_rotations[1]))
+    plan = plan_from_velocity(
+        gait, left, right, sole_height_m=float(np.mean(m.sole_positions[:, 2]))
+    )
+    controller = make_controller(
+        config.controller, mpc_config=config.mpc_config(), control_dt=sim.dt
+    )
+    controller.reset(m, plan)
+    push = config.push()
+    if push is not None:
+        sim.set_pushes([push])
+    t_stop = plan.end_time + config.settle_after_s
+    if config.max_duration_s is not None:
+        t_stop = min(t_stop, config.max_duration_s)
+    n_ticks = max(1, int(round(t_stop / sim.dt)))
+    ranges = sim.model.jnt_range[[sim.model.joint(n).id for n in desc.ACTUATED_JOINTS]]
+    geometry = _SoleGeometry(sim)
+
+    renderer = writer = None
+    if video_path is not None:
+        from jis_gym.sim.render import FrameRenderer, VideoWriter
+
+        renderer = FrameRenderer(sim.model, *video_size)
+        writer = VideoWriter(video_path, fps=video_fps)
+        writer.append(renderer.render(sim.data))
+    frames_written = 1
+
+    rows: list[dict[str, Any]] = []
+    timing_rows: list[dict[str, float]] = []
+    fell_at: float | None = None
+    reason: str | None = None
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_ticks, desc=config.label, unit="tick", leave=False)
+    tilt_limit = math.radians(FALL_TILT_DEG)
+    try:
+        for _ in range(n_ticks):
+            t0 = time.perf_counter()
+            out = controller.step(m)
+            try:
+                m = sim.step(out.q_ref, out.qdot_ref)
+            except SimulationDiverged:
+                fell_at, reason = sim.time_s, "simulation diverged"
+                break
+            tick = time.perf_counter() - t0
+            timing_rows.append(out.timings)
+            hull_pts = [geometry.corners(s) for s in (0, 1) if m.contact[s]]
+            if hull_pts:
+                hull = convex_hull(np.concatenate(hull_pts))
+                inside = point_in_convex_polygon(m.zmp, hull)
+            else:
+                inside = False
+            R = geometry.torso_rotation()
+            tilt = math.acos(float(np.clip(R[2, 2], -1.0, 1.0)))
+            pitch = math.asin(float(np.clip(-R[2, 0], -1.0, 1.0)))
+            rows.append({
+                "time": m.time_s, "com": m.com, "zmp": m.zmp, "contact": m.contact,
+                "zmp_inside": inside, "sole_positions": m.sole_positions,
+                "joints": m.q[7:], "torso_pitch": pitch, "torso_tilt": tilt,
+                "qp_ok": out.ok, "qp_status": out.status, "mpc_time": out.compute_time_s,
+                "tick_time": tick, "push_force": m.push_force,
+            })  # fmt: skip
+            if writer is not None and m.time_s * video_fps >= frames_written - 1e-9:
+                writer.append(renderer.render(sim.data))
+                frames_written += 1
+            if bar is not None:
+                bar.update(1)
+            if m.com[2] < FALL_COM_HEIGHT_M:
+                fell_at, reason = m.time_s, f"CoM below {FALL_COM_HEIGHT_M} m"
+            elif tilt > tilt_limit:
+                fell_at, reason = m.time_s, f"torso tilt above {FALL_TILT_DEG:g} deg"
+            elif m.other_contact:
+                fell_at, reason = m.time_s, "non-sole contact with the floor"
+            if fell_at is not None:
+                break
+    finally:
+        if bar is not None:
+            bar.close()
+        if writer is not None:
+            writer.close()
+        if renderer is not None:
+            renderer.close()
+
+    log = ScenarioLog.from_rows(rows)
+    footsteps = _footstep_dicts(plan)
+    walk = (float(plan.footsteps[2].t_start), float(plan.footsteps[-1].t_land))
+    if fell_at is not None:
+        walk = (walk[0], min(walk[1], fell_at))
+    metrics = compute_metrics(
+        log, scenario=config.label, footsteps=footsteps, fell_at_s=fell_at,
+        fall_reason=reason, joint_lower=ranges[:, 0], joint_upper=ranges[:, 1],
+        walk_interval_s=walk, wall_time_s=float(np.sum(log.tick_time)) if len(log) else None,
+    )  # fmt: skip
+    metrics["wall_time_s"] = time.perf_counter() - wall0
+    metrics["plan_end_s"] = float(plan.end_time)
+    metrics["completed_plan"] = fell_at is None and metrics["duration_s"] >= plan.end_time - 1e-9
+    if hasattr(controller, "qp_failures"):
+        metrics["qp_failures"] = int(controller.qp_failures)
+    if video_path is not None:
+        metrics["video"] = str(video_path)
+    timings: dict[str, float] = {}
+    if timing_rows:
+        for k in timing_rows[0]:
+            vals = [r[k] for r in timing_rows if k in r]
+            timings[f"{k}_median"] = float(np.median(vals))
+    return ScenarioResult(
+        config=config, metrics=metrics, log=log, footsteps=footsteps, timings=timings
+    )
