@@ -1,0 +1,320 @@
+"""Evaluation machinery: scenario configs, metrics, campaigns, summaries, plots, CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from jis_gym.evaluation import (
+    ControllerOutput,
+    ScenarioConfig,
+    ScenarioLog,
+    arm_swing,
+    compute_metrics,
+    register_controller,
+    run_scenario,
+    unregister_controller,
+)
+from jis_gym.evaluation.campaign import (
+    load_results,
+    max_sustained_force,
+    push_campaign_configs,
+    run_campaign,
+    summarize_push_campaign,
+    write_push_summary,
+)
+from jis_gym.evaluation.metrics import convex_hull, point_in_convex_polygon
+from jis_gym.robot import description as desc
+
+
+class HoldController:
+    """Holds the initial joint angles: stands still (a fast stand-in for a walker)."""
+
+    name = "test-hold"
+
+    def __init__(self, **_: object) -> None:
+        self.q = None
+
+    def reset(self, measurement, plan) -> None:
+        self.q = measurement.q[7:].copy()
+
+    def step(self, measurement) -> ControllerOutput:
+        return ControllerOutput(q_ref=self.q, qdot_ref=np.zeros_like(self.q), ok=True,
+                                status="n/a", compute_time_s=1e-4)  # fmt: skip
+
+
+@pytest.fixture(autouse=True)
+def hold_controller():
+    register_controller("test-hold", HoldController, replace=True)
+    yield
+    unregister_controller("test-hold")
+
+
+# ----------------------------------------------------------------------------- config
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"gait": "moonwalk"}, "gait"),
+        ({"num_steps": 0}, "num_steps"),
+        ({"controller": "ismpc"}, "controller"),
+        ({"tracking": "com"}, "tracking"),
+        ({"push_force_n": -5.0}, "push_force_n"),
+        ({"push_duration_s": 0.0}, "push_duration_s"),
+        ({"push_angle_deg": math.nan}, "push_angle_deg"),
+        ({"max_duration_s": -1.0}, "max_duration_s"),
+        ({"joint_limits": "yes"}, "joint_limits"),
+        ({"velocity_mps": 3.0}, "velocity_mps"),
+    ],
+)
+def test_scenario_config_rejects_bad_input(kwargs, field) -> None:
+    with pytest.raises(ValueError, match=field):
+        ScenarioConfig(**kwargs)
+
+
+def test_unknown_controller_lists_valid_names() -> None:
+    from jis_gym.evaluation import make_controller
+
+    with pytest.raises(ValueError, match="'jis'"):
+        make_controller("ismpc")
+
+
+def test_scenario_config_key_and_roundtrip() -> None:
+    a = ScenarioConfig(gait="push-recovery", push_force_n=30, push_angle_deg=90)
+    b = ScenarioConfig(gait="push-recovery", push_force_n=30.0, push_angle_deg=90.0, name="x")
+    c = ScenarioConfig(gait="push-recovery", push_force_n=40.0, push_angle_deg=90.0)
+    assert a.key() == b.key() != c.key()
+    assert ScenarioConfig.from_dict(a.to_dict()) == a
+    assert a.push().magnitude_n == 30.0 and ScenarioConfig().push() is None
+    assert a.mpc_config().tracking == "feasibility"
+    assert ScenarioConfig(tracking="zmp", joint_limits=False).mpc_config().joint_limits is False
+
+
+# ----------------------------------------------------------------------------- metrics
+def test_convex_hull_and_inclusion() -> None:
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]], dtype=float)
+    hull = convex_hull(square)
+    assert len(hull) == 4
+    assert point_in_convex_polygon([0.5, 0.2], hull)
+    assert point_in_convex_polygon([1.0, 0.5], hull)  # on the edge
+    assert not point_in_convex_polygon([1.1, 0.5], hull)
+    assert not point_in_convex_polygon([np.nan, 0.5], hull)
+
+
+def _synthetic_log(n: int = 200, opposition: bool = True, inside_every: int = 4) -> ScenarioLog:
+    t = 0.01 * np.arange(1, n + 1)
+    rows = []
+    for k, tk in enumerate(t):
+        joints = np.zeros(desc.N_JOINTS)
+        phase = 2 * math.pi * tk / 2.0  # 2-s stride
+        for side, sign in (("L", 1.0), ("R", -1.0)):
+            hip = sign * 0.3 * math.sin(phase)
+            joints[desc.joint_index(f"{side}_HIP_P")] = -0.4 + hip
+            joints[desc.joint_index(f"{side}_SHOULDER_P")] = (-hip if opposition else hip) * 0.5
+        contact = np.array([True, k % 10 != 0])
+        rows.append({
+            "time": tk, "com": np.array([0.3 * tk, 0.0, 0.76]), "zmp": np.zeros(2),
+            "contact": contact if k % 50 else np.array([False, False]),
+            "zmp_inside": (k % inside_every != 0) and bool(k % 50),
+            "sole_positions": np.zeros((2, 3)), "joints": joints, "torso_pitch": 0.01,
+            "torso_tilt": 0.02, "qp_ok": k != 7, "qp_status": "solved", "mpc_time": 0.01,
+            "tick_time": 0.012, "push_force": np.zeros(3),
+        })  # fmt: skip
+    return ScenarioLog.from_rows(rows)
+
+
+def test_metrics_on_synthetic_log() -> None:
+    log = _synthetic_log()
+    lower, upper = np.full(desc.N_JOINTS, -0.5), np.full(desc.N_JOINTS, 0.5)
+    m = compute_metrics(log, scenario="synthetic", footsteps=[], fell_at_s=None,
+                        fall_reason=None, joint_lower=lower, joint_upper=upper)  # fmt: skip
+    # 4 of 200 ticks have no contact; of the other 196, every 4th (k % 4 == 0) is outside.
+    with_contact = [k for k in range(200) if k % 50]
+    expected = np.mean([k % 4 != 0 for k in with_contact])
+    assert m["zmp_inside_fraction"] == pytest.approx(expected)
+    assert m["contact_ticks"] == 196
+    assert m["success"] and m["fell_at_s"] is None
+    assert m["qp_failures"] == 1
+    assert m["distance_m"] == pytest.approx(0.3 * 1.99)
+    assert m["max_joint_limit_violation_rad"] == pytest.approx(0.2, abs=1e-3)  # hip -0.7
+    assert m["mpc_ms_median"] == pytest.approx(10.0)
+    assert m["torso_pitch_max_deg"] == pytest.approx(math.degrees(0.01))
+    assert m["arm_swing_phase"] == "in opposition" and m["arm_hip_correlation"] < -0.99
+    assert m["arm_swing_amplitude_deg"] == pytest.approx(math.degrees(0.15), rel=0.02)
+
+
+def test_arm_swing_phase_sign() -> None:
+    assert arm_swing(_synthetic_log(opposition=False).joints)["arm_swing_phase"] == "in phase"
+    still = np.zeros((100, desc.N_JOINTS))
+    assert arm_swing(still)["arm_swing_phase"] == "no swing"
+
+
+# ----------------------------------------------------------------------------- runs
+def test_run_scenario_with_a_registered_controller(tmp_path) -> None:
+    res = run_scenario(ScenarioConfig(controller="test-hold", num_steps=2, max_duration_s=0.3))
+    m = res.metrics
+    assert m["ticks"] == 30 and m["success"] and not m["completed_plan"]
+    assert m["zmp_inside_fraction"] == 1.0 and m["steps_completed"] == 0
+    assert len(res.footsteps) == 4 and res.log.joints.shape == (30, desc.N_JOINTS)
+    from jis_gym.evaluation.plots import plot_scenario
+
+    assert plot_scenario(res, tmp_path / "p.png").stat().st_size > 0
+    data = json.loads(res.save_json(tmp_path / "r.json").read_text())
+    assert data["metrics"]["ticks"] == 30 and len(data["log"]["time"]) == 30
+
+
+def test_real_jis_mpc_closed_loop_half_second() -> None:
+    """The real controller in the loop for 0.5 s of the standard gait (initial double support)."""
+    res = run_scenario(ScenarioConfig(gait="standard", num_steps=2, max_duration_s=0.5))
+    m = res.metrics
+    assert m["ticks"] == 50, m
+    assert m["success"], m  # no fall while both feet are down
+    assert m["qp_failures"] == 0
+    assert m["mpc_ms_median"] is not None and m["mpc_ms_median"] > 0
+    assert m["zmp_inside_fraction"] is not None and m["zmp_inside_fraction"] > 0.9
+    assert set(res.log.qp_status) <= {"solved"}
+
+
+def test_fall_is_reported() -> None:
+    """A push far beyond what standing can take ends the run as a fall."""
+    cfg = ScenarioConfig(controller="test-hold", num_steps=2, push_force_n=1500.0,
+                         push_time_s=0.05, push_duration_s=0.2, max_duration_s=3.0)  # fmt: skip
+    m = run_scenario(cfg).metrics
+    assert not m["success"] and m["fell_at_s"] is not None and m["fell_at_s"] < 3.0
+    assert m["fall_reason"]
+
+
+# ----------------------------------------------------------------------------- campaigns
+CALLS: list[str] = []
+
+
+def fake_run(config: ScenarioConfig) -> dict:
+    CALLS.append(config.key())
+    if config.push_force_n == 60.0:
+        raise RuntimeError("solver exploded")
+    return {"scenario": config.label, "success": config.push_force_n < 50.0, "fell_at_s": None}
+
+
+def interrupting_run(config: ScenarioConfig) -> dict:
+    if len(CALLS) == 2:
+        raise KeyboardInterrupt
+    return fake_run(config)
+
+
+def _four_configs():
+    return push_campaign_configs(["test-hold"], directions_deg=[0.0],
+                                 forces_n=[30.0, 40.0, 50.0, 60.0])  # fmt: skip
+
+
+def test_campaign_writes_resumes_and_records_errors(tmp_path) -> None:
+    CALLS.clear()
+    configs = _four_configs()
+    with pytest.raises(KeyboardInterrupt):
+        run_campaign(configs, tmp_path, workers=1, run_fn=interrupting_run, progress=False)
+    rows = load_results(tmp_path)
+    assert len(rows) == 2 and all(r["status"] == "ok" for r in rows)
+    done = {r["key"] for r in rows}
+
+    CALLS.clear()
+    res = run_campaign(configs, tmp_path, workers=1, run_fn=fake_run, progress=False,
+                       command_line=["jis-eval", "test"])  # fmt: skip
+    assert res.skipped == 2 and res.computed == 2 and res.errors == 1
+    assert not done & set(CALLS) and len(CALLS) == 2  # finished runs were not redone
+    rows = load_results(tmp_path)
+    assert len(rows) == 4 and len({r["key"] for r in rows}) == 4
+    err = [r for r in rows if r["status"] == "error"]
+    assert len(err) == 1 and "solver exploded" in err[0]["error"]
+    assert err[0]["config"]["push_force_n"] == 60.0
+    meta = json.loads((tmp_path / "campaign.json").read_text())
+    assert meta["command_line"] == ["jis-eval", "test"] and meta["version"]
+    assert len(meta["configs"]) == 4
+
+    CALLS.clear()  # a third run does nothing; retry_errors reruns only the crashed one
+    again = run_campaign(configs, tmp_path, workers=1, run_fn=fake_run, progress=False)
+    assert again.computed == 0
+    res = run_campaign(configs, tmp_path, workers=1, run_fn=fake_run, progress=False,
+                       retry_errors=True)  # fmt: skip
+    assert res.computed == 1 and len(CALLS) == 1
+
+
+def test_campaign_in_worker_processes(tmp_path) -> None:
+    res = run_campaign(_four_configs(), tmp_path, workers=2, run_fn=fake_run, progress=True)
+    assert res.computed == 4 and res.errors == 1
+    rows = load_results(tmp_path / "results.jsonl")
+    assert len(rows) == 4
+    assert {r["pid"] for r in rows if "pid" in r} - {__import__("os").getpid()}  # other processes
+
+
+# ----------------------------------------------------------------------------- summary
+def test_max_sustained_force() -> None:
+    forces = [30.0, 40.0, 50.0, 60.0]
+    assert max_sustained_force(forces, [True, True, False, True]) == 40.0
+    assert max_sustained_force(forces, [True, True, True, True]) == 60.0
+    assert max_sustained_force(forces, [False, True, True, True]) is None
+    assert max_sustained_force(forces[::-1], [True, False, True, True]) == 40.0  # unsorted
+    assert max_sustained_force(forces, [True, None, True, True]) == 30.0  # missing = not ok
+
+
+def _row(ctrl, angle, force, ok, status="ok"):
+    cfg = ScenarioConfig(gait="push-recovery", controller=ctrl, push_angle_deg=angle,
+                         push_force_n=force)  # fmt: skip
+    return {"key": cfg.key(), "config": cfg.to_dict(), "status": status,
+            "metrics": {"success": ok}}  # fmt: skip
+
+
+def test_push_summary_and_radial_plot(tmp_path) -> None:
+    rows = []
+    outcomes = {0: [1, 1, 0, 1], 90: [1, 1, 1, 1], 180: [0, 1, 1, 1], 270: [1, 1, 1, 0]}
+    for ctrl, shift in (("jis", 0), ("test-hold", 1)):
+        for angle, oks in outcomes.items():
+            for f, ok in zip((30, 40, 50, 60), oks[shift:] + oks[:shift], strict=True):
+                rows.append(_row(ctrl, angle, f, bool(ok)))
+    rows.append(_row("jis", 90, 70, False, status="error"))  # a crashed run is a failure
+    with (tmp_path / "results.jsonl").open("w") as fh:
+        fh.writelines(json.dumps(r) + "\n" for r in rows)
+    s = summarize_push_campaign(load_results(tmp_path))
+    assert s["max_force"]["jis"] == {"0": 40.0, "90": 60.0, "180": None, "270": 50.0}
+    # 70 N was run only for jis at 90 deg: every other cell misses a force.
+    assert s["incomplete"] == {"jis": ["0", "180", "270"], "test-hold": ["0", "90", "180", "270"]}
+    paths = write_push_summary(tmp_path)
+    assert paths["radial_png"].stat().st_size > 1000
+    text = paths["max_force_csv"].read_text()
+    assert "jis,0,40" in text and "jis,180,," in text
+    assert "largest tested force" in json.loads(paths["summary_json"].read_text())["definition"]
+    assert len(paths["grid_csv"].read_text().splitlines()) == 1 + len(rows)
+
+
+# ----------------------------------------------------------------------------- CLI
+def test_cli_gait(tmp_path, capsys) -> None:
+    from jis_gym.cli import eval_main
+
+    argv = ["gait", "standard", "--controller", "test-hold", "--steps", "2",
+            "--max-duration", "0.2", "--json", str(tmp_path / "r.json"),
+            "--plot", str(tmp_path / "p.png")]  # fmt: skip
+    assert eval_main(argv) == 0
+    out = capsys.readouterr().out
+    assert "SUCCESS" in out and "ZMP in support" in out and "arm swing" in out
+    assert (tmp_path / "p.png").exists() and (tmp_path / "r.json").exists()
+    fall = ["gait", "standard", "--controller", "test-hold", "--steps", "2", "--push-force",
+            "1500", "--push-time", "0.05", "--push-duration", "0.2",
+            "--max-duration", "3"]  # fmt: skip
+    assert eval_main(fall) == 1
+    assert "FELL" in capsys.readouterr().out
+
+
+def test_cli_push_campaign(tmp_path, capsys) -> None:
+    from jis_gym.cli import eval_main
+
+    assert eval_main(["push-campaign", "--controller", "ismpc", "--out", str(tmp_path)]) == 2
+    assert "valid names" in capsys.readouterr().err
+    argv = ["push-campaign", "--controller", "test-hold", "--workers", "2", "--out",
+            str(tmp_path), "--directions", "0", "180", "--forces", "30", "--steps", "1",
+            "--push-time", "0.2", "--no-progress"]  # fmt: skip
+    assert eval_main(argv) == 0
+    out = capsys.readouterr().out
+    assert "2 runs" in out and "maximum sustained push force" in out
+    assert len(load_results(tmp_path)) == 2 and (tmp_path / "push_radial.png").exists()
+    assert eval_main(argv) == 0  # resumed: nothing to do
+    assert "2 already done, 0 computed" in capsys.readouterr().out
