@@ -1,0 +1,124 @@
+"""Timing of JIS-MPC in the closed loop.
+
+Run: ``python benchmarks/bench_mpc.py [--ticks N] [--gait standard]``. Walks the gait in
+MuJoCo for N control ticks (default 300, i.e. 3 s) and prints median and p95 [ms] of one
+MPC iteration (``ControlOutput.mpc_time_s``: QP preparation + solve), of a full control
+tick (controller + simulator), the breakdown of ``ControlOutput.timings``, and the
+real-time factor (simulated time / wall time of the ticks), with the machine it ran on.
+If the robot falls before N ticks, the ticks up to the fall are reported (and said so).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+import jis_gym  # noqa: F401 - headless MUJOCO_GL before mujoco loads
+from jis_gym.gait.config import GAIT_PRESETS, gait_preset
+from jis_gym.gait.footsteps import plan_from_velocity
+from jis_gym.mpc.config import MPCConfig
+from jis_gym.mpc.controller import JisMpc
+from jis_gym.robot.model import RobotModel
+from jis_gym.sim.simulator import SimulationDiverged, Simulator
+
+
+def cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine() -> str:
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return (
+        f"{cpu_model()}, {cores} cores available ({os.cpu_count()} logical), "
+        f"{platform.system()} {platform.release()}, Python {platform.python_version()}"
+    )
+
+
+def _stats(values_s: list[float]) -> str:
+    a = 1e3 * np.asarray(values_s)
+    if a.size == 0:
+        return "n/a"
+    med, p95 = np.median(a), np.percentile(a, 95)
+    return f"median {med:7.2f} ms   p95 {p95:7.2f} ms   max {a.max():7.2f} ms"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--ticks", type=int, default=300, help="control ticks (default 300)")
+    parser.add_argument("--gait", default="standard", choices=list(GAIT_PRESETS))
+    parser.add_argument("--warmup", type=int, default=5, help="ticks left out of the stats")
+    args = parser.parse_args(argv)
+    if args.ticks <= args.warmup:
+        parser.error("--ticks must exceed --warmup")
+
+    sim = Simulator()
+    m = sim.measure()
+    yaw = [math.atan2(R[1, 0], R[0, 0]) for R in m.sole_rotations]
+    gait = gait_preset(args.gait)
+    plan = plan_from_velocity(
+        gait, (*m.sole_positions[0, :2], yaw[0]), (*m.sole_positions[1, :2], yaw[1]),
+        sole_height_m=float(m.sole_positions[:, 2].mean()),
+    )  # fmt: skip
+    mpc = JisMpc(RobotModel(), plan, MPCConfig(com_height=gait.com_height_m), m.q, sim.dt)
+
+    mpc_t, tick_t, ctrl_t, sim_t = [], [], [], []
+    breakdown: dict[str, list[float]] = {}
+    fell = None
+    wall = 0.0
+    for k in range(args.ticks):
+        t0 = time.perf_counter()
+        out = mpc.step(m.q, m.v, m.time_s)
+        t1 = time.perf_counter()
+        try:
+            m = sim.step(out.q_ref, out.qdot_ref)
+        except SimulationDiverged:
+            fell = (sim.time_s, "simulation diverged")
+            break
+        t2 = time.perf_counter()
+        if k >= args.warmup:
+            mpc_t.append(out.mpc_time_s)
+            ctrl_t.append(t1 - t0)
+            sim_t.append(t2 - t1)
+            tick_t.append(t2 - t0)
+            wall += t2 - t0
+            for name, v in out.timings.items():
+                breakdown.setdefault(name, []).append(v)
+        if m.com[2] < 0.5 or m.other_contact:
+            fell = (m.time_s, "CoM below 0.5 m" if m.com[2] < 0.5 else "non-sole contact")
+            break
+    n = len(tick_t)
+    print(f"bench_mpc: JIS-MPC closed loop, gait {args.gait!r}, {n} ticks timed "
+          f"(after {args.warmup} warm-up), control period {sim.dt * 1e3:.0f} ms")  # fmt: skip
+    print(f"machine: {machine()}")
+    if fell is not None:
+        print(f"note: the robot fell at t = {fell[0]:.2f} s ({fell[1]}); stats cover the ticks "
+              "before the fall")  # fmt: skip
+    print(f"  MPC iteration (mpc_time_s)      {_stats(mpc_t)}")
+    print(f"  controller step (wall)          {_stats(ctrl_t)}")
+    print(f"  simulator step                  {_stats(sim_t)}")
+    print(f"  full control tick               {_stats(tick_t)}")
+    for name, vals in breakdown.items():
+        print(f"    timings[{name!r}]{' ' * max(1, 18 - len(name))}{_stats(vals)}")
+    qp_fail = mpc.qp_failures
+    print(f"  QP failures                     {qp_fail} of {mpc.ticks} ticks")
+    if wall > 0:
+        print(f"  real-time factor                {n * sim.dt / wall:.2f} "
+              "(simulated s per wall s; >= 1 is real time)")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
