@@ -9,3 +9,26 @@ if _sys.platform.startswith("linux") and not _os.environ.get("DISPLAY"):
     _os.environ.setdefault("MUJOCO_GL", "egl")
 
 __version__ = "0.1.0"
+
+
+def _register_envs() -> None:
+    """Register the Gymnasium environments (the env module itself loads on ``make``)."""
+    import gymnasium
+
+    ids = {
+        # Residual footstep actions; mode="mpc" gives plain JIS-MPC (the action is ignored).
+        "jis_gym/HRP4Walk-v0": {},
+        # The same environment in plain-MPC mode, for baselines.
+        "jis_gym/HRP4WalkMPC-v0": {"mode": "mpc"},
+    }
+    for env_id, kwargs in ids.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(
+                id=env_id,
+                entry_point="jis_gym.envs.hrp4_walk_v0:HRP4WalkEnv",
+                max_episode_steps=300,
+                kwargs=kwargs,
+            )
+
+
+_register_envs()

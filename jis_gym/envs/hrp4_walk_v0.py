@@ -1,0 +1,918 @@
+"""``jis_gym/HRP4Walk-v0``: HRP-4 walking under JIS-MPC, with learned footstep residuals."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pinocchio as pin
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+
+from jis_gym.gait.config import GAIT_PRESETS, GaitConfig, gait_preset
+from jis_gym.gait.footsteps import FootstepPlan, plan_from_velocity, wrap_angle
+from jis_gym.mpc.config import MPCConfig, MPCWeights
+from jis_gym.mpc.controller import ControlOutput, JisMpc
+from jis_gym.robot import description as desc
+from jis_gym.robot.model import RobotModel
+from jis_gym.sim.simulator import Measurement, Push, SimulationDiverged, Simulator
+
+__all__ = [
+    "DEFAULT_MAX_EPISODE_STEPS",
+    "GAIT_OPTIONS",
+    "MODES",
+    "OBSERVATION_LAYOUT",
+    "HRP4WalkEnv",
+    "PushDistribution",
+    "RewardWeights",
+]
+
+#: Valid values of ``mode``.
+MODES: tuple[str, ...] = ("residual", "mpc")
+#: Valid values of ``gait`` given as a string (a :class:`GaitConfig` is accepted too).
+GAIT_OPTIONS: tuple[str, ...] = (*GAIT_PRESETS, "velocity")
+#: Valid string values of ``pushes``.
+PUSH_OPTIONS: tuple[str, ...] = ("none", "random")
+#: Valid values of ``render_mode``.
+RENDER_MODES: tuple[str, ...] = ("human", "rgb_array")
+#: Time limit in env steps set in the registry (30 s at the default decision period).
+DEFAULT_MAX_EPISODE_STEPS = 300
+
+#: Fall detection thresholds.
+FALL_COM_HEIGHT_M = 0.5
+FALL_TILT_RAD = math.radians(45.0)
+
+#: Observation layout: (name, size, low, high). Positions in the support-foot frame.
+OBSERVATION_LAYOUT: tuple[tuple[str, int, float, float], ...] = (
+    ("com_position", 3, -2.0, 2.0),
+    ("com_velocity", 3, -5.0, 5.0),
+    ("dcm", 2, -3.0, 3.0),
+    ("region_lower", 2, -3.0, 3.0),
+    ("region_upper", 2, -3.0, 3.0),
+    ("f_offset", 2, -10.0, 10.0),
+    ("next_footsteps", 6, -2.0, 2.0),
+    ("gait_phase", 1, 0.0, 1.0),
+    ("double_support", 1, 0.0, 1.0),
+    ("support_foot", 1, -1.0, 1.0),
+    ("contact", 2, 0.0, 1.0),
+    ("base_roll_pitch", 2, -math.pi, math.pi),
+    ("base_angular_velocity", 3, -20.0, 20.0),
+    ("angular_momentum", 3, -50.0, 50.0),
+    ("velocity_command", 3, -1.0, 1.0),
+)
+
+#: Cap of the per-tick normalised feasibility quantities in the reward (keeps it finite).
+_REWARD_CAP = 10.0
+
+
+# ----------------------------------------------------------------------------- options
+@dataclass(frozen=True, kw_only=True)
+class PushDistribution:
+    """Random pushes on the torso, drawn at every ``reset`` from the env's generator.
+
+    Attributes:
+        magnitude_n: ``(low, high)`` uniform force magnitude [N], ``0 <= low <= high``.
+        angles_deg: directions the push may come from [deg] (0 front, 90 left, see
+            :class:`jis_gym.sim.simulator.Push`), chosen uniformly; ``None``: uniform
+            in ``[0, 360)``.
+        window_s: ``(low, high)`` uniform start time [s].
+        duration_s: ``(low, high)`` uniform duration [s], ``> 0``.
+        count: number of push draws per episode, in [0, 20].
+        probability: probability that each draw is applied, in [0, 1].
+    """
+
+    magnitude_n: tuple[float, float] = (20.0, 60.0)
+    angles_deg: tuple[float, ...] | None = None
+    window_s: tuple[float, float] = (1.0, 8.0)
+    duration_s: tuple[float, float] = (0.1, 0.1)
+    count: int = 1
+    probability: float = 1.0
+
+    def __post_init__(self) -> None:
+        def check_pair(name: str, low_bound: float, strict: bool) -> None:
+            pair = tuple(float(x) for x in getattr(self, name))
+            if len(pair) != 2 or not all(math.isfinite(x) for x in pair):
+                raise ValueError(f"pushes.{name} must be a finite (low, high) pair, got {pair}")
+            lo, hi = pair
+            if (lo <= low_bound if strict else lo < low_bound) or hi < lo:
+                op = ">" if strict else ">="
+                raise ValueError(
+                    f"pushes.{name} must satisfy {low_bound} {op.replace('>', '<')} low <= high,"
+                    f" got {pair}"
+                )
+            object.__setattr__(self, name, pair)
+
+        check_pair("magnitude_n", 0.0, strict=False)
+        check_pair("window_s", 0.0, strict=False)
+        check_pair("duration_s", 0.0, strict=True)
+        if self.angles_deg is not None:
+            angles = tuple(float(a) for a in self.angles_deg)
+            if not angles or not all(math.isfinite(a) for a in angles):
+                raise ValueError(f"pushes.angles_deg must be finite angles or None, got {angles}")
+            object.__setattr__(self, "angles_deg", angles)
+        if not (isinstance(self.count, int) and 0 <= self.count <= 20):
+            raise ValueError(f"pushes.count must be an integer in [0, 20], got {self.count!r}")
+        if not 0.0 <= self.probability <= 1.0:
+            raise ValueError(f"pushes.probability must be in [0, 1], got {self.probability}")
+
+    def sample(self, rng: np.random.Generator) -> tuple[Push, ...]:
+        """Draw the pushes of one episode (always the same number of random numbers)."""
+        pushes = []
+        for _ in range(self.count):
+            apply, mag, ang, start, dur = rng.random(5)
+            if self.angles_deg is None:
+                angle = 360.0 * ang
+            else:
+                k = min(int(ang * len(self.angles_deg)), len(self.angles_deg) - 1)
+                angle = self.angles_deg[k]
+            if apply >= self.probability:
+                continue
+            lo, hi = self.magnitude_n
+            w0, w1 = self.window_s
+            d0, d1 = self.duration_s
+            pushes.append(
+                Push(angle_deg=float(angle), magnitude_n=float(lo + (hi - lo) * mag),
+                     start_s=float(w0 + (w1 - w0) * start), duration_s=float(d0 + (d1 - d0) * dur))
+            )  # fmt: skip
+        return tuple(sorted(pushes, key=lambda p: p.start_s))
+
+
+@dataclass(frozen=True, kw_only=True)
+class RewardWeights:
+    """Weights of the reward terms (all ``>= 0``; see the env docstring, *Rewards*).
+
+    Attributes:
+        feasibility: on ``‖(f − f̃) / half width‖₂`` per simulated second.
+        outside: on how far ``f`` is outside the region, ``Σ max(|n_i| − 1, 0)``, per second.
+        alive: bonus per simulated second survived.
+        tracking: on ``‖ṗ_c,xy − v_ref‖²`` [(m/s)²] per second.
+        action: on the mean squared action, per decision.
+        action_rate: on the mean squared action change, per decision.
+    """
+
+    feasibility: float = 1.0
+    outside: float = 10.0
+    alive: float = 10.0
+    tracking: float = 1.0
+    action: float = 0.1
+    action_rate: float = 0.1
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"reward weight {f.name} must be finite and >= 0, got {value!r}")
+
+
+# ----------------------------------------------------------------------------- reward terms
+def feasibility_cost(offset: np.ndarray) -> float:
+    """``‖n‖₂`` of the normalised offset ``n = (f − f̃) / half width``, capped."""
+    return min(float(np.linalg.norm(offset)), _REWARD_CAP)
+
+
+def outside_cost(offset: np.ndarray) -> float:
+    """How far ``f`` is outside the region in half widths, ``Σ max(|n_i| − 1, 0)``, capped."""
+    return min(float(np.maximum(np.abs(offset) - 1.0, 0.0).sum()), _REWARD_CAP)
+
+
+def tracking_cost(velocity_xy: np.ndarray, reference_xy: np.ndarray) -> float:
+    """Squared CoM velocity error [(m/s)²], capped."""
+    return min(float(np.sum((velocity_xy - reference_xy) ** 2)), _REWARD_CAP)
+
+
+def action_cost(action: np.ndarray) -> float:
+    """Mean squared action."""
+    return float(np.mean(np.square(action))) if action.size else 0.0
+
+
+def action_rate_cost(action: np.ndarray, previous: np.ndarray) -> float:
+    """Mean squared change of the action since the previous decision."""
+    return float(np.mean(np.square(action - previous))) if action.size else 0.0
+
+
+# ----------------------------------------------------------------------------- helpers
+def _choice_error(name: str, value: Any, valid: Sequence[Any]) -> ValueError:
+    return ValueError(f"{name} must be one of {list(valid)}, got {value!r}")
+
+
+def _yaw_of(rotation: np.ndarray) -> float:
+    return math.atan2(rotation[1, 0], rotation[0, 0])
+
+
+def _rot2(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+def _check_fields(cls: type, values: Mapping[str, Any], what: str) -> None:
+    valid = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(values) - set(valid))
+    if unknown:
+        raise ValueError(f"unknown {what} field(s) {unknown}; valid fields: {valid}")
+
+
+# ----------------------------------------------------------------------------- the env
+class HRP4WalkEnv(gym.Env, EzPickle):
+    r"""HRP-4 walking in MuJoCo under Joint-Level IS-MPC; the agent adjusts footsteps.
+
+    ## Description
+
+    A whole-body MPC (JIS-MPC, :class:`jis_gym.mpc.controller.JisMpc`) makes the simulated
+    HRP-4 (:class:`jis_gym.sim.simulator.Simulator`, position servos at 100 Hz) walk along a
+    footstep plan built from a velocity command (:func:`jis_gym.gait.plan_from_velocity`).
+    In ``mode="residual"`` the agent shifts the next footstep(s) that have not touched down
+    yet, relative to the nominal plan, e.g. to recover from random pushes on the torso. In
+    ``mode="mpc"`` the action is ignored and the nominal plan is executed: the plain-MPC
+    baseline, with exactly the same observations, rewards and episode ends.
+
+    Every env step runs the closed loop (one MPC tick + one simulator tick of 0.01 s) for
+    ``decision_period`` seconds (default 0.1 s, the MPC's sampling time), or until the next
+    footstep touches down (``decision_period="footstep"``).
+
+    ## Action Space
+
+    ``Box(-1, 1, (2 * adjusted_steps,), float32)``: ``(Δx_1, Δy_1[, Δx_2, Δy_2])`` scaled by
+    ``max_adjustment_m``: world-frame offsets of the next ``adjusted_steps`` footprints not
+    yet touched down, relative to the nominal plan (not cumulative). An offset is frozen once
+    its footprint lands. Out-of-range values are clipped to [-1, 1]; NaN, inf or a wrong
+    shape raise ``ValueError``. The step duration is not part of the action (the timing of
+    the plan is fixed). The adjusted plan is kept kinematically sensible: in the frame of
+    the neighbouring footprint, the left foot stays between ``min_step_width_m`` and
+    ``max_step_width_m`` to the left of the right foot (no crossing) and consecutive
+    footprints are at most ``max_step_length_m`` apart along x; offsets that would violate
+    this are clipped, reported by ``info["footstep_clipped"]`` and
+    ``info["footstep_offsets_requested"]``. In ``mode="mpc"`` the action may be ``None``.
+
+    ## Observation Space
+
+    ``Box(low, high, (N,), float32)``, every entry clipped to its bounds (always finite);
+    :attr:`observation_slices` maps each name to its slice. "Support frame": origin at the
+    measured support sole (the foot that landed last; the first support foot in the initial
+    double support), x/y axes rotated by its yaw.
+
+    ======================== ==== =====================================================
+    name                     size meaning
+    ======================== ==== =====================================================
+    com_position             3    CoM [m], support frame (z above the sole)
+    com_velocity             3    CoM velocity [m/s], support frame
+    dcm                      2    DCM ``p_c + ṗ_c / η`` [m], support frame
+    region_lower             2    feasibility region lower bound minus the support sole
+                                  position [m] (world axes)
+    region_upper             2    upper bound, same convention
+    f_offset                 2    ``(f − f̃) / half width`` (inside the region iff in [-1, 1])
+    next_footsteps           6    next two planned footprints (x, y, yaw) in the support
+                                  frame (the last footprint repeated near the plan end)
+    gait_phase               1    fraction of the current step elapsed [0, 1)
+    double_support           1    1 in a planned double support, else 0
+    support_foot             1    +1 left, -1 right
+    contact                  2    measured sole contact (left, right), 0/1
+    base_roll_pitch          2    base roll and pitch [rad]
+    base_angular_velocity    3    base angular velocity, base frame [rad/s]
+    angular_momentum         3    centroidal angular momentum [kg m²/s]
+    velocity_command         3    (v_x, v_y, ω_z) of the gait [m/s, m/s, rad/s]
+    previous_action          2·n  the last (clipped) action, 0 after reset
+    ======================== ==== =====================================================
+
+    ## Rewards
+
+    ``reward`` is the sum of the terms in ``info`` (``reward_feasibility``,
+    ``reward_outside``, ``reward_alive``, ``reward_tracking``, ``reward_action``,
+    ``reward_action_rate``), added in that order. With ``n = (f − f̃)/half width`` and the
+    simulated ticks of the step (``dt = 0.01`` s each), weights from ``reward_weights``:
+
+    * feasibility: ``−w · Σ dt · min(‖n‖₂, 10)`` (distance of f from the region centre);
+    * outside: ``−w · Σ dt · min(Σ_i max(|n_i| − 1, 0), 10)`` (strong, default w = 10);
+    * alive: ``+w · Σ dt`` over the ticks survived (default 10 per second);
+    * tracking: ``−w · Σ dt · ‖ṗ_c,xy − v_ref‖²``, ``v_ref`` the commanded velocity rotated
+      by the support-foot yaw while walking, 0 in the initial and final double support;
+    * action: ``−w · mean(a²)``; action rate: ``−w · mean((a − a_prev)²)`` (0 in mpc mode).
+
+    Defaults: feasibility 1, outside 10, alive 10, tracking 1, action 0.1, action_rate 0.1.
+
+    ## Starting State
+
+    Half-sitting posture with both soles flat, settled for 0.5 s under the servos, at rest
+    (deterministic); the randomness is in the pushes, drawn from the generator seeded by
+    ``reset(seed=...)``. The plan starts with the gait's initial double support (1 s).
+
+    ## Episode End
+
+    Terminated (``info["termination_reason"]``): ``"fall"`` (CoM below 0.5 m, torso tilt
+    over 45°, or a robot geom other than the soles touching the floor), ``"diverged"``
+    (:class:`SimulationDiverged` or a non-finite state or controller output), or
+    ``"qp_failure"`` (``max_qp_failures`` consecutive QP failures, default 5). Truncated
+    (``info["truncation_reason"] == "plan_end"``) when the footstep plan has ended, or by the
+    registry's time limit (``max_episode_steps``, 300 by default).
+
+    ## Arguments
+
+    ====================== ========================= =========== ===========================
+    argument               type                      default     description
+    ====================== ========================= =========== ===========================
+    mode                   str                       "residual"  "residual" or "mpc"
+    gait                   str | GaitConfig          "standard"  "standard", "long-step",
+                                                                 "short-step",
+                                                                 "push-recovery", "velocity"
+    velocity_command       (vx, vy, wz) | None       None        overrides the gait's velocity
+                                                                 ("velocity": default
+                                                                 (0.3, 0, 0), standard timing)
+    gait_overrides         dict | None               None        GaitConfig fields, e.g.
+                                                                 {"num_steps": 4}
+    decision_period        float | "footstep"        0.1         seconds per env step
+                                                                 (multiple of 0.01 s)
+    adjusted_steps         int                       1           footprints moved (1 or 2)
+    max_adjustment_m       float                     0.1         offset per unit action [m]
+    min_step_width_m       float                     0.13        no-crossing margin [m]
+    max_step_width_m       float                     0.40        [m]
+    max_step_length_m      float                     0.60        [m]
+    pushes                 None | "none" | "random"  None        random pushes
+                           | PushDistribution | dict
+                           | sequence of Push
+    controller             MPCConfig | dict | None   None        JIS-MPC settings (a dict
+                                                                 without com_height takes
+                                                                 the gait's)
+    reward_weights         RewardWeights | dict      defaults    see Rewards
+    max_qp_failures        int                       5           consecutive QP failures
+    render_mode            None | "rgb_array" |      None
+                           "human"
+    width, height          int                       640, 480    frame size [px]
+    camera                 str                       "track"     MuJoCo camera
+    report_timing          bool                      True        wall-clock ``mpc_time_s``,
+                                                                 ``qp_solve_time_s`` in info
+                                                                 (False for bitwise-equal
+                                                                 infos, e.g. check_env)
+    ====================== ========================= =========== ===========================
+
+    ## Version History
+
+    * v0: initial version (footstep residuals, plain-MPC mode, random pushes).
+    """
+
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
+
+    def __init__(
+        self,
+        mode: str = "residual",
+        gait: str | GaitConfig = "standard",
+        velocity_command: Sequence[float] | None = None,
+        gait_overrides: Mapping[str, Any] | None = None,
+        decision_period: float | str = 0.1,
+        adjusted_steps: int = 1,
+        max_adjustment_m: float = 0.1,
+        min_step_width_m: float = 0.13,
+        max_step_width_m: float = 0.40,
+        max_step_length_m: float = 0.60,
+        pushes: None | str | PushDistribution | Mapping[str, Any] | Sequence[Push] = None,
+        controller: MPCConfig | Mapping[str, Any] | None = None,
+        reward_weights: RewardWeights | Mapping[str, float] | None = None,
+        max_qp_failures: int = 5,
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 480,
+        camera: str = "track",
+        report_timing: bool = True,
+    ) -> None:
+        EzPickle.__init__(
+            self, mode=mode, gait=gait, velocity_command=velocity_command,
+            gait_overrides=gait_overrides, decision_period=decision_period,
+            adjusted_steps=adjusted_steps, max_adjustment_m=max_adjustment_m,
+            min_step_width_m=min_step_width_m, max_step_width_m=max_step_width_m,
+            max_step_length_m=max_step_length_m, pushes=pushes, controller=controller,
+            reward_weights=reward_weights, max_qp_failures=max_qp_failures,
+            render_mode=render_mode, width=width, height=height, camera=camera,
+            report_timing=report_timing,
+        )  # fmt: skip
+        if mode not in MODES:
+            raise _choice_error("mode", mode, MODES)
+        self.mode = mode
+        self.gait_config = self._make_gait(gait, velocity_command, gait_overrides)
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise _choice_error("render_mode", render_mode, [None, *RENDER_MODES])
+        self.render_mode = render_mode
+        if adjusted_steps not in (1, 2) or isinstance(adjusted_steps, bool):
+            raise _choice_error("adjusted_steps", adjusted_steps, (1, 2))
+        self.adjusted_steps = int(adjusted_steps)
+        for name, value, lo, hi in (
+            ("max_adjustment_m", max_adjustment_m, 0.0, 0.3),
+            ("min_step_width_m", min_step_width_m, 0.0, 0.5),
+            ("max_step_width_m", max_step_width_m, 0.0, 1.0),
+            ("max_step_length_m", max_step_length_m, 0.0, 1.5),
+        ):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and lo < value <= hi):
+                raise ValueError(f"{name} must be in ({lo}, {hi}] m, got {value!r}")
+        if not min_step_width_m < max_step_width_m:
+            raise ValueError(
+                f"min_step_width_m ({min_step_width_m}) must be < max_step_width_m "
+                f"({max_step_width_m})"
+            )
+        self.max_adjustment_m = float(max_adjustment_m)
+        self.min_step_width_m = float(min_step_width_m)
+        self.max_step_width_m = float(max_step_width_m)
+        self.max_step_length_m = float(max_step_length_m)
+        if not (isinstance(max_qp_failures, int) and 1 <= max_qp_failures <= 1000):
+            raise ValueError(
+                f"max_qp_failures must be an integer in [1, 1000], got {max_qp_failures!r}"
+            )
+        self.max_qp_failures = max_qp_failures
+        if not isinstance(report_timing, bool):
+            raise ValueError(f"report_timing must be True or False, got {report_timing!r}")
+        self.report_timing = report_timing
+        self.push_distribution, self.fixed_pushes = self._make_pushes(pushes)
+        self.mpc_config = self._make_controller(controller)
+        if reward_weights is None:
+            reward_weights = RewardWeights()
+        elif isinstance(reward_weights, Mapping):
+            _check_fields(RewardWeights, reward_weights, "reward_weights")
+            reward_weights = RewardWeights(**reward_weights)
+        elif not isinstance(reward_weights, RewardWeights):
+            raise ValueError(
+                "reward_weights must be a RewardWeights or a dict, got "
+                f"{type(reward_weights).__name__}"
+            )
+        self.reward_weights = reward_weights
+
+        self.sim = Simulator()
+        self.dt = self.sim.dt
+        if isinstance(decision_period, str):
+            if decision_period != "footstep":
+                raise ValueError(
+                    f"decision_period must be a number of seconds (a multiple of {self.dt} s "
+                    f"in [{self.dt}, 5]) or one of ['footstep'], got {decision_period!r}"
+                )
+            self.decision_ticks: int | None = None
+            fps = 1
+        else:
+            ok = isinstance(decision_period, (int, float)) and not isinstance(decision_period, bool)
+            ticks = round(decision_period / self.dt) if ok and math.isfinite(decision_period) else 0
+            if not (ok and 1 <= ticks <= 500 and abs(ticks * self.dt - decision_period) < 1e-9):
+                raise ValueError(
+                    f"decision_period must be a number of seconds (a multiple of {self.dt} s "
+                    f"in [{self.dt}, 5]) or one of ['footstep'], got {decision_period!r}"
+                )
+            self.decision_ticks = ticks
+            fps = max(1, round(1.0 / (ticks * self.dt)))
+        self.decision_period = decision_period
+        self.metadata = {**type(self).metadata, "render_fps": fps}
+
+        self.robot = RobotModel()
+        self._pin_data = self.robot.model.createData()
+        self._torso = self.sim.model.body(desc.TORSO_FRAME).id
+        self._width, self._height, self._camera = width, height, camera
+        self._renderer = None
+        self._viewer = None
+        if render_mode == "rgb_array":
+            from jis_gym.sim.render import _check_camera, _check_size
+
+            _check_size(self.sim.model, width, height)
+            _check_camera(self.sim.model, camera)
+
+        n_act = 2 * self.adjusted_steps
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
+        layout = [*OBSERVATION_LAYOUT, ("previous_action", n_act, -1.0, 1.0)]
+        self.observation_slices: dict[str, slice] = {}
+        lows, highs, start = [], [], 0
+        for name, size, lo, hi in layout:
+            self.observation_slices[name] = slice(start, start + size)
+            lows += [lo] * size
+            highs += [hi] * size
+            start += size
+        self._obs_low = np.array(lows, dtype=np.float32)
+        self._obs_high = np.array(highs, dtype=np.float32)
+        self.observation_space = spaces.Box(self._obs_low, self._obs_high, dtype=np.float32)
+
+        self._closed = False
+        self._needs_reset = True
+        self.mpc: JisMpc | None = None
+
+    # ------------------------------------------------------------------ construction
+    @staticmethod
+    def _make_gait(gait, velocity_command, overrides) -> GaitConfig:
+        if isinstance(gait, GaitConfig):
+            config = gait
+        elif isinstance(gait, str) and gait in GAIT_OPTIONS:
+            config = gait_preset("standard" if gait == "velocity" else gait)
+            if gait == "velocity" and velocity_command is None:
+                velocity_command = (0.3, 0.0, 0.0)
+        else:
+            raise _choice_error("gait", gait, GAIT_OPTIONS)
+        changes: dict[str, Any] = {}
+        if velocity_command is not None:
+            cmd = np.asarray(velocity_command, dtype=float)
+            if cmd.shape != (3,) or not np.all(np.isfinite(cmd)):
+                raise ValueError(
+                    f"velocity_command must be 3 finite numbers (vx [m/s], vy [m/s], "
+                    f"yaw rate [rad/s]), got {velocity_command!r}"
+                )
+            changes.update(velocity_mps=float(cmd[0]), lateral_velocity_mps=float(cmd[1]),
+                           yaw_rate_rps=float(cmd[2]))  # fmt: skip
+            # Walking sideways: the foot on the side of the motion swings first.
+            changes["first_support"] = "left" if cmd[1] < 0 else "right"
+        if overrides:
+            if not isinstance(overrides, Mapping):
+                raise ValueError(f"gait_overrides must be a dict, got {type(overrides).__name__}")
+            _check_fields(GaitConfig, overrides, "gait_overrides")
+            changes.update(overrides)
+        return config.replace(**changes) if changes else config
+
+    @staticmethod
+    def _make_pushes(pushes) -> tuple[PushDistribution | None, tuple[Push, ...]]:
+        if pushes is None or (isinstance(pushes, str) and pushes == "none"):
+            return None, ()
+        if isinstance(pushes, str):
+            if pushes == "random":
+                return PushDistribution(), ()
+            raise _choice_error("pushes", pushes, [None, *PUSH_OPTIONS])
+        if isinstance(pushes, PushDistribution):
+            return pushes, ()
+        if isinstance(pushes, Mapping):
+            _check_fields(PushDistribution, pushes, "pushes")
+            return PushDistribution(**pushes), ()
+        if isinstance(pushes, Sequence) and all(isinstance(p, Push) for p in pushes):
+            return None, tuple(pushes)
+        raise ValueError(
+            "pushes must be None, 'none', 'random', a PushDistribution, a dict of its fields "
+            f"or a sequence of Push, got {pushes!r}"
+        )
+
+    def _make_controller(self, controller) -> MPCConfig:
+        if isinstance(controller, MPCConfig):
+            return controller
+        if controller is None:
+            controller = {}
+        if not isinstance(controller, Mapping):
+            raise ValueError(
+                f"controller must be an MPCConfig or a dict of its fields, got "
+                f"{type(controller).__name__}"
+            )
+        _check_fields(MPCConfig, controller, "controller")
+        fields = dict(controller)
+        fields.setdefault("com_height", self.gait_config.com_height_m)
+        if isinstance(fields.get("weights"), Mapping):
+            _check_fields(MPCWeights, fields["weights"], "controller weights")
+            fields["weights"] = MPCWeights(**fields["weights"])
+        return MPCConfig(**fields)
+
+    # ------------------------------------------------------------------ gym API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        if self._closed:
+            raise RuntimeError("the environment is closed")
+        m = self.sim.reset()
+        self.pushes = (
+            self.push_distribution.sample(self.np_random)
+            if self.push_distribution is not None
+            else self.fixed_pushes
+        )
+        self.sim.set_pushes(self.pushes)
+        soles = [
+            (float(m.sole_positions[i, 0]), float(m.sole_positions[i, 1]),
+             _yaw_of(m.sole_rotations[i]))
+            for i in range(2)
+        ]  # fmt: skip
+        self.nominal_plan: FootstepPlan = plan_from_velocity(
+            self.gait_config, soles[0], soles[1],
+            sole_height_m=float(m.sole_positions[:, 2].mean()),
+        )  # fmt: skip
+        self.plan = self.nominal_plan
+        self.mpc = JisMpc(self.robot, self.plan, self.mpc_config, m.q, control_dt=self.dt)
+        self._offsets: dict[int, tuple[float, float]] = {}
+        self._measurement = m
+        self._output: ControlOutput | None = None
+        self._previous_action = np.zeros(self.action_space.shape, dtype=np.float64)
+        self._consecutive_failures = 0
+        self._solve_time = 0.0
+        self._needs_reset = False
+        self._last_indices: tuple[int, ...] = ()
+        self._last_requested = np.zeros((0, 2))
+        self._last_applied = np.zeros((0, 2))
+        self._last_clipped = False
+        info = self._info(m, None, {}, mpc_time=0.0)
+        info["pushes"] = [dataclasses.asdict(p) for p in self.pushes]
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(m, None), info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._closed:
+            raise RuntimeError("the environment is closed")
+        if self._needs_reset or self.mpc is None:
+            raise RuntimeError("call reset() before step() (and after an episode ends)")
+        if self.mode == "mpc":
+            if action is not None:
+                self._check_action(action)
+            act = np.zeros(self.action_space.shape)
+        else:
+            act = self._check_action(action)
+            self._apply_action(act)
+
+        w = self.reward_weights
+        terms = dict.fromkeys(
+            ("feasibility", "outside", "alive", "tracking", "action", "action_rate"), 0.0
+        )
+        terms["action"] = -w.action * action_cost(act)
+        terms["action_rate"] = -w.action_rate * action_rate_cost(act, self._previous_action)
+        self._previous_action = act
+        m, out = self._measurement, self._output
+        termination = None
+        detail = ""
+        mpc_time = solve_time = 0.0
+        ticks = 0
+        stop_time = self._stop_time()
+        cmd = self._velocity_command()[:2]
+        while True:
+            t = m.time_s
+            out = self.mpc.step(m.q, m.v, t)
+            mpc_time += out.mpc_time_s
+            solve_time += out.solve_time_s
+            self._output = out
+            self._consecutive_failures = 0 if out.qp_ok else self._consecutive_failures + 1
+            try:
+                m = self.sim.step(out.q_ref, out.qdot_ref)
+            except SimulationDiverged as exc:
+                termination, detail = "diverged", str(exc)
+            except ValueError as exc:  # non-finite controller output
+                termination, detail = "diverged", f"controller output: {exc}"
+            ticks += 1
+            if termination is not None:
+                break
+            self._measurement = m
+            n = out.region.normalised_offset()
+            if not np.all(np.isfinite(n)) or not np.all(np.isfinite(m.com_velocity)):
+                termination, detail = "diverged", "non-finite feasibility offset or CoM velocity"
+                break
+            terms["feasibility"] -= w.feasibility * self.dt * feasibility_cost(n)
+            terms["outside"] -= w.outside * self.dt * outside_cost(n)
+            terms["tracking"] -= (
+                w.tracking
+                * self.dt
+                * tracking_cost(m.com_velocity[:2], self._velocity_reference(m, cmd))
+            )
+            termination, detail = self._check_termination(m)
+            if termination is not None:
+                break
+            terms["alive"] += w.alive * self.dt
+            if m.time_s >= stop_time - 1e-9:
+                break
+        self._solve_time = solve_time
+        reward_terms = {f"reward_{k}": float(v) for k, v in terms.items()}
+        reward = 0.0
+        for v in reward_terms.values():
+            reward += v
+        terminated = termination is not None
+        truncated = (not terminated) and m.time_s >= self.plan.end_time - 1e-9
+        self._needs_reset = terminated or truncated
+        info = self._info(m, out, reward_terms, mpc_time)
+        info.update(
+            ticks=ticks, termination_reason=termination, termination_detail=detail,
+            truncation_reason="plan_end" if truncated else None,
+        )  # fmt: skip
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(m, out), reward, terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn(
+                "You are calling render method without specifying any render mode. "
+                "You can specify the render_mode at initialization, "
+                f'e.g. gym.make("{self.spec.id if self.spec else "jis_gym/HRP4Walk-v0"}", '
+                'render_mode="rgb_array")'
+            )
+            return None
+        if self._closed:
+            raise RuntimeError("the environment is closed")
+        if self.render_mode == "rgb_array":
+            if self._renderer is None:
+                from jis_gym.sim.render import FrameRenderer
+
+                self._renderer = FrameRenderer(
+                    self.sim.model, self._width, self._height, self._camera
+                )
+            return self._renderer.render(self.sim.data)
+        if self._viewer is None:
+            try:
+                import mujoco.viewer
+
+                self._viewer = mujoco.viewer.launch_passive(self.sim.model, self.sim.data)
+            except Exception as exc:  # no display, no GLFW, ...
+                raise RuntimeError(
+                    f"render_mode='human' needs a display and MuJoCo's viewer: {exc}"
+                ) from exc
+        self._viewer.sync()
+        return None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+        self._closed = True
+
+    # ------------------------------------------------------------------ actions
+    def _check_action(self, action: Any) -> np.ndarray:
+        try:
+            arr = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"action must be a numeric array of shape {self.action_space.shape}, "
+                             f"got {action!r}") from exc  # fmt: skip
+        if arr.shape != self.action_space.shape:
+            raise ValueError(
+                f"action must have shape {self.action_space.shape}, got shape {arr.shape}"
+            )
+        if np.any(np.isnan(arr)):
+            raise ValueError(f"action contains NaN: {arr}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"action contains inf: {arr}")
+        return np.clip(arr, -1.0, 1.0)
+
+    def _apply_action(self, act: np.ndarray) -> None:
+        t = self._measurement.time_s
+        indices = self.nominal_plan.upcoming_indices(t, self.adjusted_steps)
+        requested = {
+            j: tuple(self.max_adjustment_m * act[2 * k : 2 * k + 2]) for k, j in enumerate(indices)
+        }
+        offsets = dict(self._offsets)
+        offsets.update(requested)
+        applied, clipped = self._constrain(offsets, indices)
+        self._offsets = applied
+        self._last_indices = indices
+        self._last_requested = np.array([requested[j] for j in indices]).reshape(-1, 2)
+        self._last_applied = np.array([applied[j] for j in indices]).reshape(-1, 2)
+        self._last_clipped = clipped
+        nominal = self.nominal_plan
+        self.plan = nominal.adjusted(applied, t=-math.inf) if applied else nominal
+        self.mpc.plan = self.plan
+
+    def _constrain(
+        self, offsets: dict[int, tuple[float, float]], movable: tuple[int, ...]
+    ) -> tuple[dict[int, tuple[float, float]], bool]:
+        """Clip the movable footprints so that no foot crosses and steps stay bounded."""
+        plan = self.nominal_plan
+        nominal = plan.positions[:, :2]
+        pos = nominal.copy()
+        for j, off in offsets.items():
+            pos[j] += off
+        clipped = False
+        count = len(plan)
+        for j in sorted(movable):
+            for nb in (j - 1, j + 1):
+                if not 0 <= nb < count or (nb > j and nb in movable):
+                    continue
+                left, right = (j, nb) if plan[j].foot == "left" else (nb, j)
+                rot = _rot2(float(plan.yaws[nb]))
+                rel = rot.T @ (pos[left] - pos[right])
+                want = np.array([
+                    np.clip(rel[0], -self.max_step_length_m, self.max_step_length_m),
+                    np.clip(rel[1], self.min_step_width_m, self.max_step_width_m),
+                ])  # fmt: skip
+                if np.any(np.abs(want - rel) > 1e-12):
+                    clipped = True
+                    if j == left:
+                        pos[j] = pos[right] + rot @ want
+                    else:
+                        pos[j] = pos[left] - rot @ want
+            off = np.clip(pos[j] - nominal[j], -self.max_adjustment_m, self.max_adjustment_m)
+            pos[j] = nominal[j] + off
+        applied = {j: (float(pos[j, 0] - nominal[j, 0]), float(pos[j, 1] - nominal[j, 1]))
+                   for j in offsets}  # fmt: skip
+        return applied, clipped
+
+    def _stop_time(self) -> float:
+        t = self._measurement.time_s
+        if self.decision_ticks is not None:
+            return t + self.decision_ticks * self.dt
+        pending = self.plan.upcoming_indices(t, 1)
+        return float(self.plan.t_land[pending[0]]) if pending else self.plan.end_time
+
+    # ------------------------------------------------------------------ observation
+    def _velocity_command(self) -> np.ndarray:
+        g = self.gait_config
+        return np.array([g.velocity_mps, g.lateral_velocity_mps, g.yaw_rate_rps])
+
+    def _support(self, t: float) -> tuple[int, int]:
+        """(footprint index, foot column) of the support foot at ``t``."""
+        landed = np.flatnonzero(self.plan.t_land <= t)
+        j = int(landed[-1]) if landed.size else 1
+        return j, (0 if self.plan[j].foot == "left" else 1)
+
+    def _velocity_reference(self, m: Measurement, cmd: np.ndarray) -> np.ndarray:
+        step = int(self.plan.step_index(m.time_s))
+        if step < 0 or step >= self.plan.num_swings:
+            return np.zeros(2)
+        _, col = self._support(m.time_s)
+        return _rot2(_yaw_of(m.sole_rotations[col])) @ cmd
+
+    def _observation(self, m: Measurement, out: ControlOutput | None) -> np.ndarray:
+        s = self.observation_slices
+        obs = np.zeros(self.observation_space.shape, dtype=np.float64)
+        t = m.time_s
+        j, col = self._support(t)
+        origin = m.sole_positions[col]
+        yaw = _yaw_of(m.sole_rotations[col])
+        rot = _rot2(yaw)
+        com = m.com - origin
+        obs[s["com_position"]] = [*(rot.T @ com[:2]), com[2]]
+        obs[s["com_velocity"]] = [*(rot.T @ m.com_velocity[:2]), m.com_velocity[2]]
+        eta = self.mpc_config.eta
+        obs[s["dcm"]] = rot.T @ (com[:2] + m.com_velocity[:2] / eta)
+        if out is not None:
+            r = out.region
+            obs[s["region_lower"]] = r.lower - origin[:2]
+            obs[s["region_upper"]] = r.upper - origin[:2]
+            obs[s["f_offset"]] = r.normalised_offset()
+        else:  # before the first tick: f at the region centre, region of zero size
+            obs[s["region_lower"]] = com[:2]
+            obs[s["region_upper"]] = com[:2]
+        pending = list(self.plan.upcoming_indices(t, 2))
+        while len(pending) < 2:
+            pending.append(len(self.plan) - 1)
+        nxt = []
+        for k in pending:
+            p = self.plan.positions[k, :2] - origin[:2]
+            nxt += [*(rot.T @ p), float(wrap_angle(self.plan.yaws[k] - yaw))]
+        obs[s["next_footsteps"]] = nxt
+        obs[s["gait_phase"]] = self.plan.gait_phase(t)
+        obs[s["double_support"]] = float(self.plan.is_double_support(t))
+        obs[s["support_foot"]] = 1.0 if col == 0 else -1.0
+        obs[s["contact"]] = m.contact.astype(float)
+        w, x, y, z = m.qpos[3:7]
+        roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+        pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+        obs[s["base_roll_pitch"]] = [roll, pitch]
+        obs[s["base_angular_velocity"]] = m.v[3:6]
+        obs[s["angular_momentum"]] = self._angular_momentum(m)
+        obs[s["velocity_command"]] = self._velocity_command()
+        obs[s["previous_action"]] = self._previous_action
+        obs = np.nan_to_num(obs, nan=0.0, posinf=1e6, neginf=-1e6)
+        return np.clip(obs.astype(np.float32), self._obs_low, self._obs_high)
+
+    def _angular_momentum(self, m: Measurement) -> np.ndarray:
+        if not (np.all(np.isfinite(m.q)) and np.all(np.isfinite(m.v))):
+            return np.zeros(3)
+        h = pin.computeCentroidalMomentum(self.robot.model, self._pin_data, m.q, m.v)
+        return np.array(h.angular)
+
+    # ------------------------------------------------------------------ episode end, info
+    def _check_termination(self, m: Measurement) -> tuple[str | None, str]:
+        if not (np.all(np.isfinite(m.qpos)) and np.all(np.isfinite(m.qvel))
+                and np.all(np.isfinite(m.com))):  # fmt: skip
+            return "diverged", "non-finite state"
+        if m.com[2] < FALL_COM_HEIGHT_M:
+            return "fall", f"CoM height {m.com[2]:.3f} m < {FALL_COM_HEIGHT_M} m"
+        tilt = math.acos(max(-1.0, min(1.0, float(self.sim.data.xmat[self._torso][8]))))
+        if tilt > FALL_TILT_RAD:
+            return "fall", f"torso tilt {math.degrees(tilt):.1f} deg > 45 deg"
+        if m.other_contact:
+            return "fall", "a robot geom other than the soles touches the floor"
+        if self._consecutive_failures >= self.max_qp_failures:
+            return "qp_failure", f"{self._consecutive_failures} consecutive QP failures"
+        return None, ""
+
+    def _info(
+        self, m: Measurement, out: ControlOutput | None, reward_terms: dict[str, float],
+        mpc_time: float,
+    ) -> dict[str, Any]:  # fmt: skip
+        info: dict[str, Any] = {
+            "time_s": m.time_s,
+            "com": m.com.copy(),
+            "com_velocity": m.com_velocity.copy(),
+            "zmp": m.zmp.copy(),
+            "contact": m.contact.copy(),
+            "push_force": m.push_force.copy(),
+            "push_active": bool(np.any(m.push_force != 0.0)),
+            "qp_failures_consecutive": self._consecutive_failures,
+            "footstep_indices": np.array(self._last_indices, dtype=np.int64),
+            "footstep_offsets": self._last_applied.copy(),
+            "footstep_offsets_requested": self._last_requested.copy(),
+            "footstep_clipped": self._last_clipped,
+            "termination_reason": None,
+            "truncation_reason": None,
+        }
+        if out is not None:
+            r = out.region
+            info.update(
+                f=r.f.copy(), region_lower=r.lower.copy(), region_upper=r.upper.copy(),
+                region_centre=r.centre.copy(), f_offset=r.normalised_offset(),
+                f_inside=r.contains_f, qp_status=out.qp_status, qp_ok=out.qp_ok,
+            )  # fmt: skip
+        else:
+            nan2 = np.full(2, np.nan)
+            info.update(
+                f=nan2.copy(), region_lower=nan2.copy(), region_upper=nan2.copy(),
+                region_centre=nan2.copy(), f_offset=np.zeros(2), f_inside=True,
+                qp_status="not_run", qp_ok=True,
+            )  # fmt: skip
+        if self.report_timing:  # wall-clock, the only non-deterministic entries
+            info["mpc_time_s"] = mpc_time
+            info["qp_solve_time_s"] = self._solve_time
+        info.update(reward_terms)
+        return info

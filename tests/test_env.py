@@ -1,0 +1,446 @@
+"""The Gymnasium environment jis_gym/HRP4Walk-v0: API, checkers, determinism, bad input.
+
+Episodes are kept short (at most 3 s from rest, in the initial double support where the
+robot stands) so that the tests do not depend on the closed-loop walk.
+"""
+
+from __future__ import annotations
+
+import math
+import pickle
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import jis_gym  # noqa: F401 - registers the ids
+from jis_gym.envs import HRP4WalkEnv, PushDistribution
+from jis_gym.gait import gait_preset, plan_from_velocity
+from jis_gym.gait.footsteps import FootstepPlan
+
+ENV_ID = "jis_gym/HRP4Walk-v0"
+#: Fast settings for API tests: one tick per env step, tiny episodes.
+FAST = {"decision_period": 0.01}
+REWARD_KEYS = (
+    "reward_feasibility", "reward_outside", "reward_alive", "reward_tracking", "reward_action",
+    "reward_action_rate",
+)  # fmt: skip
+INFO_KEYS = (
+    "time_s", "f", "region_lower", "region_upper", "region_centre", "f_offset", "f_inside",
+    "qp_status", "qp_ok", "qp_solve_time_s", "mpc_time_s", "zmp", "push_force", "push_active",
+    "footstep_indices", "footstep_offsets", "footstep_offsets_requested", "footstep_clipped",
+    "termination_reason", "truncation_reason", "com", "com_velocity", "contact",
+    *REWARD_KEYS,
+)  # fmt: skip
+
+
+def make(max_episode_steps: int = 6, **kwargs) -> gym.Env:
+    return gym.make(ENV_ID, max_episode_steps=max_episode_steps, **{**FAST, **kwargs})
+
+
+# ----------------------------------------------------------------------------- registry
+def test_make_without_prior_import_and_registry() -> None:
+    code = (
+        "import gymnasium as gym\n"
+        "env = gym.make('jis_gym:jis_gym/HRP4Walk-v0')\n"
+        "assert env.spec.max_episode_steps == 300, env.spec.max_episode_steps\n"
+        "assert gym.spec('jis_gym/HRP4WalkMPC-v0').kwargs == {'mode': 'mpc'}\n"
+        "env.close()\n"
+        "print('ok')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "ok" in out.stdout
+
+
+@pytest.mark.parametrize("mode", ["residual", "mpc"])
+def test_gymnasium_check_env(mode: str) -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(ENV_ID, mode=mode, report_timing=False, **FAST).unwrapped
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)
+    env.close()
+
+
+@pytest.mark.parametrize("mode", ["residual", "mpc"])
+def test_sb3_check_env(mode: str) -> None:
+    from stable_baselines3.common.env_checker import check_env
+
+    env = HRP4WalkEnv(mode=mode, report_timing=False, **FAST)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, warn=True)
+    env.close()
+
+
+# ----------------------------------------------------------------------------- spaces, info
+def test_spaces_observation_slices_info_and_reward_sum() -> None:
+    env = make(max_episode_steps=20, decision_period=0.05)
+    base = env.unwrapped
+    assert env.action_space == gym.spaces.Box(-1, 1, (2,), np.float32)
+    obs_space = env.observation_space
+    assert obs_space.dtype == np.float32 and np.all(np.isfinite(obs_space.low))
+    slices = base.observation_slices
+    assert sum(s.stop - s.start for s in slices.values()) == obs_space.shape[0]
+    for name in ("com_position", "com_velocity", "dcm", "region_lower", "region_upper",
+                 "f_offset", "next_footsteps", "gait_phase", "support_foot",
+                 "base_roll_pitch", "base_angular_velocity", "angular_momentum",
+                 "velocity_command"):  # fmt: skip
+        assert name in slices
+    obs, info = env.reset(seed=0)
+    assert obs_space.contains(obs)
+    assert "pushes" in info
+    np.testing.assert_allclose(obs[slices["velocity_command"]], [0.3, 0.0, 0.0], atol=1e-7)
+    assert obs[slices["support_foot"]][0] == -1.0  # right foot supports the first swing
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 2))
+        assert obs_space.contains(obs) and obs.dtype == np.float32
+        assert isinstance(reward, float) and math.isfinite(reward)
+        for key in INFO_KEYS:
+            assert key in info, key
+        total = 0.0
+        for key in REWARD_KEYS:
+            total += info[key]
+        assert total == reward
+        assert info["reward_alive"] > 0 and info["reward_feasibility"] <= 0
+        assert info["ticks"] == 5
+        assert not terminated
+    np.testing.assert_allclose(info["time_s"], 0.5, atol=1e-9)
+    env.close()
+
+
+def test_reward_weights_scale_terms() -> None:
+    env = make(reward_weights={"alive": 0.0, "feasibility": 2.0})
+    env.reset(seed=0)
+    _, reward, *_, info = env.step(np.zeros(2))
+    assert info["reward_alive"] == 0.0
+    env.close()
+    with pytest.raises(ValueError, match="valid fields"):
+        make(reward_weights={"bogus": 1.0})
+    with pytest.raises(ValueError, match="alive"):
+        make(reward_weights={"alive": -1.0})
+
+
+# ----------------------------------------------------------------------------- determinism
+def _rollout(seed: int, actions: np.ndarray, pushes) -> tuple[list[bytes], list[float], dict]:
+    env = gym.make(ENV_ID, pushes=pushes)
+    obs, info = env.reset(seed=seed)
+    observations, rewards = [obs.tobytes()], []
+    for a in actions:
+        obs, reward, terminated, truncated, step_info = env.step(a)
+        observations.append(obs.tobytes())
+        rewards.append(reward)
+        if terminated or truncated:
+            break
+    env.close()
+    return observations, rewards, info
+
+
+def test_determinism_same_seed_bitwise_over_300_ticks() -> None:
+    pushes = PushDistribution(magnitude_n=(10.0, 30.0), window_s=(0.2, 2.5), count=2)
+    actions = np.random.default_rng(7).uniform(-0.3, 0.3, (30, 2)).astype(np.float32)
+    obs_a, rew_a, info_a = _rollout(3, actions, pushes)
+    obs_b, rew_b, info_b = _rollout(3, actions, pushes)
+    assert info_a["pushes"] == info_b["pushes"] and len(info_a["pushes"]) == 2
+    assert len(obs_a) == len(obs_b) and len(rew_a) >= 15
+    assert obs_a == obs_b
+    assert np.array_equal(np.array(rew_a), np.array(rew_b))
+
+
+def test_different_seed_different_pushes() -> None:
+    env = make(pushes="random")
+    _, info1 = env.reset(seed=1)
+    _, info2 = env.reset(seed=2)
+    _, info1b = env.reset(seed=1)
+    assert info1["pushes"] != info2["pushes"]
+    assert info1["pushes"] == info1b["pushes"]
+    env.close()
+
+
+def test_fixed_and_no_pushes() -> None:
+    from jis_gym.sim.simulator import Push
+
+    env = make(pushes=[Push(angle_deg=0.0, magnitude_n=20.0, start_s=0.0, duration_s=0.02)])
+    _, info = env.reset(seed=0)
+    assert len(info["pushes"]) == 1
+    _, _, _, _, info = env.step(np.zeros(2))
+    assert info["push_active"] and info["push_force"][0] == pytest.approx(-20.0)
+    env.close()
+    env = make(pushes="none")
+    _, info = env.reset(seed=0)
+    assert info["pushes"] == []
+    env.close()
+
+
+# ----------------------------------------------------------------------------- plans
+def _direct_plan(env: gym.Env) -> FootstepPlan:
+    m = env.unwrapped.sim.measure()
+    soles = [
+        (m.sole_positions[i, 0], m.sole_positions[i, 1],
+         math.atan2(m.sole_rotations[i][1, 0], m.sole_rotations[i][0, 0]))
+        for i in range(2)
+    ]  # fmt: skip
+    return plan_from_velocity(
+        gait_preset("standard"), soles[0], soles[1],
+        sole_height_m=float(m.sole_positions[:, 2].mean()),
+    )  # fmt: skip
+
+
+def test_mpc_mode_executes_nominal_plan() -> None:
+    env = make(mode="mpc", max_episode_steps=50)
+    env.reset(seed=0)
+    direct = _direct_plan(env)  # the robot is at rest right after reset
+    base = env.unwrapped
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        *_, info = env.step(rng.uniform(-1, 1, 2))  # ignored
+        assert info["footstep_offsets"].size == 0
+    _, *_, info = env.step(None)
+    assert base.plan is base.nominal_plan and base.mpc.plan is base.nominal_plan
+    np.testing.assert_array_equal(base.plan.positions, direct.positions)
+    np.testing.assert_array_equal(base.plan.yaws, direct.yaws)
+    np.testing.assert_array_equal(base.plan.t_land, direct.t_land)
+    env.close()
+
+
+def test_residual_offsets_applied_and_clipped() -> None:
+    env = make(max_adjustment_m=0.1, adjusted_steps=2)
+    env.reset(seed=0)
+    base = env.unwrapped
+    nominal = base.nominal_plan
+    *_, info = env.step(np.array([1.0, 0.5, -0.5, 0.0]))
+    assert list(info["footstep_indices"]) == [2, 3]
+    np.testing.assert_allclose(info["footstep_offsets"], [[0.1, 0.05], [-0.05, 0.0]], atol=1e-12)
+    assert not info["footstep_clipped"]
+    np.testing.assert_allclose(base.plan.positions[2, :2], nominal.positions[2, :2] + [0.1, 0.05])
+    assert base.mpc.plan is base.plan
+    # Left foot (footstep 2) pushed 0.1 m inwards would stand 0.107 m from the right foot.
+    *_, info = env.step(np.array([0.0, -1.0, 0.0, 0.0]))
+    assert info["footstep_clipped"]
+    width = base.plan.positions[2, 1] - base.plan.positions[1, 1]
+    assert width == pytest.approx(base.min_step_width_m, abs=1e-3)  # in the foot yaw frame
+    assert info["footstep_offsets_requested"][0, 1] == pytest.approx(-0.1)
+    # Out-of-range actions are clipped to [-1, 1].
+    *_, info = env.step(np.array([5.0, 0.0, 0.0, 0.0]))
+    assert info["footstep_offsets"][0, 0] == pytest.approx(0.1)
+    env.close()
+
+
+def test_decision_once_per_footstep() -> None:
+    env = gym.make(ENV_ID, mode="mpc", decision_period="footstep")
+    env.reset(seed=0)
+    *_, terminated, truncated, info = env.step(None)
+    # First decision: until the first swing foot (footstep 2) touches down at 1.0 + 0.7 s.
+    assert info["time_s"] == pytest.approx(1.7) or terminated
+    assert info["ticks"] == 170 or terminated
+    env.close()
+
+
+def test_truncated_at_plan_end(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(FootstepPlan, "end_time", property(lambda self: 0.05))
+    env = make(mode="mpc", max_episode_steps=100)
+    env.reset(seed=0)
+    for k in range(10):  # noqa: B007 - k is checked after the loop
+        _, _, terminated, truncated, info = env.step(None)
+        if terminated or truncated:
+            break
+    assert truncated and not terminated and k == 4
+    assert info["truncation_reason"] == "plan_end"
+    with pytest.raises(RuntimeError, match="reset"):
+        env.unwrapped.step(None)
+    env.close()
+
+
+def test_time_limit_truncates() -> None:
+    env = make(max_episode_steps=3)
+    env.reset(seed=0)
+    results = [env.step(np.zeros(2)) for _ in range(3)]
+    assert [r[3] for r in results] == [False, False, True]
+    env.close()
+
+
+# ----------------------------------------------------------------------------- termination
+def test_termination_reasons(monkeypatch: pytest.MonkeyPatch) -> None:
+    from jis_gym.sim.simulator import SimulationDiverged, Simulator
+
+    env = make(max_episode_steps=50)
+    env.reset(seed=0)
+    original = Simulator.step
+
+    def diverge(self, q_ref, qdot_ref=None):
+        raise SimulationDiverged("boom")
+
+    monkeypatch.setattr(Simulator, "step", diverge)
+    _, reward, terminated, truncated, info = env.step(np.zeros(2))
+    assert (
+        terminated
+        and info["termination_reason"] == "diverged"
+        and "boom" in info["termination_detail"]
+    )
+    assert math.isfinite(reward)
+    monkeypatch.setattr(Simulator, "step", original)
+
+    # QP failures: every solve reports failure; 5 in a row end the episode.
+    import dataclasses
+
+    env.reset(seed=0)
+    solver = env.unwrapped.mpc.solver
+    real_solve = solver.solve
+    solver.solve = lambda problem: dataclasses.replace(real_solve(problem), found=False)
+    steps = 0
+    while True:
+        _, _, terminated, truncated, info = env.step(np.zeros(2))
+        steps += 1
+        if terminated or truncated:
+            break
+    assert info["termination_reason"] == "qp_failure" and steps == 5
+    env.close()
+
+
+# ----------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize(
+    ("action", "match"),
+    [
+        (np.array([np.nan, 0.0]), "NaN"),
+        (np.array([np.inf, 0.0]), "inf"),
+        (np.zeros(3), "shape"),
+        (np.zeros((1, 2)), "shape"),
+        ("abc", "numeric"),
+    ],
+)
+@pytest.mark.parametrize("mode", ["residual", "mpc"])
+def test_bad_actions_raise(mode: str, action, match: str) -> None:
+    env = make(mode=mode)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        env.step(action)
+    env.close()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"mode": "plain"}, r"\['residual', 'mpc'\]"),
+        ({"gait": "fast"}, "standard.*long-step.*short-step.*push-recovery.*velocity"),
+        ({"decision_period": "sometimes"}, "footstep"),
+        ({"decision_period": 0.015}, "multiple"),
+        ({"decision_period": -1.0}, "multiple"),
+        ({"render_mode": "ascii"}, "rgb_array"),
+        ({"pushes": "lots"}, "random"),
+        ({"pushes": {"force": 3}}, "valid fields"),
+        ({"pushes": {"magnitude_n": (5.0, 1.0)}}, "magnitude_n"),
+        ({"controller": {"horizon": 3}}, "valid fields.*control_steps"),
+        ({"controller": {"solver": "cplex"}}, "daqp"),
+        ({"gait_overrides": {"speed": 1}}, "valid fields.*velocity_mps"),
+        ({"velocity_command": (0.1, 0.0)}, "velocity_command"),
+        ({"max_adjustment_m": 0.0}, "max_adjustment_m"),
+        ({"adjusted_steps": 3}, r"\[1, 2\]"),
+        ({"max_qp_failures": 0}, "max_qp_failures"),
+    ],
+)
+def test_bad_kwargs_raise_with_valid_values(kwargs: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        HRP4WalkEnv(**kwargs)
+
+
+def test_gait_options_and_controller_passthrough() -> None:
+    from jis_gym.mpc.config import MPCConfig
+
+    env = HRP4WalkEnv(gait="velocity", velocity_command=(0.2, 0.05, 0.1))
+    assert env.gait_config.lateral_velocity_mps == 0.05 and env.gait_config.yaw_rate_rps == 0.1
+    env = HRP4WalkEnv(gait="long-step", controller={"solver": "osqp"})
+    assert env.mpc_config.solver == "osqp" and env.mpc_config.com_height == 0.76
+    cfg = MPCConfig(control_steps=8)
+    env = HRP4WalkEnv(gait="short-step", controller=cfg)
+    assert env.mpc_config is cfg and env.gait_config.single_support_s == 0.4
+    env = HRP4WalkEnv(gait="push-recovery", decision_period="footstep")
+    assert env.gait_config.velocity_mps == 0.2 and env.metadata["render_fps"] == 1
+
+
+# ----------------------------------------------------------------------------- lifecycle
+def test_close_twice_and_pickle() -> None:
+    env = HRP4WalkEnv(**FAST, pushes="random")
+    obs, _ = env.reset(seed=5)
+    clone = pickle.loads(pickle.dumps(env))
+    obs2, _ = clone.reset(seed=5)
+    assert np.array_equal(obs, obs2)
+    o1 = env.step(np.full(2, 0.2))
+    o2 = clone.step(np.full(2, 0.2))
+    assert np.array_equal(o1[0], o2[0]) and o1[1] == o2[1]
+    env.close()
+    env.close()
+    clone.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        env.step(np.zeros(2))
+
+
+def test_step_before_reset_raises() -> None:
+    env = HRP4WalkEnv(**FAST)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(2))
+
+
+def test_render_without_mode_warns() -> None:
+    env = make()
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert env.unwrapped.render() is None
+    env.close()
+
+
+def test_rgb_array_frames() -> None:
+    env = make(render_mode="rgb_array", width=160, height=120)
+    env.reset(seed=0)
+    env.step(np.zeros(2))
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.shape == (120, 160, 3) and frame.max() > 0
+    env.close()
+    env.close()
+
+
+# ----------------------------------------------------------------------------- vector, PPO
+def _env_fn():
+    # Subprocess workers import jis_gym through the module path of this function.
+    return gym.make("jis_gym/HRP4Walk-v0", decision_period=0.01, max_episode_steps=4)
+
+
+def test_async_vector_env() -> None:
+    envs = gym.vector.AsyncVectorEnv([_env_fn, _env_fn])
+    obs, info = envs.reset(seed=[0, 1])
+    assert obs.shape == (2, 38)
+    for _ in range(5):  # crosses the time limit: autoreset
+        obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
+        assert np.all(np.isfinite(obs)) and reward.shape == (2,)
+    envs.close()
+
+
+def test_sb3_subproc_vec_env() -> None:
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    venv = SubprocVecEnv([_env_fn, _env_fn])
+    venv.seed(0)
+    obs = venv.reset()
+    assert obs.shape == (2, 38)
+    for _ in range(5):
+        obs, reward, done, infos = venv.step(np.zeros((2, 2), dtype=np.float32))
+        assert np.all(np.isfinite(obs)) and len(infos) == 2
+    venv.close()
+
+
+def test_ppo_smoke() -> None:
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    env = _env_fn()
+    model = PPO("MlpPolicy", env, n_steps=16, batch_size=16, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=32)
+    action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
+    assert env.action_space.contains(action)
+    env.close()
