@@ -1,0 +1,354 @@
+"""Standard IS-MPC (LIP, fixed footsteps) with a whole-body kinematic tracking layer.
+
+A drop-in replacement for :class:`jis_gym.mpc.controller.JisMpc`: same constructor shape,
+``step(q, v, t) -> ControlOutput``, ``plan`` property, ``reset`` and ``qp_failures``.
+
+One tick:
+
+1. the measured CoM goes through the same :class:`ComKalmanFilter` as JIS-MPC (double
+   integrator driven by the CoM acceleration commanded at the previous tick);
+2. the gait references are sampled with the same :class:`ZmpPreview` (moving box, centre,
+   anticipative tail ``tails[0]``) at ``t + j δ``, ``j = 1 .. C``;
+3. IS-MPC (:class:`jis_gym.ismpc.lip_mpc.LipMpc`) solves one QP per axis from the filtered
+   CoM and its own ZMP state, and advances the ZMP state by one control period;
+4. the whole-body tracker (:class:`jis_gym.ismpc.tracking.WholeBodyTracker`) turns the LIP
+   CoM reference (position = filtered CoM, velocity, acceleration ``η² (x_c − x_z)``; the
+   height is the constant ``z_c``), the feet references (:func:`feet_reference`) and the
+   torso yaw (:func:`torso_yaw_reference`) into ``ν̇``;
+5. the joint part of ``ν̇`` is integrated into the servo references exactly as JIS-MPC does.
+
+On a failed IS-MPC QP the shifted previous inputs are applied; on a failed tracking QP the
+joints are only damped. Both count in :attr:`IsMpc.qp_failures`; nothing raises.
+
+Feasibility region
+    :attr:`ControlOutput.region` is the *same centroidal region as JIS-MPC*,
+    :class:`FeasibilityMaps` (eq. 18) over the moving-box bounds of samples ``0 .. C−1`` and
+    the tail ``x̃_u^{k+C}``, with ``f`` from the filtered CoM. It is the exact region of a
+    CoM model with piecewise-constant acceleration; for the LIP with ZMP-velocity inputs
+    used here it is an approximation (the IS-MPC region differs slightly because the ZMP
+    is a continuous state), kept identical so that the two controllers report comparable
+    numbers.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from jis_gym.gait.footsteps import FootstepPlan
+from jis_gym.gait.swing import FootTrajectory, foot_reference, torso_yaw_reference
+from jis_gym.gait.zmp import ZmpPreview
+from jis_gym.ismpc.lip_mpc import LipMpc
+from jis_gym.ismpc.tracking import (
+    FootTarget,
+    TrackingGains,
+    TrackingReference,
+    TrackingWeights,
+    WholeBodyTracker,
+)
+from jis_gym.mpc.config import FEEDBACK_MODES, MPCConfig
+from jis_gym.mpc.controller import ControlOutput, FeasibilityRegion
+from jis_gym.mpc.kalman import ComKalmanFilter
+from jis_gym.mpc.prediction import FeasibilityMaps
+from jis_gym.robot.model import RobotModel
+
+__all__ = ["IsMpc", "IsMpcConfig", "smoothed_foot_reference"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class IsMpcConfig:
+    """IS-MPC settings.
+
+    Attributes:
+        delta_t, control_steps, preview_steps: ``δ`` [s], ``C``, ``H`` (as JIS-MPC).
+        input_weight: weight of ``ẋ_z²``; zmp_weight: ``β`` on ``(x_z − x̃_z)²``.
+        com_height: ``z_c`` [m] (sets ``η``); gravity [m/s²].
+        solver: QP backend of both the LIP QPs and the tracking QP.
+        joint_limit_margin: joint limits shrunk by this much [rad].
+        feedback: the state the tracking layer starts from: ``"hybrid"`` (measured floating
+            base, the controller's own joint state), ``"measured"`` or ``"internal"``
+            (see :class:`MPCConfig`). The CoM of IS-MPC is always the filtered measurement.
+        gains, weights: tracking gains and weights.
+        smooth_swing: track the swing references of :func:`foot_reference` along the
+            time warp :func:`smoothed_foot_reference` (zero velocity and acceleration at
+            lift-off and touch-down) instead of the paper's linear / parabolic timing,
+            whose touch-down velocity (0.43 m/s forward, 0.34 m/s down in the standard
+            gait) is an impact in MuJoCo that lifts the other foot.
+    """
+
+    delta_t: float = 0.1
+    control_steps: int = 10
+    preview_steps: int = 20
+    input_weight: float = 1.0
+    zmp_weight: float = 100.0
+    com_height: float = 0.77
+    gravity: float = 9.81
+    solver: str = "daqp"
+    joint_limit_margin: float = 0.01
+    feedback: str = "hybrid"
+    gains: TrackingGains = field(default_factory=TrackingGains)
+    weights: TrackingWeights = field(default_factory=TrackingWeights)
+    smooth_swing: bool = True
+
+    def __post_init__(self) -> None:
+        if not 0.01 <= self.delta_t <= 0.5:
+            raise ValueError(f"delta_t must be in [0.01, 0.5] s, got {self.delta_t}")
+        if not 2 <= self.control_steps < self.preview_steps <= 100:
+            raise ValueError(
+                "need 2 <= control_steps < preview_steps <= 100, got "
+                f"{self.control_steps}, {self.preview_steps}"
+            )
+        if not (self.input_weight > 0 and self.zmp_weight >= 0):
+            raise ValueError("input_weight must be > 0 and zmp_weight >= 0")
+        if not 0.3 <= self.com_height <= 1.0:
+            raise ValueError(f"com_height must be in [0.3, 1.0] m, got {self.com_height}")
+        if self.feedback not in FEEDBACK_MODES:
+            raise ValueError(f"feedback must be one of {FEEDBACK_MODES}, got {self.feedback!r}")
+
+    @property
+    def eta(self) -> float:
+        return math.sqrt(self.gravity / self.com_height)
+
+    @classmethod
+    def from_mpc_config(cls, config: MPCConfig, **overrides) -> IsMpcConfig:
+        """The IS-MPC settings sharing a JIS-MPC configuration's horizons, height, solver."""
+        values = dict(
+            delta_t=config.delta_t, control_steps=config.control_steps,
+            preview_steps=config.preview_steps, com_height=config.com_height,
+            gravity=config.gravity, solver=config.solver,
+            joint_limit_margin=config.joint_limit_margin, feedback=config.feedback,
+        )  # fmt: skip
+        values.update(overrides)
+        return cls(**values)
+
+
+def _smoothstep(alpha: float) -> tuple[float, float, float]:
+    """Quintic ``s(α) = 10α³ − 15α⁴ + 6α⁵`` and its first two derivatives."""
+    a = min(max(alpha, 0.0), 1.0)
+    return (
+        a**3 * (10.0 - 15.0 * a + 6.0 * a * a),
+        30.0 * a * a * (1.0 - a) ** 2,
+        60.0 * a * (1.0 - a) * (1.0 - 2.0 * a),
+    )
+
+
+def smoothed_foot_reference(plan: FootstepPlan, foot: str, t: float) -> FootTrajectory:
+    """:func:`foot_reference` along the time warp ``t' = t_s + s(α) T_s`` of a swing.
+
+    With ``α = (t − t_s) / T_s`` and the quintic ``s`` of :func:`_smoothstep`, the path is
+    the paper's (linear in x, y, parabolic in z, linear yaw) but it starts and ends at rest:
+    ``ṗ = p'(t') s'(α)``, ``p̈ = p''(t') s'(α)² + p'(t') s''(α) / T_s``. Outside a swing the
+    reference is unchanged.
+    """
+    tt = np.array([t])
+    target = int(plan.footprint_index(foot, tt)[0])
+    t_start, t_land = float(plan.t_start[target]), float(plan.t_land[target])
+    if not t_start <= t < t_land:
+        return foot_reference(plan, foot, tt)
+    duration = t_land - t_start
+    s, ds, dds = _smoothstep((t - t_start) / duration)
+    warped = min(t_start + s * duration, np.nextafter(t_land, -np.inf))
+    ref = foot_reference(plan, foot, np.array([warped]))
+    return FootTrajectory(
+        position=ref.position, velocity=ref.velocity * ds,
+        acceleration=ref.acceleration * ds * ds + ref.velocity * dds / duration,
+        yaw=ref.yaw, yaw_rate=ref.yaw_rate * ds,
+    )  # fmt: skip
+
+
+class IsMpc:
+    """IS-MPC baseline controller with the :class:`JisMpc` interface.
+
+    Args:
+        model: Pinocchio model of the robot.
+        plan: footstep plan (replaceable between ticks, see :attr:`plan`).
+        config: :class:`IsMpcConfig`, or an :class:`MPCConfig` whose shared settings are
+            used (:meth:`IsMpcConfig.from_mpc_config`), or None for the defaults.
+        q0: ``(27,)`` initial configuration (Pinocchio convention).
+        control_dt: control period [s].
+    """
+
+    def __init__(
+        self, model: RobotModel, plan: FootstepPlan,
+        config: IsMpcConfig | MPCConfig | None, q0: np.ndarray, control_dt: float = 0.01,
+    ) -> None:  # fmt: skip
+        if config is None:
+            config = IsMpcConfig()
+        elif isinstance(config, MPCConfig):
+            config = IsMpcConfig.from_mpc_config(config)
+        elif not isinstance(config, IsMpcConfig):
+            raise ValueError(f"config must be IsMpcConfig or MPCConfig, got {type(config).__name__}")
+        self.model = model
+        self.config = config
+        self.plan = plan
+        self.control_dt = control_dt
+        C = config.control_steps
+        self.C, self.nv = C, model.nv
+        self.lip = LipMpc(
+            config.eta, config.delta_t, C, config.input_weight, config.zmp_weight,
+            control_dt=control_dt, solver=config.solver,
+        )  # fmt: skip
+        self.tracker = WholeBodyTracker(
+            model, q0, control_dt=control_dt, gains=config.gains, weights=config.weights,
+            joint_limit_margin=config.joint_limit_margin, solver=config.solver,
+        )  # fmt: skip
+        self.preview = ZmpPreview(
+            eta=config.eta, delta_t_s=config.delta_t, control_steps=C,
+            preview_steps=config.preview_steps,
+        )  # fmt: skip
+        self.maps = FeasibilityMaps.build(C, config.delta_t, config.eta)
+        self.kalman = ComKalmanFilter()
+        self._servo_lower, self._servo_upper = model.joint_lower, model.joint_upper
+        self.reset(q0)
+
+    # ------------------------------------------------------------ state
+    @property
+    def plan(self) -> FootstepPlan:
+        """Footstep plan being executed; assign a modified plan between ticks."""
+        return self._plan
+
+    @plan.setter
+    def plan(self, plan: FootstepPlan) -> None:
+        if not isinstance(plan, FootstepPlan):
+            raise ValueError(f"plan must be a FootstepPlan, got {type(plan).__name__}")
+        self._plan = plan
+
+    def reset(self, q0: np.ndarray) -> None:
+        """Start from rest at ``q0``: ZMP state under the CoM, servo references at ``q0``."""
+        q0 = np.asarray(q0, dtype=float)
+        self.q_ref = q0[7:].copy()
+        self.qdot_ref = np.zeros(self.nv - 6)
+        self.qp_failures = 0
+        self.mpc_failures = 0
+        self.tracking_failures = 0
+        self.ticks = 0
+        self._q_int = q0.copy()
+        self._v_int = np.zeros(self.nv)
+        com = self.model.com(q0)
+        self.kalman.reset(com, np.zeros(3))
+        self.lip.reset(com[:2])
+        self.tracker.reset()
+        self._last_com_acc = np.zeros(3)
+        self._last_u = np.zeros(self.nv - 6)
+
+    def _measured_com(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        m, d = self.model.model, self.model.data
+        com = pin.centerOfMass(m, d, q, v, False)
+        return com.copy(), d.vcom[0].copy()
+
+    # ------------------------------------------------------------ one tick
+    def step(self, q: np.ndarray, v: np.ndarray, t: float) -> ControlOutput:
+        """One IS-MPC + tracking iteration at time ``t`` from the measured ``(q, ν)``."""
+        t0 = time.perf_counter()
+        cfg, C, model, h = self.config, self.C, self.model, self.control_dt
+        q_meas, v_meas = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+
+        # 1. CoM through the Kalman filter.
+        self.kalman.predict(self._last_com_acc, h)
+        com_meas, vel_meas = self._measured_com(q_meas, v_meas)
+        com, com_vel = self.kalman.update(com_meas, vel_meas)
+
+        # 2. References over the horizon.
+        sample = self.preview(self._plan, t)
+        b = sample.bounds
+        zmin = np.stack([b.x_min, b.y_min])  # (2, P), samples j = 0 .. P-1
+        zmax = np.stack([b.x_max, b.y_max])
+        centre = sample.centre.T
+        tail = sample.tails[0]
+        t_prep = time.perf_counter()
+
+        # 3. IS-MPC.
+        res = self.lip.step(
+            t, com[:2], com_vel[:2], centre[:, 1 : C + 1], zmin[:, 1 : C + 1],
+            zmax[:, 1 : C + 1], tail,
+        )  # fmt: skip
+        if not res.ok:
+            self.mpc_failures += 1
+        t_mpc = time.perf_counter()
+
+        # 4. Whole-body tracking.
+        if cfg.feedback == "hybrid":
+            qt = np.concatenate([q_meas[:7], self._q_int[7:]])
+            vt = np.concatenate([v_meas[:6], self._v_int[6:]])
+        elif cfg.feedback == "internal":
+            qt, vt = self._q_int, self._v_int
+        else:
+            qt, vt = q_meas, v_meas
+        kin = model.kinematics(qt, vt)
+        ref = self._reference(t, com, com_vel, res.com_acceleration_now)
+        t_kin = time.perf_counter()
+        try:
+            a, tres = self.tracker.solve(kin, qt, vt, ref)
+            tracking_ok, tracking_status = a is not None, tres.status.value
+        except (ValueError, np.linalg.LinAlgError) as exc:  # never crash
+            a, tracking_ok, tracking_status = None, False, f"error: {exc}"
+        if not tracking_ok:
+            self.tracking_failures += 1
+            a = np.zeros(self.nv)
+            a[6:] = -cfg.gains.joint_kd * vt[6:]
+        if not (res.ok and tracking_ok):
+            self.qp_failures += 1
+        t_solve = time.perf_counter()
+
+        u = a[6:]
+        self._last_u = u.copy()
+        self._last_com_acc = kin.com_jacobian @ a + kin.com_drift
+        self.q_ref = np.clip(
+            self.q_ref + h * self.qdot_ref + 0.5 * h * h * u, self._servo_lower, self._servo_upper
+        )
+        self.qdot_ref = self.qdot_ref + h * u
+        self._q_int = model.integrate(qt, h * vt + 0.5 * h * h * a)
+        self._v_int = vt + h * a
+        self.ticks += 1
+
+        lower, upper = self.maps.region(tail, zmin[:, :C], zmax[:, :C])
+        region = FeasibilityRegion(
+            lower=lower, upper=upper, f=self.maps.f(com[:2], com_vel[:2]),
+            centre=0.5 * (lower + upper),
+        )  # fmt: skip
+        predicted_com = np.empty((C + 1, 3))
+        predicted_com[:, :2] = res.predicted[:, :, 0]
+        predicted_com[:, 2] = cfg.com_height
+        predicted_zmp = res.predicted[:C, :, 2].copy()
+        status = "solved" if res.ok and tracking_ok else (
+            f"mpc: {'/'.join(res.status)}; tracking: {tracking_status}"
+        )  # fmt: skip
+        t_end = time.perf_counter()
+        return ControlOutput(
+            q_ref=self.q_ref.copy(), qdot_ref=self.qdot_ref.copy(), joint_acceleration=u.copy(),
+            qp_status=status, qp_ok=bool(res.ok and tracking_ok), region=region,
+            mpc_time_s=t_solve - t0, solve_time_s=res.solve_time_s, com=com,
+            com_velocity=com_vel, predicted_com=predicted_com, predicted_zmp=predicted_zmp,
+            timings={"prepare_s": t_prep - t0, "lip_mpc_s": t_mpc - t_prep,
+                     "kinematics_s": t_kin - t_mpc, "tracking_s": t_solve - t_kin,
+                     "total_s": t_end - t0},
+        )  # fmt: skip
+
+    def _reference(self, t, com, com_vel, com_acc_xy) -> TrackingReference:
+        plan = self._plan
+        tt = np.array([t])
+        left, right = (
+            smoothed_foot_reference(plan, foot, t) if self.config.smooth_swing
+            else foot_reference(plan, foot, tt)
+            for foot in ("left", "right")
+        )  # fmt: skip
+        yaw, yaw_rate = torso_yaw_reference(plan, tt)
+        contact = plan.contact_flags(tt)[0]
+        feet = tuple(
+            FootTarget(
+                position=f.position[0], velocity=f.velocity[0], acceleration=f.acceleration[0],
+                yaw=float(f.yaw[0]), yaw_rate=float(f.yaw_rate[0]), contact=bool(c),
+            )
+            for f, c in zip((left, right), contact, strict=True)
+        )  # fmt: skip
+        p_ref = np.array([com[0], com[1], self.config.com_height])
+        v_ref = np.array([com_vel[0], com_vel[1], 0.0])
+        a_ref = np.array([com_acc_xy[0], com_acc_xy[1], 0.0])
+        return TrackingReference(
+            com_position=p_ref, com_velocity=v_ref, com_acceleration=a_ref, feet=feet,
+            torso_yaw=float(yaw[0]), torso_yaw_rate=float(yaw_rate[0]),
+        )  # fmt: skip
