@@ -129,7 +129,8 @@ def test_reward_weights_scale_terms() -> None:
 
 # ----------------------------------------------------------------------------- determinism
 def _rollout(seed: int, actions: np.ndarray, pushes) -> tuple[list[bytes], list[float], dict]:
-    env = gym.make(ENV_ID, pushes=pushes)
+    # A 4 s initial double support: the robot stands (and is pushed) for all 300 ticks.
+    env = gym.make(ENV_ID, pushes=pushes, gait_overrides={"initial_double_support_s": 4.0})
     obs, info = env.reset(seed=seed)
     observations, rewards = [obs.tobytes()], []
     for a in actions:
@@ -148,7 +149,7 @@ def test_determinism_same_seed_bitwise_over_300_ticks() -> None:
     obs_a, rew_a, info_a = _rollout(3, actions, pushes)
     obs_b, rew_b, info_b = _rollout(3, actions, pushes)
     assert info_a["pushes"] == info_b["pushes"] and len(info_a["pushes"]) == 2
-    assert len(obs_a) == len(obs_b) and len(rew_a) >= 15
+    assert len(obs_a) == len(obs_b) == 31 and len(rew_a) == 30  # 300 ticks
     assert obs_a == obs_b
     assert np.array_equal(np.array(rew_a), np.array(rew_b))
 
