@@ -93,6 +93,7 @@ class IsMpcConfig:
     gains: TrackingGains = field(default_factory=TrackingGains)
     weights: TrackingWeights = field(default_factory=TrackingWeights)
     smooth_swing: bool = True
+    height_rate: float = 2.0
 
     def __post_init__(self) -> None:
         if not 0.01 <= self.delta_t <= 0.5:
@@ -233,6 +234,7 @@ class IsMpc:
         self.lip.reset(com[:2])
         self.tracker.reset()
         self._last_com_acc = np.zeros(3)
+        self._com_ref_p, self._com_ref_v, self._com_ref_a = com.copy(), np.zeros(3), np.zeros(3)
         self._last_u = np.zeros(self.nv - 6)
 
     def _measured_com(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -302,6 +304,8 @@ class IsMpc:
         )
         self.qdot_ref = self.qdot_ref + h * u
         self._q_int = model.integrate(qt, h * vt + 0.5 * h * h * a)
+        self._com_ref_p = self._com_ref_p + h * self._com_ref_v + 0.5 * h * h * self._com_ref_a
+        self._com_ref_v = self._com_ref_v + h * self._com_ref_a
         self._v_int = vt + h * a
         self.ticks += 1
 
@@ -345,9 +349,17 @@ class IsMpc:
             )
             for f, c in zip((left, right), contact, strict=True)
         )  # fmt: skip
-        p_ref = np.array([com[0], com[1], self.config.com_height])
-        v_ref = np.array([com_vel[0], com_vel[1], 0.0])
-        a_ref = np.array([com_acc_xy[0], com_acc_xy[1], 0.0])
+        # CoM reference: the LIP acceleration integrated from the tracker's own CoM (see
+        # the module docstring); the height converges to z_c with a slow critically
+        # damped second-order (2 rad/s).
+        p_ref, v_ref = self._com_ref_p, self._com_ref_v
+        kz = self.config.height_rate**2
+        dz = 2.0 * self.config.height_rate
+        a_ref = np.array([
+            com_acc_xy[0], com_acc_xy[1],
+            kz * (self.config.com_height - p_ref[2]) - dz * v_ref[2],
+        ])  # fmt: skip
+        self._com_ref_a = a_ref
         return TrackingReference(
             com_position=p_ref, com_velocity=v_ref, com_acceleration=a_ref, feet=feet,
             torso_yaw=float(yaw[0]), torso_yaw_rate=float(yaw_rate[0]),

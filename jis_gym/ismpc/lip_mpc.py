@@ -48,6 +48,7 @@ __all__ = [
     "LipMpcResult",
     "LipQP",
     "build_axis_qp",
+    "soften_stability",
     "dcm_row",
     "lip_transition",
     "prediction_matrices",
@@ -170,12 +171,26 @@ def build_axis_qp(
     )  # fmt: skip
 
 
+def soften_stability(problem: QPProblem, weight: float) -> QPProblem:
+    """The QP with the stability equality moved into the cost as ``weight ‖A U − b‖²``.
+
+    Used when the hard problem is infeasible (the state has left the feasibility region):
+    the ZMP stays in the box and the DCM gets as close to the tail as it can.
+    """
+    a, b = problem.A_eq[0], problem.b_eq[0]
+    return QPProblem(
+        H=problem.H + 2.0 * weight * np.outer(a, a), g=problem.g - 2.0 * weight * b * a,
+        A_in=problem.A_in, l=problem.l, u=problem.u, check_symmetry=False,
+    )  # fmt: skip
+
+
 @dataclass(frozen=True)
 class LipMpcResult:
     """One IS-MPC iteration.
 
     Attributes:
-        ok: both axis QPs were solved (otherwise the shifted previous inputs were used).
+        ok: both axis QPs were solved (otherwise the softened QP's or the shifted previous
+            inputs were used for the failed axis).
         status: per-axis solver status strings.
         inputs: ``(C, 2)`` ZMP velocities applied/planned [m/s].
         com, com_velocity, com_acceleration: ``(2,)`` LIP state at ``t + h`` [m, m/s, m/s²]
@@ -207,13 +222,17 @@ class LipMpc:
         input_weight, zmp_weight: cost weights (1 and β = 100 by default).
         control_dt: control period ``h`` over which the first input is applied [s].
         solver: QP backend name.
+        soft_weight: on an infeasible QP, re-solve with the stability constraint as a cost
+            of this weight (:func:`soften_stability`); 0 falls back directly to the shifted
+            previous inputs (also used if the softened QP fails).
     """
 
     def __init__(
         self, eta: float, delta_t: float = 0.1, control_steps: int = 10,
         input_weight: float = 1.0, zmp_weight: float = 100.0, control_dt: float = 0.01,
-        solver: str = "daqp",
+        solver: str = "daqp", soft_weight: float = 1e4,
     ) -> None:  # fmt: skip
+        self.soft_weight = float(soft_weight)
         self.qp = LipQP.build(eta, delta_t, control_steps, input_weight, zmp_weight)
         self.control_dt = control_dt
         self._A_h, self._B_h = lip_transition(eta, control_dt)
@@ -266,9 +285,12 @@ class LipMpc:
             status.append(res.status.value)
             if res.found:
                 inputs[:, axis] = res.x
-            else:
-                ok = False
-                inputs[:, axis] = guess[:, axis]
+                continue
+            ok = False
+            soft = soften_stability(problem, self.soft_weight) if self.soft_weight > 0 else None
+            res = self.solvers[axis].solve(soft) if soft is not None else res
+            solve_time += res.solve_time_s
+            inputs[:, axis] = res.x if res.found else guess[:, axis]
         if ok:
             self.inputs = inputs.copy()
             self._inputs_time = t
