@@ -12,12 +12,16 @@ One tick:
 3. IS-MPC (:class:`jis_gym.ismpc.lip_mpc.LipMpc`) solves one QP per axis from the filtered
    CoM and its own ZMP state, and advances the ZMP state by one control period;
 4. the whole-body tracker (:class:`jis_gym.ismpc.tracking.WholeBodyTracker`) turns the LIP
-   CoM reference (position = filtered CoM, velocity, acceleration ``η² (x_c − x_z)``; the
-   height is the constant ``z_c``), the feet references (:func:`feet_reference`) and the
-   torso yaw (:func:`torso_yaw_reference`) into ``ν̇``;
+   CoM acceleration ``η² (x_c − x_z)`` (with the position / velocity reference obtained by
+   integrating it from the tracker's own CoM, so that the tracker's PD terms only keep its
+   kinematics consistent while the CoM feedback is IS-MPC's; the height goes to ``z_c``),
+   the feet references (:func:`foot_reference`, optionally time-warped, see
+   :func:`smoothed_foot_reference`) and the torso yaw (:func:`torso_yaw_reference`) into
+   ``ν̇``;
 5. the joint part of ``ν̇`` is integrated into the servo references exactly as JIS-MPC does.
 
-On a failed IS-MPC QP the shifted previous inputs are applied; on a failed tracking QP the
+On an infeasible IS-MPC QP the stability constraint is softened (weight 1e4) and, if that
+fails too, the shifted previous inputs are applied; on a failed tracking QP the
 joints are only damped. Both count in :attr:`IsMpc.qp_failures`; nothing raises.
 
 Feasibility region
@@ -69,9 +73,12 @@ class IsMpcConfig:
         com_height: ``z_c`` [m] (sets ``η``); gravity [m/s²].
         solver: QP backend of both the LIP QPs and the tracking QP.
         joint_limit_margin: joint limits shrunk by this much [rad].
-        feedback: the state the tracking layer starts from: ``"hybrid"`` (measured floating
-            base, the controller's own joint state), ``"measured"`` or ``"internal"``
-            (see :class:`MPCConfig`). The CoM of IS-MPC is always the filtered measurement.
+        feedback: the state the tracking layer starts from: ``"internal"`` (default: the
+            controller's own integrated configuration, i.e. kinematic control of the
+            position-controlled robot), ``"hybrid"`` (measured floating base, own joints) or
+            ``"measured"`` (see :class:`MPCConfig`). IS-MPC itself always starts from the
+            filtered measured CoM. In MuJoCo (standard gait, 6 steps) "internal" walked
+            3 steps, "hybrid" 2, "measured" 1. Not taken from an :class:`MPCConfig`.
         gains, weights: tracking gains and weights.
         smooth_swing: track the swing references of :func:`foot_reference` along the
             time warp :func:`smoothed_foot_reference` (zero velocity and acceleration at
@@ -89,7 +96,7 @@ class IsMpcConfig:
     gravity: float = 9.81
     solver: str = "daqp"
     joint_limit_margin: float = 0.01
-    feedback: str = "hybrid"
+    feedback: str = "internal"
     gains: TrackingGains = field(default_factory=TrackingGains)
     weights: TrackingWeights = field(default_factory=TrackingWeights)
     smooth_swing: bool = True
@@ -121,7 +128,7 @@ class IsMpcConfig:
             delta_t=config.delta_t, control_steps=config.control_steps,
             preview_steps=config.preview_steps, com_height=config.com_height,
             gravity=config.gravity, solver=config.solver,
-            joint_limit_margin=config.joint_limit_margin, feedback=config.feedback,
+            joint_limit_margin=config.joint_limit_margin,
         )  # fmt: skip
         values.update(overrides)
         return cls(**values)
@@ -182,7 +189,9 @@ class IsMpc:
         elif isinstance(config, MPCConfig):
             config = IsMpcConfig.from_mpc_config(config)
         elif not isinstance(config, IsMpcConfig):
-            raise ValueError(f"config must be IsMpcConfig or MPCConfig, got {type(config).__name__}")
+            raise ValueError(
+                f"config must be IsMpcConfig or MPCConfig, got {type(config).__name__}"
+            )
         self.model = model
         self.config = config
         self.plan = plan

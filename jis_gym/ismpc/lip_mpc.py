@@ -137,9 +137,13 @@ class LipQP:
         input_weight: float = 1.0, zmp_weight: float = 100.0,
     ) -> LipQP:  # fmt: skip
         if not (eta > 0 and delta_t > 0 and control_steps >= 1):
-            raise ValueError(f"need eta, delta_t > 0 and C >= 1, got {eta}, {delta_t}, {control_steps}")
+            raise ValueError(
+                f"need eta, delta_t > 0 and C >= 1, got {eta}, {delta_t}, {control_steps}"
+            )
         if not (input_weight > 0 and zmp_weight >= 0):
-            raise ValueError(f"need input_weight > 0, zmp_weight >= 0, got {input_weight}, {zmp_weight}")
+            raise ValueError(
+                f"need input_weight > 0, zmp_weight >= 0, got {input_weight}, {zmp_weight}"
+            )
         S_x, S_u = prediction_matrices(eta, delta_t, control_steps)
         zmp_x, zmp_u = S_x[:, 2, :], S_u[:, 2, :]
         d = dcm_row(eta)
