@@ -10,7 +10,7 @@ then a Hadamard product with the precomputed mask ``(ΨᵀΨ) ⊗ 1``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -66,6 +66,7 @@ class TaskState:
         joint_position: ``(n,)``, joint_velocity: ``(n,)``, joint_reference: ``(n,)`` ``q_j^0``.
         com_height: desired ``z_c,d``.
         contact: ``(C, 2)`` bool, left/right in contact at ``j = 1..C``.
+        airborne: ``(2,)`` bool, the sole is above its footprint now (touch-down pending).
         zmp_min, zmp_max: ``(2, C)`` moving-box bounds (x, y) at ``i = 0..C−1`` (eq. 12).
         zmp_centre: ``(2, C)`` box centres at ``i = 0..C−1`` (ablation ``tracking="zmp"``).
         dcm_tail: ``(2,)`` ``x̃_u^{k+C}, ỹ_u^{k+C}`` (eq. 15).
@@ -91,6 +92,7 @@ class TaskState:
     zmp_centre: np.ndarray
     dcm_tail: np.ndarray
     f_centre: np.ndarray
+    airborne: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=bool))
 
 
 @dataclass(frozen=True)
@@ -113,12 +115,13 @@ class CondensedQP:
         control_steps: ``C``; delta_t: ``δ_t``; nv: generalized velocity size;
         maps: feasibility maps for ``(C, δ_t, η)``; mass: robot mass [kg]; gravity [m/s²];
         weights: the ``MPCWeights`` dataclass; joint_lower, joint_upper: limits (16) or
-        None to drop them; tracking: ``"feasibility"`` or ``"zmp"``.
+        None to drop them; tracking: ``"feasibility"`` or ``"zmp"``; touchdown: add the
+        position rows of :meth:`_touchdown_rows` (not in the paper; off by default).
     """
 
     def __init__(
         self, *, control_steps, delta_t, nv, maps: FeasibilityMaps, mass, gravity, weights,
-        joint_lower, joint_upper, tracking,
+        joint_lower, joint_upper, tracking, touchdown=False,
     ) -> None:  # fmt: skip
         C, self.C, self.nv, self.dt = control_steps, control_steps, nv, delta_t
         self.n = C * nv
@@ -126,6 +129,7 @@ class CondensedQP:
         self.maps = maps
         self.mg = mass * gravity
         self.tracking = tracking
+        self.touchdown = touchdown
         self.Psi_p = position_matrix(C, delta_t)
         self.Psi_v = velocity_matrix(C, delta_t)
         self.Psi_f = maps.alpha * self.Psi_p + maps.beta * self.Psi_v
@@ -291,19 +295,56 @@ class CondensedQP:
         C, nv, dt = self.C, self.nv, self.dt
         rows, rhs = [], []
         for foot in range(2):
+            # A sole above its footprint now must first touch down at j = 1 (position rows);
+            # one constant acceleration cannot also zero its velocity there, so the
+            # full-sum velocity row moves to j = 2.
+            pending = False
             for j in range(1, C + 1):
                 if not ts.contact[j - 1, foot]:
+                    pending = False
+                    continue
+                landing = self.touchdown and j == 1 and ts.airborne[foot]
+                if landing or (self.touchdown and j > 1 and not ts.contact[j - 2, foot]):
+                    A_land, b_land = self._touchdown_rows(hk, ts, foot, j)
+                    rows.append(A_land)
+                    rhs.append(b_land)
+                if landing:
+                    pending = True
                     continue
                 A = np.zeros((6, self.n))
-                if j > 1 and ts.contact[j - 2, foot]:
+                if j > 1 and ts.contact[j - 2, foot] and not pending:
                     A[:, (j - 1) * nv : j * nv] = hk.foot_jacobian[j - 1, foot]
                     b = -hk.foot_drift[j - 1, foot]
                 else:
                     for i in range(j):
                         A[:, i * nv : (i + 1) * nv] = dt * hk.foot_jacobian[i, foot]
                     b = -ts.foot_velocity[foot] - dt * hk.foot_drift[:j, foot].sum(axis=0)
+                pending = False
                 rows.append(A)
                 rhs.append(b)
         if not rows:
             return np.zeros((0, self.n)), np.zeros(0)
         return np.vstack(rows), np.concatenate(rhs)
+
+    #: Pose coordinates fixed at touch-down: height, roll and pitch of the sole.
+    _TOUCHDOWN = np.array([2, 3, 4])
+
+    def _touchdown_rows(self, hk: HorizonKinematics, ts: TaskState, foot: int, j: int):
+        """Touch-down: the sole reaches its footprint flat at its first contact sample ``j``.
+
+        The velocity form (17) of the contact constraint keeps a sole still from then on; it
+        presumes the position form (2), ``p_sf = footprint``, already holds. With 0.1-s
+        samples the swing foot otherwise brakes early and stops above the floor, and the
+        moving box shifts the ZMP onto a foot that carries no load. Rows:
+        ``r^j = r^0 + j δ ṙ^0 + Σ_{i<j} Ψ_{ji} (J^i ν̇^i + J̇^i ν̄^i) = r_d^j`` for height, roll
+        and pitch (eq. 8).
+        """
+        nv, rows = self.nv, self._TOUCHDOWN
+        A = np.zeros((rows.size, self.n))
+        psi = self.Psi_p[j - 1, :j]
+        A[:, : j * nv] = (psi[:, None, None] * hk.foot_jacobian[:j, foot][:, rows]).transpose(
+            1, 0, 2
+        ).reshape(rows.size, j * nv)
+        free = ts.foot_pose[foot, rows] + j * self.dt * ts.foot_velocity[foot, rows]
+        free = free + psi @ hk.foot_drift[:j, foot][:, rows]
+        return A, ts.foot_reference[j - 1, foot, rows] - free

@@ -109,6 +109,9 @@ class MPCConfig:
             that the position servos' tracking lag does not close a loop through the MPC;
             ``"internal"``: the controller's own integrated state. The CoM is always the
             measured one, through the Kalman filter.
+        touchdown_constraint: also fix the height, roll and pitch of a sole at its first
+            contact sample (the position form (2) of the contact constraint; not in the
+            paper, off by default).
     """
 
     delta_t: float = 0.1
@@ -122,6 +125,7 @@ class MPCConfig:
     com_height: float = 0.77
     gravity: float = 9.81
     feedback: str = "hybrid"
+    touchdown_constraint: bool = False
     def __post_init__(self) -> None:
         if not 0.01 <= self.delta_t <= 0.5:
             raise ValueError(f"delta_t must be in [0.01, 0.5] s, got {self.delta_t}")

@@ -120,6 +120,7 @@ class JisMpc:
             gravity=config.gravity, weights=config.weights,
             joint_lower=lower if config.joint_limits else None,
             joint_upper=upper if config.joint_limits else None, tracking=config.tracking,
+            touchdown=config.touchdown_constraint,
         )  # fmt: skip
         self._servo_lower, self._servo_upper = model.joint_lower, model.joint_upper
         self.preview = ZmpPreview(
@@ -279,6 +280,8 @@ class JisMpc:
         torso_reference[:, 2] = torso_yaw[1:] - torso_yaw[0]
 
         contact = plan.contact_flags(times)
+        # Touch-down pending: the sole is more than 1 mm above its reference now.
+        airborne = foot_pose[:, 2] - np.array([left.position[0, 2], right.position[0, 2]]) > 1e-3
         sample = self.preview(plan, t)
         b = sample.bounds
         zmp_min = np.stack([b.x_min, b.y_min])  # (2, P)
@@ -294,7 +297,7 @@ class JisMpc:
             torso_pose=torso_pose, torso_velocity=tk.jacobian[3:] @ v,
             torso_reference=torso_reference, joint_position=q[7:], joint_velocity=v[6:],
             joint_reference=self.q_joint_reference, com_height=self.config.com_height,
-            contact=contact, zmp_min=zmp_min[:, :C], zmp_max=zmp_max[:, :C],
+            contact=contact, airborne=airborne, zmp_min=zmp_min[:, :C], zmp_max=zmp_max[:, :C],
             zmp_centre=sample.centre[:C].T, dcm_tail=sample.tails[0], f_centre=f_centre,
         )  # fmt: skip
 
