@@ -24,8 +24,8 @@ from jis_gym.gait import (
 from jis_gym.gait.footsteps import FootstepPlan, wrap_angle
 
 #: Our HRP-4's initial soles, (x, y, yaw).
-LEFT_SOLE = (0.0, 0.1066, 0.0)
-RIGHT_SOLE = (0.0, -0.1066, 0.0)
+LEFT_SOLE = (0.0, 0.10, 0.0)
+RIGHT_SOLE = (0.0, -0.10, 0.0)
 ETA = np.sqrt(9.81 / 0.77)
 
 
@@ -416,3 +416,35 @@ def test_zmp_preview_samples_and_tails(plan: FootstepPlan) -> None:
     for s in range(11):
         expected = anticipative_tail(sample.centre[s + 10 : s + 21].T, preview.eta, 0.1)
         np.testing.assert_allclose(sample.tails[s], expected, atol=1e-14)
+
+
+def test_quintic_swing_follows_the_same_path_and_lands_at_rest() -> None:
+    """The quintic time law keeps the paper's path but starts and ends the swing at rest."""
+    linear = make_plan(yaw_rate_rps=0.2, num_steps=6)
+    quintic = make_plan(yaw_rate_rps=0.2, num_steps=6, swing_time_law="quintic")
+    j, h = 4, 1e-6
+    foot = quintic[j].foot
+    t = swing_interval(quintic, j)
+    ref = foot_reference(quintic, foot, t)
+    # Same path: every quintic sample lies on the linear-time curve at some instant.
+    dense = foot_reference(linear, foot, np.linspace(t[0], t[-1], 20001)).position
+    gap = np.min(np.linalg.norm(ref.position[:, None] - dense[None], axis=2), axis=1)
+    assert gap.max() < 1e-4
+    # At rest at both ends, and derivatives consistent inside.
+    edges = foot_reference(quintic, foot, np.array([t[0], t[-1] - 1e-9]))
+    np.testing.assert_allclose(edges.velocity, 0.0, atol=1e-6)
+    inner = t[5:-5]
+    plus = foot_reference(quintic, foot, inner + h)
+    minus = foot_reference(quintic, foot, inner - h)
+    mid = foot_reference(quintic, foot, inner)
+    np.testing.assert_allclose(mid.velocity, (plus.position - minus.position) / (2 * h), atol=1e-6)
+    np.testing.assert_allclose(
+        mid.acceleration, (plus.velocity - minus.velocity) / (2 * h), atol=1e-4
+    )
+    np.testing.assert_allclose(mid.yaw_rate, (plus.yaw - minus.yaw) / (2 * h), atol=1e-6)
+
+
+def test_unknown_swing_time_law_is_refused() -> None:
+    """A time law other than linear or quintic raises naming the field."""
+    with pytest.raises(ValueError, match="swing_time_law"):
+        GaitConfig(swing_time_law="cubic")  # type: ignore[arg-type]

@@ -59,8 +59,11 @@ class GaitConfig:
         num_steps: Number of walking footsteps (swings), in [1, 1000]; the first and the
             last one are half steps.
         foot_separation_m: Lateral distance between the sole centres [m], in [0.05, 0.5];
-            our HRP-4's soles stand at y = ±0.1066 m.
+            our HRP-4's soles stand at y = ±0.10 m in half-sitting.
         swing_height_m: Apex height of the parabolic swing trajectory [m], in (0, 0.3].
+        swing_time_law: How the swing foot moves along its path: ``"linear"`` (the paper:
+            constant speed in x and y, so it touches down moving) or ``"quintic"`` (the same
+            path, starting and ending at rest).
         com_height_m: Desired constant CoM height ``z_c`` [m], in (0.2, 1.5]; it also sets
             ``η = sqrt(g / z_c)`` of the stability constraint (eq. 13-15).
         zmp_box_m: Size of the moving ZMP box along x and y [m], each in (0, 0.5]
@@ -81,8 +84,9 @@ class GaitConfig:
     single_support_s: float = 0.7
     double_support_s: float = 0.3
     num_steps: int = 15
-    foot_separation_m: float = 0.2132
+    foot_separation_m: float = 0.20
     swing_height_m: float = 0.06
+    swing_time_law: Literal["linear", "quintic"] = "linear"
     com_height_m: float = 0.77
     zmp_box_m: tuple[float, float] = (0.1, 0.1)
     initial_double_support_s: float = 1.0
@@ -104,6 +108,10 @@ class GaitConfig:
             raise ValueError(f"num_steps must be an integer in [1, 1000], got {self.num_steps!r}")
         _check_range("foot_separation_m", self.foot_separation_m, 0.05, 0.5)
         _check_range("swing_height_m", self.swing_height_m, 0.0, 0.3, open_low=True)
+        if self.swing_time_law not in ("linear", "quintic"):
+            raise ValueError(
+                f"swing_time_law must be 'linear' or 'quintic', got {self.swing_time_law!r}"
+            )
         _check_range("com_height_m", self.com_height_m, 0.2, 1.5, open_low=True)
         box = self.zmp_box_m
         if not (isinstance(box, tuple) and len(box) == 2):

@@ -73,23 +73,36 @@ def foot_reference(plan: FootstepPlan, foot: Foot, t: ArrayLike) -> FootTrajecto
     t_start, t_land = plan.t_start[target], plan.t_land[target]
     swinging = (t >= t_start) & (t < t_land)
     duration = np.where(swinging, t_land - t_start, 1.0)
-    alpha = np.where(swinging, (t - t_start) / duration, 1.0)
+    phase = np.where(swinging, (t - t_start) / duration, 1.0)
+    # Time law along the swing path: s(phase) = phase (the paper), or a quintic that
+    # starts and ends at rest. ds, dds are derivatives with respect to phase.
+    if plan.config.swing_time_law == "quintic":
+        alpha = phase**3 * (10.0 - 15.0 * phase + 6.0 * phase**2)
+        ds = 30.0 * phase**2 * (1.0 - phase) ** 2
+        dds = 60.0 * phase * (1.0 - phase) * (1.0 - 2.0 * phase)
+    else:
+        alpha, ds, dds = phase, np.ones_like(phase), np.zeros_like(phase)
+    ds = np.where(swinging, ds, 0.0)
+    dds = np.where(swinging, dds, 0.0)
 
     p0, p1 = plan.positions[origin], plan.positions[target]
     delta = p1 - p0
     height = plan.config.swing_height_m
-    moving = swinging[..., None]
 
+    # Path in the path parameter α: linear in x, y, parabolic in z (Section VII).
     position = p0 + alpha[..., None] * delta
     position[..., 2] += 4.0 * height * alpha * (1.0 - alpha)
-    velocity = np.where(moving, delta / duration[..., None], 0.0)
-    velocity[..., 2] += np.where(swinging, 4.0 * height * (1.0 - 2.0 * alpha) / duration, 0.0)
-    acceleration = np.zeros_like(position)
-    acceleration[..., 2] = np.where(swinging, -8.0 * height / duration**2, 0.0)
+    dp = np.broadcast_to(delta, position.shape).copy()  # ∂p/∂α
+    dp[..., 2] += 4.0 * height * (1.0 - 2.0 * alpha)
+    ddp = np.zeros_like(position)  # ∂²p/∂α²
+    ddp[..., 2] = -8.0 * height
+    rate = ds / duration
+    velocity = dp * rate[..., None]
+    acceleration = ddp * (rate**2)[..., None] + dp * (dds / duration**2)[..., None]
 
     yaw_change = wrap_angle(plan.yaws[target] - plan.yaws[origin])
     yaw = plan.yaws[target] - (1.0 - alpha) * yaw_change
-    yaw_rate = np.where(swinging, yaw_change / duration, 0.0)
+    yaw_rate = yaw_change * rate
     return FootTrajectory(position, velocity, acceleration, yaw, yaw_rate)
 
 

@@ -40,8 +40,8 @@ class WorldConfig:
     armature: float = desc.ARMATURE
 
     def __post_init__(self) -> None:
-        if not 0.0005 <= self.physics_dt_s <= 0.005:
-            raise ValueError(f"physics_dt_s must be in [0.0005, 0.005] s, got {self.physics_dt_s}")
+        if not 0.0001 <= self.physics_dt_s <= 0.005:
+            raise ValueError(f"physics_dt_s must be in [0.0001, 0.005] s, got {self.physics_dt_s}")
         ratio = self.control_dt_s / self.physics_dt_s
         if self.control_dt_s <= 0 or abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError(
