@@ -72,3 +72,18 @@ def test_holds_the_initial_double_support_in_mujoco(start) -> None:
         y_com.append(meas.com[1])
     # The CoM has moved towards the first support foot (the right one, y < 0).
     assert y_com[-1] < -0.04
+
+
+@pytest.mark.slow
+def test_walks_four_steps_in_mujoco() -> None:
+    """Closed loop in MuJoCo: the standard gait's 4-step plan is walked to its end."""
+    from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
+
+    result = run_scenario(ScenarioConfig(gait="standard", num_steps=4))
+    m = result.metrics
+    assert m["success"], m
+    assert m["fell_at_s"] is None
+    assert m["steps_completed"] == 4
+    assert m["qp_failures"] == 0
+    # The plan's last footprints are 3 step lengths (0.9 m) ahead of the first ones.
+    assert m["distance_m"] == pytest.approx(0.9, abs=0.09)

@@ -59,7 +59,7 @@ def hold_controller():
     [
         ({"gait": "moonwalk"}, "gait"),
         ({"num_steps": 0}, "num_steps"),
-        ({"controller": "ismpc"}, "controller"),
+        ({"controller": "lqr"}, "controller"),
         ({"tracking": "com"}, "tracking"),
         ({"push_force_n": -5.0}, "push_force_n"),
         ({"push_duration_s": 0.0}, "push_duration_s"),
@@ -78,7 +78,7 @@ def test_unknown_controller_lists_valid_names() -> None:
     from jis_gym.evaluation import make_controller
 
     with pytest.raises(ValueError, match="'jis'"):
-        make_controller("ismpc")
+        make_controller("lqr")
 
 
 def test_scenario_config_key_and_roundtrip() -> None:
@@ -307,7 +307,7 @@ def test_cli_gait(tmp_path, capsys) -> None:
 def test_cli_push_campaign(tmp_path, capsys) -> None:
     from jis_gym.cli import eval_main
 
-    assert eval_main(["push-campaign", "--controller", "ismpc", "--out", str(tmp_path)]) == 2
+    assert eval_main(["push-campaign", "--controller", "lqr", "--out", str(tmp_path)]) == 2
     assert "valid names" in capsys.readouterr().err
     argv = ["push-campaign", "--controller", "test-hold", "--workers", "2", "--out",
             str(tmp_path), "--directions", "0", "180", "--forces", "30", "--steps", "1",

@@ -114,8 +114,9 @@ def make_controller(
     return CONTROLLERS[name](mpc_config=mpc_config, control_dt=control_dt, **options)
 
 
-class JisController:
-    """JIS-MPC (:class:`jis_gym.mpc.controller.JisMpc`) behind :class:`Controller`."""
+class MpcController:
+    """A controller with the :class:`jis_gym.mpc.controller.JisMpc` interface behind
+    :class:`Controller` (``step(q, v, t) -> ControlOutput``)."""
 
     name = "jis"
 
@@ -128,10 +129,13 @@ class JisController:
         self.model = RobotModel()
         self.mpc = None
 
-    def reset(self, measurement: Measurement, plan: FootstepPlan) -> None:
+    def _build(self, plan: FootstepPlan, q0):
         from jis_gym.mpc.controller import JisMpc
 
-        self.mpc = JisMpc(self.model, plan, self.config, measurement.q, self.control_dt)
+        return JisMpc(self.model, plan, self.config, q0, self.control_dt)
+
+    def reset(self, measurement: Measurement, plan: FootstepPlan) -> None:
+        self.mpc = self._build(plan, measurement.q)
 
     @property
     def qp_failures(self) -> int:
@@ -139,7 +143,7 @@ class JisController:
 
     def step(self, measurement: Measurement) -> ControllerOutput:
         if self.mpc is None:
-            raise RuntimeError("JisController.step called before reset")
+            raise RuntimeError(f"{type(self).__name__}.step called before reset")
         t0 = time.perf_counter()
         out = self.mpc.step(measurement.q, measurement.v, measurement.time_s)
         timings = dict(out.timings)
@@ -151,4 +155,24 @@ class JisController:
         )  # fmt: skip
 
 
-register_controller("jis", JisController)
+#: Kept under its first name for callers that imported it.
+JisController = MpcController
+
+
+class IsMpcController(MpcController):
+    """The IS-MPC (LIP) baseline of :mod:`jis_gym.ismpc` behind :class:`Controller`.
+
+    It shares the JIS-MPC configuration's horizons, CoM height and solver
+    (:meth:`jis_gym.ismpc.controller.IsMpcConfig.from_mpc_config`).
+    """
+
+    name = "ismpc"
+
+    def _build(self, plan: FootstepPlan, q0):
+        from jis_gym.ismpc.controller import IsMpc
+
+        return IsMpc(self.model, plan, self.config, q0, self.control_dt)
+
+
+register_controller("jis", MpcController)
+register_controller("ismpc", IsMpcController)

@@ -109,6 +109,12 @@ class MPCConfig:
             that the position servos' tracking lag does not close a loop through the MPC;
             ``"internal"``: the controller's own integrated state. The CoM is always the
             measured one, through the Kalman filter.
+        com_feedback_gain, com_velocity_feedback_gain: with ``feedback="internal"``, the
+            CoM state the MPC uses is ``c_model + K (c_filtered − c_model)`` (position and
+            velocity gains). 1 feeds the filtered measurement back as is, as the paper does;
+            see the README for why the default is lower on our position-servoed robot.
+        lag_compensation_s: servo lag [s] compensated by a Smith predictor (0: off).
+        servo_lead_s: send the servos the reference this far ahead [s] (0: off).
         touchdown_constraint: also fix the height, roll and pitch of a sole at its first
             contact sample (the position form (2) of the contact constraint; not in the
             paper, off by default).
@@ -124,7 +130,11 @@ class MPCConfig:
     joint_limit_margin: float = 0.01
     com_height: float = 0.77
     gravity: float = 9.81
-    feedback: str = "hybrid"
+    feedback: str = "internal"
+    com_feedback_gain: float = 0.2
+    com_velocity_feedback_gain: float = 0.05
+    lag_compensation_s: float = 0.0
+    servo_lead_s: float = 0.0
     touchdown_constraint: bool = False
     def __post_init__(self) -> None:
         if not 0.01 <= self.delta_t <= 0.5:
@@ -139,6 +149,12 @@ class MPCConfig:
             raise ValueError(f"tracking must be one of {TRACKING_MODES}, got {self.tracking!r}")
         if self.feedback not in FEEDBACK_MODES:
             raise ValueError(f"feedback must be one of {FEEDBACK_MODES}, got {self.feedback!r}")
+        for name in ("com_feedback_gain", "com_velocity_feedback_gain"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
+        for name in ("lag_compensation_s", "servo_lead_s"):
+            if not 0.0 <= getattr(self, name) <= 0.5:
+                raise ValueError(f"{name} must be in [0, 0.5] s, got {getattr(self, name)}")
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
         if not 0.3 <= self.com_height <= 1.0:

@@ -155,11 +155,28 @@ class JisMpc:
         self.qp_failures = 0
         self.ticks = 0
         self._q_int = np.asarray(q0, dtype=float).copy()
+        self._com_history: list[tuple[np.ndarray, np.ndarray]] = []
+        self._state_history: list[tuple[np.ndarray, np.ndarray]] = []
         self._v_int = np.zeros(self.nv)
         self.solver.reset()
         com = self.model.com(q0)
         self.kalman.reset(com, np.zeros(3))
         self._last_com_acc = np.zeros(3)
+
+    def _smith_predictor(self, com, com_vel, kin_int):
+        """Measured CoM advanced by the servo lag (a Smith predictor).
+
+        The position servos realise the commanded motion about ``lag`` seconds late, so the
+        measured CoM lags the controller's own model. Feeding it back as is closes the loop
+        around that delay (a growing 2.5-Hz sway in our tests). We add to the filtered
+        measurement the motion the model made over the last ``lag`` seconds.
+        """
+        self._com_history.append((kin_int.com.copy(), kin_int.com_velocity.copy()))
+        n = max(1, round(self.config.lag_compensation_s / self.control_dt))
+        if len(self._com_history) > n + 1:
+            self._com_history.pop(0)
+        old_c, old_v = self._com_history[0]
+        return com + kin_int.com - old_c, com_vel + kin_int.com_velocity - old_v
 
     def _shifted_solution(self, t: float) -> np.ndarray:
         """Previous solution resampled at ``t + i δ`` (piecewise constant, last one held)."""
@@ -175,9 +192,32 @@ class JisMpc:
         model, hk = self.model, self._hk
         guess = self._shifted_solution(t)
         q_meas, v_meas = q, v
+        if cfg.feedback == "measured" and cfg.lag_compensation_s > 0.0:
+            # Smith predictor on the whole state: the measured state advanced by what the
+            # model did over the servo lag.
+            self._state_history.append((self._q_int.copy(), self._v_int.copy()))
+            n = max(1, round(cfg.lag_compensation_s / self.control_dt))
+            if len(self._state_history) > n + 1:
+                self._state_history.pop(0)
+            q_old, v_old = self._state_history[0]
+            q = model.integrate(q_meas, model.difference(q_old, self._q_int))
+            v = v_meas + (self._v_int - v_old)
         if cfg.feedback == "hybrid":
-            q = np.concatenate([q_meas[:7], self._q_int[7:]])
-            v = np.concatenate([v_meas[:6], self._v_int[6:]])
+            q_base, v_base = q_meas, v_meas
+            if cfg.lag_compensation_s > 0.0:
+                # Advance the measured base by the model's own base motion over the servo
+                # lag, so that it is as recent as the joints it is combined with.
+                self._state_history.append((self._q_int.copy(), self._v_int.copy()))
+                n = max(1, round(cfg.lag_compensation_s / self.control_dt))
+                if len(self._state_history) > n + 1:
+                    self._state_history.pop(0)
+                q_old, v_old = self._state_history[0]
+                dq = model.difference(q_old, self._q_int)
+                dq[6:] = 0.0
+                q_base = model.integrate(q_meas, dq)
+                v_base = v_meas + (self._v_int - v_old)
+            q = np.concatenate([q_base[:7], self._q_int[7:]])
+            v = np.concatenate([v_base[:6], self._v_int[6:]])
         elif cfg.feedback == "internal":
             q, v = self._q_int, self._v_int
 
@@ -210,6 +250,16 @@ class JisMpc:
             meas_kin = model.kinematics(q_meas, v_meas)
             com_meas, com_vel_meas = meas_kin.com, meas_kin.com_velocity
         com, com_vel = self.kalman.update(com_meas, com_vel_meas)
+        kin_int = kin0 if cfg.feedback == "internal" else None
+        if cfg.lag_compensation_s > 0.0 and cfg.feedback != "measured":
+            kin_int = kin_int or model.kinematics(self._q_int, self._v_int)
+            com, com_vel = self._smith_predictor(com, com_vel, kin_int)
+        if cfg.com_feedback_gain < 1.0 or cfg.com_velocity_feedback_gain < 1.0:
+            kin_int = kin_int or model.kinematics(self._q_int, self._v_int)
+            k_fb = cfg.com_feedback_gain
+            com = kin_int.com + k_fb * (com - kin_int.com)
+            k_v = cfg.com_velocity_feedback_gain
+            com_vel = kin_int.com_velocity + k_v * (com_vel - kin_int.com_velocity)
 
         ts = self._task_state(kin0, q, v, t, com, com_vel)
         qp_data = self.qp.build(hk, ts)
@@ -244,8 +294,11 @@ class JisMpc:
         region = self._region(ts, com, com_vel)
         predicted_com, predicted_zmp = self._predictions(w, hk, ts)
         t_end = time.perf_counter()
+        lead = cfg.servo_lead_s
+        q_cmd = self.q_ref + lead * self.qdot_ref + 0.5 * lead * lead * u
+        qdot_cmd = self.qdot_ref + lead * u
         return ControlOutput(
-            q_ref=self.q_ref.copy(), qdot_ref=self.qdot_ref.copy(), joint_acceleration=u.copy(),
+            q_ref=q_cmd, qdot_ref=qdot_cmd, joint_acceleration=u.copy(),
             qp_status=result.status.value, qp_ok=result.found, region=region,
             mpc_time_s=t_solve - t0, solve_time_s=result.solve_time_s, com=com,
             com_velocity=com_vel,
@@ -279,7 +332,11 @@ class JisMpc:
         torso_reference = np.zeros((C, 3))
         torso_reference[:, 2] = torso_yaw[1:] - torso_yaw[0]
 
-        contact = plan.contact_flags(times)
+        # A sole is held still over every sampling interval it is in contact at either end
+        # of: ṗ^j = 0 where the plan has contact at t_{k+j} or t_{k+j−1}. Sampling at t_{k+j}
+        # alone would let a sole start lifting up to δ_t before its lift-off time, while the
+        # ZMP box of sample j−1 still relies on it.
+        contact = plan.contact_flags(times) | plan.contact_flags(times - self.config.delta_t)
         # Touch-down pending: the sole is more than 1 mm above its reference now.
         airborne = foot_pose[:, 2] - np.array([left.position[0, 2], right.position[0, 2]]) > 1e-3
         sample = self.preview(plan, t)
