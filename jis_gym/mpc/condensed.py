@@ -178,8 +178,28 @@ class CondensedQP:
         Pe = Psi.T @ (e * sw)
         g += np.einsum("imn,im->in", Jt, Pe).reshape(-1)
 
-    def build(self, hk: HorizonKinematics, ts: TaskState) -> QPData:
-        """Assemble the QP for the current tick."""
+    def joint_limit_rows(self, ts: TaskState, w: np.ndarray | None = None):
+        """Joint positions (16) over the horizon and their bounds, one row per (j, joint).
+
+        Returns:
+            ``(A, lower, upper, q)``: rows ``A`` (``C n × C nv``), bounds on ``A w``, and the
+            predicted positions ``q`` for ``w`` (the free response when ``w`` is None).
+        """
+        C = self.C
+        q_free = (ts.joint_position + self._ramp[:, None] * ts.joint_velocity).reshape(-1)
+        lower = np.tile(self._limits[0], C) - q_free
+        upper = np.tile(self._limits[1], C) - q_free
+        q = q_free if w is None else q_free + self._A_limits @ w
+        return self._A_limits, lower, upper, q
+
+    def build(self, hk: HorizonKinematics, ts: TaskState, limit_rows=None) -> QPData:
+        """Assemble the QP for the current tick.
+
+        Args:
+            limit_rows: indices of the joint-limit rows (16) to include (all if None); see
+                :meth:`joint_limit_rows`. The controller adds the rows of joints near their
+                limits and re-solves if an omitted row is violated, so (16) holds exactly.
+        """
         C, nv, dt = self.C, self.nv, self.dt
         H = self._H
         H[:] = 0.0
@@ -254,10 +274,12 @@ class CondensedQP:
         lower = [ts.zmp_min[0] - zmp_const[0], ts.zmp_min[1] - zmp_const[1]]
         upper = [ts.zmp_max[0] - zmp_const[0], ts.zmp_max[1] - zmp_const[1]]
         if self._limits is not None:
-            q_free = (ts.joint_position + self._ramp[:, None] * ts.joint_velocity).reshape(-1)
-            A_in.append(self._A_limits)
-            lower.append(np.tile(self._limits[0], C) - q_free)
-            upper.append(np.tile(self._limits[1], C) - q_free)
+            A_lim, lo_lim, up_lim, _ = self.joint_limit_rows(ts)
+            if limit_rows is not None:
+                A_lim, lo_lim, up_lim = A_lim[limit_rows], lo_lim[limit_rows], up_lim[limit_rows]
+            A_in.append(A_lim)
+            lower.append(lo_lim)
+            upper.append(up_lim)
         return QPData(
             H=H, g=g, A_eq=A_eq, b_eq=b_eq,
             A_in=np.vstack(A_in), l=np.concatenate(lower), u=np.concatenate(upper),

@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from jis_gym.gait.footsteps import FootstepPlan
-from jis_gym.gait.swing import feet_reference, torso_yaw_reference
+from jis_gym.gait.footsteps import FootstepPlan, wrap_angle
+from jis_gym.gait.swing import feet_reference
 from jis_gym.gait.zmp import ZmpPreview
 from jis_gym.mpc.condensed import CondensedQP, HorizonKinematics, TaskState
 from jis_gym.mpc.config import MPCConfig
@@ -178,6 +178,25 @@ class JisMpc:
         old_c, old_v = self._com_history[0]
         return com + kin_int.com - old_c, com_vel + kin_int.com_velocity - old_v
 
+    def _solve(self, qp_data):
+        problem = QPProblem(
+            H=qp_data.H, g=qp_data.g, A_eq=qp_data.A_eq, b_eq=qp_data.b_eq,
+            A_in=qp_data.A_in, l=qp_data.l, u=qp_data.u, check_symmetry=False,
+        )  # fmt: skip
+        return self.solver.solve(problem)
+
+    #: Joint-limit rows are included when the previous plan comes this close [rad].
+    LIMIT_WATCH_RAD = 0.15
+
+    def _near_limit_rows(self, ts: TaskState, guess: np.ndarray):
+        """Rows of (16) whose joint the previous (shifted) plan brings near a limit."""
+        if not self.config.joint_limits:
+            return None
+        A, lower, upper, _ = self.qp.joint_limit_rows(ts)
+        z = A @ guess.reshape(-1)
+        near = (z - lower < self.LIMIT_WATCH_RAD) | (upper - z < self.LIMIT_WATCH_RAD)
+        return np.flatnonzero(near)
+
     def _shifted_solution(self, t: float) -> np.ndarray:
         """Previous solution resampled at ``t + i δ`` (piecewise constant, last one held)."""
         shift = int(round((t - self._solution_time) / self.config.delta_t - 0.5 + 1e-9))
@@ -262,13 +281,24 @@ class JisMpc:
             com_vel = kin_int.com_velocity + k_v * (com_vel - kin_int.com_velocity)
 
         ts = self._task_state(kin0, q, v, t, com, com_vel)
-        qp_data = self.qp.build(hk, ts)
+        limit_rows = self._near_limit_rows(ts, guess)
+        qp_data = self.qp.build(hk, ts, limit_rows)
         t_build = time.perf_counter()
-        problem = QPProblem(
-            H=qp_data.H, g=qp_data.g, A_eq=qp_data.A_eq, b_eq=qp_data.b_eq,
-            A_in=qp_data.A_in, l=qp_data.l, u=qp_data.u, check_symmetry=False,
-        )  # fmt: skip
-        result = self.solver.solve(problem)
+        result = self._solve(qp_data)
+        # Constraint generation for (16): add any omitted joint-limit row the solution
+        # violates and solve again, so the limits hold as if all rows were present.
+        for _ in range(3):
+            if limit_rows is None or not result.found:
+                break
+            A, lower, upper, _ = self.qp.joint_limit_rows(ts)
+            z = A @ result.x
+            violated = np.flatnonzero((z < lower - 1e-7) | (z > upper + 1e-7))
+            violated = np.setdiff1d(violated, limit_rows)
+            if violated.size == 0:
+                break
+            limit_rows = np.union1d(limit_rows, violated)
+            qp_data = self.qp.build(hk, ts, limit_rows)
+            result = self._solve(qp_data)
         t_solve = time.perf_counter()
 
         if result.found:
@@ -313,7 +343,8 @@ class JisMpc:
         times = t + self._offsets
         plan = self._plan
         left, right = feet_reference(plan, np.concatenate([[t], times]))
-        torso_yaw, _ = torso_yaw_reference(plan, np.concatenate([[t], times]))
+        # Torso yaw reference: the mean of the feet yaws (as torso_yaw_reference).
+        torso_yaw = left.yaw + 0.5 * wrap_angle(right.yaw - left.yaw)
 
         foot_pose = np.zeros((2, 6))
         foot_velocity = np.zeros((2, 6))
