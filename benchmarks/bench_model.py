@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> None:
     m = sim.measure()
 
     results = {
-        "MuJoCo physics step (mj_step, 2 ms)": timeit(
+        f"MuJoCo physics step (mj_step, {1e3 * sim.model.opt.timestep:g} ms)": timeit(
             lambda: mujoco.mj_step(sim.model, sim.data), args.repeats
         ),
     }
