@@ -222,6 +222,49 @@ def _eval_parser() -> argparse.ArgumentParser:
 
     summ = sub.add_parser("summarize", help="rewrite a push campaign's summary and plot")
     summ.add_argument("out", help="campaign folder (holding results.jsonl)")
+
+    table = sub.add_parser(
+        "gait-table", help="the paper's gaits and JIS-MPC's ablations as one table",
+        description="Standard, long-step and short-step gaits for each controller, plus the "
+        "joint-limit (long-step without joint limits) and tracking (short-step with ZMP-centre "
+        "tracking) ablations for JIS-MPC; resumable (OUT/results.jsonl). Writes "
+        "OUT/gait_table.md and one plot per run in OUT/plots/.",
+    )  # fmt: skip
+    table.add_argument("--controller", nargs="+", default=["jis", "ismpc"],
+                       help=f"controllers (registered: {', '.join(names)})")  # fmt: skip
+    table.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    table.add_argument("--out", default="gait-table", help="output folder")
+    table.add_argument("--steps", type=int, default=None,
+                       help="footsteps per run (default: each gait's preset)")  # fmt: skip
+    table.add_argument("--retry-errors", action="store_true", help="rerun runs that raised")
+    table.add_argument("--no-progress", action="store_true")
+
+    rep = sub.add_parser(
+        "report", help="push campaign + gait table + compute benchmark + videos -> report.md",
+        description="Run (or resume) every experiment into subfolders of OUT and write "
+        "OUT/report.md comparing the results with the paper's claims.",
+    )  # fmt: skip
+    rep.add_argument("--out", default="report", help="output folder")
+    rep.add_argument("--quick", action="store_true",
+                     help="push grid every 90 deg, forces 30..180 every 30 N")  # fmt: skip
+    rep.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    rep.add_argument("--controller", nargs="+", default=["jis", "ismpc"],
+                     help=f"controllers (registered: {', '.join(names)})")  # fmt: skip
+    rep.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help="footsteps per gait-table run (default: each gait's preset)",
+    )
+    rep.add_argument("--push-steps", type=int, default=8,
+                     help="footsteps per push run (default 8: plan ends at 10 s)")  # fmt: skip
+    rep.add_argument("--directions", type=_finite_float, nargs="+", default=None,
+                     help="override the push directions [deg]")  # fmt: skip
+    rep.add_argument("--forces", type=_nonnegative_float, nargs="+", default=None,
+                     help="override the push forces [N]")  # fmt: skip
+    rep.add_argument("--no-videos", action="store_true", help="do not render the MP4s")
+    rep.add_argument("--retry-errors", action="store_true", help="rerun runs that raised")
+    rep.add_argument("--no-progress", action="store_true")
     return parser
 
 
@@ -359,11 +402,63 @@ def _eval_summarize(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_controllers(names: list[str]) -> bool:
+    from jis_gym.evaluation.controllers import controller_names
+
+    unknown = [c for c in names if c not in controller_names()]
+    if unknown:
+        valid = ", ".join(controller_names())
+        print(f"jis-eval: unknown controller(s) {', '.join(unknown)}; valid names: {valid}",
+              file=sys.stderr)  # fmt: skip
+    return not unknown
+
+
+def _eval_gait_table(args: argparse.Namespace, argv: list[str] | None) -> int:
+    from jis_gym.evaluation.gait_table import format_gait_table, run_gait_table
+
+    if not _check_controllers(args.controller):
+        return 2
+    cmd = ["jis-eval", *(sys.argv[1:] if argv is None else argv)]
+    try:
+        rows, configs, path = run_gait_table(
+            args.controller, args.out, workers=args.workers, num_steps=args.steps,
+            progress=not args.no_progress, retry_errors=args.retry_errors, command_line=cmd,
+        )  # fmt: skip
+    except ValueError as exc:
+        print(f"jis-eval: {exc}", file=sys.stderr)
+        return 2
+    print(f"jis-eval gait-table: {len(configs)} runs -> {args.out}/results.jsonl")
+    print(format_gait_table(rows, configs))
+    print(f"  table          {path}")
+    return 0
+
+
+def _eval_report(args: argparse.Namespace, argv: list[str] | None) -> int:
+    from jis_gym.evaluation.report import run_report
+
+    if not _check_controllers(args.controller):
+        return 2
+    cmd = ["jis-eval", *(sys.argv[1:] if argv is None else argv)]
+    try:
+        run_report(
+            args.out, controllers=args.controller, quick=args.quick, workers=args.workers,
+            gait_steps=args.steps, push_steps=args.push_steps, directions=args.directions,
+            forces=args.forces, videos=not args.no_videos, progress=not args.no_progress,
+            retry_errors=args.retry_errors, command_line=cmd,
+            log=lambda text: print(text, flush=True),
+        )  # fmt: skip
+    except ValueError as exc:
+        print(f"jis-eval: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def eval_main(argv: list[str] | None = None) -> int:
     """``jis-eval``: closed-loop evaluation; returns the process exit code.
 
     ``gait``: 0 on success, 1 on a fall, 2 on bad input. ``push-campaign``: 0 once every run
-    is recorded (falls are results, not errors). Without a command: usage, exit code 2.
+    is recorded (falls are results, not errors); ``gait-table`` and ``report`` likewise.
+    Without a command: usage, exit code 2.
     """
     import jis_gym  # noqa: F401 - sets the headless MUJOCO_GL default before mujoco loads
 
@@ -378,6 +473,10 @@ def eval_main(argv: list[str] | None = None) -> int:
         return _eval_campaign(args, argv)
     if args.command == "summarize":
         return _eval_summarize(args)
+    if args.command == "gait-table":
+        return _eval_gait_table(args, argv)
+    if args.command == "report":
+        return _eval_report(args, argv)
     raise AssertionError(f"unhandled command {args.command}")
 
 

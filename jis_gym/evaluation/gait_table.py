@@ -168,7 +168,8 @@ def format_gait_table(
                 c["controller"], scenario_label(c), success, _f(m.get("fell_at_s")), steps,
                 _f(m.get("distance_m")), _f(m.get("mean_speed_mps"), ".3f"),
                 _f(m.get("zmp_inside_fraction"), ".1%"), pitch,
-                _f(m.get("arm_swing_amplitude_deg"), ".1f"), phase, _f(m.get("qp_failures")),
+                _f(m.get("arm_swing_amplitude_deg"), ".1f"), phase,
+                _f(m.get("qp_failures"), "d"),
                 _f(m.get("mpc_ms_median"), ".1f"), _f(m.get("mpc_ms_p95"), ".1f"),
             ]  # fmt: skip
         lines.append("| " + " | ".join(str(x) for x in cells) + " |")
