@@ -114,6 +114,8 @@ class MPCConfig:
             velocity gains). 1 feeds the filtered measurement back as is, as the paper does;
             see the README for why the default is lower on our position-servoed robot.
         lag_compensation_s: servo lag [s] compensated by a Smith predictor (0: off).
+        heading_feedback_s: with ``feedback="internal"``, time constant [s] with which the
+            model's base yaw follows the measured (IMU) heading; 0 turns it off.
         servo_lead_s: send the servos the reference this far ahead [s] (0: off).
         touchdown_constraint: also fix the height, roll and pitch of a sole at its first
             contact sample (the position form (2) of the contact constraint; not in the
@@ -136,6 +138,7 @@ class MPCConfig:
     lag_compensation_s: float = 0.0
     servo_lead_s: float = 0.0
     touchdown_constraint: bool = False
+    heading_feedback_s: float = 2.0
     def __post_init__(self) -> None:
         if not 0.01 <= self.delta_t <= 0.5:
             raise ValueError(f"delta_t must be in [0.01, 0.5] s, got {self.delta_t}")
@@ -152,6 +155,10 @@ class MPCConfig:
         for name in ("com_feedback_gain", "com_velocity_feedback_gain"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
+        if not 0.0 <= self.heading_feedback_s <= 100.0:
+            raise ValueError(
+                f"heading_feedback_s must be in [0, 100] s, got {self.heading_feedback_s}"
+            )
         for name in ("lag_compensation_s", "servo_lead_s"):
             if not 0.0 <= getattr(self, name) <= 0.5:
                 raise ValueError(f"{name} must be in [0, 0.5] s, got {getattr(self, name)}")

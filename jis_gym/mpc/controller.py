@@ -163,6 +163,34 @@ class JisMpc:
         self.kalman.reset(com, np.zeros(3))
         self._last_com_acc = np.zeros(3)
 
+    def _correct_heading(self, q_meas: np.ndarray, t: float) -> None:
+        """Turn the model's base towards the measured heading (first order, ``τ``).
+
+        Only yaw: it is what the floor lets drift (the soles turn slightly at each step) and
+        what the footstep plan is defined in. The rotation pivots about the soles the plan
+        has in contact, so that the model's contacts stay on their footprints.
+        """
+        q_int = self._q_int
+        R_model = pin.Quaternion(q_int[6], *q_int[3:6]).toRotationMatrix()
+        R_meas = pin.Quaternion(q_meas[6], *q_meas[3:6]).toRotationMatrix()
+        yaw_error = pin.log3(R_meas @ R_model.T)[2]
+        turn = _yaw_rotation(yaw_error * self.control_dt / self.config.heading_feedback_s)
+        support = self._plan.contact_flags(np.array([t]))[0]
+        names = [n for n, c in zip(desc.SOLE_FRAMES, support, strict=True) if c] or list(
+            desc.SOLE_FRAMES
+        )
+
+        def pivot(q: np.ndarray) -> np.ndarray:
+            return np.mean([self.model.frame_placement(q, n).translation for n in names], axis=0)
+
+        before = pivot(q_int)
+        q_new = q_int.copy()
+        quat = pin.Quaternion(turn @ R_model)
+        q_new[3:7] = [quat.x, quat.y, quat.z, quat.w]
+        q_new[:3] += before - pivot(q_new)
+        # The base twist is in the base frame (Pinocchio), so it turns with the base.
+        self._q_int = q_new
+
     def _smith_predictor(self, com, com_vel, kin_int):
         """Measured CoM advanced by the servo lag (a Smith predictor).
 
@@ -238,6 +266,8 @@ class JisMpc:
             q = np.concatenate([q_base[:7], self._q_int[7:]])
             v = np.concatenate([v_base[:6], self._v_int[6:]])
         elif cfg.feedback == "internal":
+            if cfg.heading_feedback_s > 0.0:
+                self._correct_heading(q_meas, t)
             q, v = self._q_int, self._v_int
 
         # Auxiliary trajectory: the previous solution integrated from the current state.
