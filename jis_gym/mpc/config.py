@@ -133,8 +133,8 @@ class MPCConfig:
     com_height: float = 0.77
     gravity: float = 9.81
     feedback: str = "internal"
-    com_feedback_gain: float = 0.2
-    com_velocity_feedback_gain: float = 0.05
+    com_feedback_gain: float = 0.0
+    com_velocity_feedback_gain: float = 0.0
     lag_compensation_s: float = 0.0
     servo_lead_s: float = 0.0
     touchdown_constraint: bool = False

@@ -33,14 +33,17 @@ class FeasibilityRegion:
 
     Attributes:
         lower: ``(2,)`` ``(f_x^min, f_y^min)``; upper: ``(2,)`` ``(f_x^max, f_y^max)``.
-        f: ``(2,)`` the current ``f^k`` (from the filtered CoM state).
+        f: ``(2,)`` the current ``f^k`` of the measured (Kalman-filtered) CoM state.
         centre: ``(2,)`` ``f̃^k``.
+        f_model: ``(2,)`` ``f^k`` of the CoM state the prediction started from (equal to
+            ``f`` with full CoM feedback, see ``MPCConfig.com_feedback_gain``).
     """
 
     lower: np.ndarray
     upper: np.ndarray
     f: np.ndarray
     centre: np.ndarray
+    f_model: np.ndarray | None = None
 
     @property
     def half_width(self) -> np.ndarray:
@@ -65,7 +68,7 @@ class ControlOutput:
         qp_status: solver status string; qp_ok: the QP was solved this tick.
         region: the feasibility region and ``f``.
         mpc_time_s: QP preparation + solve; solve_time_s: solver only.
-        com, com_velocity: filtered CoM state used by the MPC.
+        com, com_velocity: the measured CoM state, Kalman-filtered.
         predicted_com: ``(C + 1, 3)`` CoM over the horizon (from the linear prediction).
         predicted_zmp: ``(C, 2)`` ZMP over the horizon (eq. 10).
     """
@@ -299,6 +302,7 @@ class JisMpc:
             meas_kin = model.kinematics(q_meas, v_meas)
             com_meas, com_vel_meas = meas_kin.com, meas_kin.com_velocity
         com, com_vel = self.kalman.update(com_meas, com_vel_meas)
+        com_filtered, com_vel_filtered = com.copy(), com_vel.copy()
         kin_int = kin0 if cfg.feedback == "internal" else None
         if cfg.lag_compensation_s > 0.0 and cfg.feedback != "measured":
             kin_int = kin_int or model.kinematics(self._q_int, self._v_int)
@@ -351,7 +355,11 @@ class JisMpc:
         self._v_int = v + h * w[0]
         self.ticks += 1
 
-        region = self._region(ts, com, com_vel)
+        # The region is reported for the measured (filtered) CoM: that is where the robot is,
+        # whatever share of it the prediction was given (com_feedback_gain).
+        region = self._region(
+            ts, com_filtered, com_vel_filtered, f_model=self.maps.f(com[:2], com_vel[:2])
+        )
         predicted_com, predicted_zmp = self._predictions(w, hk, ts)
         t_end = time.perf_counter()
         lead = cfg.servo_lead_s
@@ -360,8 +368,8 @@ class JisMpc:
         return ControlOutput(
             q_ref=q_cmd, qdot_ref=qdot_cmd, joint_acceleration=u.copy(),
             qp_status=result.status.value, qp_ok=result.found, region=region,
-            mpc_time_s=t_solve - t0, solve_time_s=result.solve_time_s, com=com,
-            com_velocity=com_vel,
+            mpc_time_s=t_solve - t0, solve_time_s=result.solve_time_s, com=com_filtered,
+            com_velocity=com_vel_filtered,
             predicted_com=predicted_com, predicted_zmp=predicted_zmp,
             timings={"kinematics_s": t_kin - t0, "build_s": t_build - t_kin,
                      "solve_s": t_solve - t_build, "total_s": t_end - t0},
@@ -419,12 +427,15 @@ class JisMpc:
             zmp_centre=sample.centre[:C].T, dcm_tail=sample.tails[0], f_centre=f_centre,
         )  # fmt: skip
 
-    def _region(self, ts: TaskState, com, com_vel) -> FeasibilityRegion:
+    def _region(self, ts: TaskState, com, com_vel, f_model=None) -> FeasibilityRegion:
         tail, zmin, zmax = self._region_inputs
         lower, upper = self.maps.region(tail, zmin, zmax)
         return FeasibilityRegion(
-            lower=lower, upper=upper, f=self.maps.f(com[:2], com_vel[:2]),
+            lower=lower,
+            upper=upper,
+            f=self.maps.f(com[:2], com_vel[:2]),
             centre=0.5 * (lower + upper),
+            f_model=f_model,
         )
 
     def _predictions(self, w, hk, ts):
