@@ -13,27 +13,17 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import platform
 import time
 
 import gymnasium as gym
 import numpy as np
+from machine import describe
 
 import jis_gym  # noqa: F401 - registers the envs, headless MUJOCO_GL
 
 ENV_ID = "jis_gym/HRP4Walk-v0"
 
 
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def bench_controller(seconds: float) -> float:
@@ -103,7 +93,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=1.0, help="simulated s per run")
     parser.add_argument("--repeats", type=int, default=2, help="runs per case (best kept)")
     args = parser.parse_args()
-    print(f"machine: {cpu_model()}, {os.cpu_count()} logical cores, {platform.python_version()}")
+    print(f"machine: {describe()}")
     print(f"span: {args.seconds} s simulated per run (from rest), best of {args.repeats}")
     # Interleaved (controller, residual, mpc) rounds so that load from other processes
     # hits every case alike; the best round of each is kept.

@@ -9,37 +9,16 @@ with the machine they ran on.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import time
 from collections.abc import Callable
 
 import mujoco
 import numpy as np
 import pinocchio as pin
+from machine import describe
 
 from jis_gym.robot.model import RobotModel
 from jis_gym.sim.simulator import Simulator
-
-
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
-def machine() -> str:
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return (
-        f"{cpu_model()}, {cores} cores available ({os.cpu_count()} logical), "
-        f"{platform.system()} {platform.release()}, Python {platform.python_version()}, "
-        f"MuJoCo {mujoco.__version__}, Pinocchio {pin.__version__}, NumPy {np.__version__}"
-    )
 
 
 def timeit(fn: Callable[[], object], repeats: int, warmup: int = 50) -> np.ndarray:
@@ -59,7 +38,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=2000)
     args = parser.parse_args(argv)
 
-    print(f"machine: {machine()}")
+    versions = (f"MuJoCo {mujoco.__version__}", f"Pinocchio {pin.__version__}")
+    print(f"machine: {describe(*versions, f'NumPy {np.__version__}')}")
     sim = Simulator()
     q_ref = sim.half_sitting()
     robot = RobotModel()

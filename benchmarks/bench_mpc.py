@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import platform
 import sys
 import time
 
 import numpy as np
+from machine import describe
 
 import jis_gym  # noqa: F401 - headless MUJOCO_GL before mujoco loads
 from jis_gym.gait.config import GAIT_PRESETS, gait_preset
@@ -26,25 +25,6 @@ from jis_gym.mpc.config import MPCConfig
 from jis_gym.mpc.controller import JisMpc
 from jis_gym.robot.model import RobotModel
 from jis_gym.sim.simulator import SimulationDiverged, Simulator
-
-
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
-def machine() -> str:
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return (
-        f"{cpu_model()}, {cores} cores available ({os.cpu_count()} logical), "
-        f"{platform.system()} {platform.release()}, Python {platform.python_version()}"
-    )
 
 
 def _stats(values_s: list[float]) -> str:
@@ -102,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     n = len(tick_t)
     print(f"bench_mpc: JIS-MPC closed loop, gait {args.gait!r}, {n} ticks timed "
           f"(after {args.warmup} warm-up), control period {sim.dt * 1e3:.0f} ms")  # fmt: skip
-    print(f"machine: {machine()}")
+    print(f"machine: {describe()}")
     if fell is not None:
         print(f"note: the robot fell at t = {fell[0]:.2f} s ({fell[1]}); stats cover the ticks "
               "before the fall")  # fmt: skip

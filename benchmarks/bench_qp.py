@@ -22,13 +22,14 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import sys
 import time
 
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+from machine import describe
 
 from jis_gym.mpc.qp import SOLVER_NAMES, QPProblem, blas_threads, make_solver  # noqa: E402
 
@@ -107,25 +108,7 @@ class QPSequence:
 
 
 def machine_info() -> str:
-    model = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    model = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    cores = os.cpu_count()
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:
-        pass
-    try:
-        load = "load avg " + " ".join(f"{x:.2f}" for x in os.getloadavg())
-    except OSError:
-        load = "load avg n/a"
-    return f"{model}, {cores} cores available, {load}, Python {platform.python_version()}"
+    return describe()
 
 
 def reference_solutions(problems):
