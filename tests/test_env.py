@@ -445,3 +445,18 @@ def test_ppo_smoke() -> None:
     action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
     assert env.action_space.contains(action)
     env.close()
+
+
+@pytest.mark.slow
+def test_plain_mpc_walks_the_standard_gait_to_the_end() -> None:
+    """mode="mpc", no pushes: the 15-step standard gait ends with the plan, not a fall."""
+    env = gym.make("jis_gym/HRP4Walk-v0", mode="mpc", gait="standard")
+    env.reset(seed=0)
+    terminated = truncated = False
+    info: dict = {}
+    while not (terminated or truncated):
+        _, _, terminated, truncated, info = env.step(env.action_space.sample())
+    env.close()
+    assert not terminated, info["termination_reason"]
+    assert info["truncation_reason"] == "plan_end"
+    assert info["com"][0] > 4.0  # 14 step lengths of 0.3 m
