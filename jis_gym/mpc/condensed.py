@@ -165,18 +165,36 @@ class CondensedQP:
         self._J_v = np.zeros((C, self._w_v.size, nv))
         self._J_v[:, : self.nj, :] = self._selector
         self._H = np.zeros((self.n, self.n))
+        # The joint tasks have the constant Jacobian [0 I]: their Hessian blocks, and the
+        # acceleration weight, never change and are added once (rows 16: of the position
+        # group, rows :nj of the velocity group).
+        self._rows_p, self._rows_v = slice(0, 16), slice(self.nj, None)
+        H0 = np.zeros((self.n, self.n))
+        H0[np.diag_indices(self.n)] = self._w_acc
+        self._add_hessian(H0, self._mask_p, self._J_p[:, 16:], self._w_p[16:])
+        self._add_hessian(H0, self._mask_v, self._J_v[:, : self.nj], self._w_v[: self.nj])
+        self._H_constant = H0
 
     # ------------------------------------------------------------------ cost
     @staticmethod
-    def _add_group(H, g, mask, Psi, J, e, w) -> None:
-        """Add ``Σ_j ‖Σ_i Ψ_{ji} J^i w_i + e_j‖²_W`` (halved) to ``H``, ``g``."""
+    def _add_hessian(H, mask, J, w) -> None:
+        """Hessian of ``Σ_j ‖Σ_i Ψ_{ji} J^i w_i‖²_W``: block ``(i, l)`` is
+        ``(ΨᵀΨ)_{il} J^iᵀ W J^l``, one ``m × C nv`` product and the mask ``(ΨᵀΨ) ⊗ 1``."""
         C, m, nv = J.shape
-        sw = np.sqrt(w)
-        Jt = J * sw[None, :, None]
+        Jt = J * np.sqrt(w)[None, :, None]
         Jcat = Jt.transpose(1, 0, 2).reshape(m, C * nv)
         H += (Jcat.T @ Jcat) * mask
+
+    @classmethod
+    def _add_group(cls, H, g, mask, Psi, J, e, w, rows=slice(None)) -> None:
+        """Add ``Σ_j ‖Σ_i Ψ_{ji} J^i w_i + e_j‖²_W`` (halved) to ``H``, ``g``.
+
+        Only the task rows ``rows`` enter ``H`` (the others are in the constant part).
+        """
+        cls._add_hessian(H, mask, J[:, rows], w[rows])
+        sw = np.sqrt(w)
         Pe = Psi.T @ (e * sw)
-        g += np.einsum("imn,im->in", Jt, Pe).reshape(-1)
+        g += np.einsum("imn,im->in", J, Pe * sw).reshape(-1)
 
     def joint_limit_rows(self, ts: TaskState, w: np.ndarray | None = None):
         """Joint positions (16) over the horizon and their bounds, one row per (j, joint).
@@ -202,8 +220,7 @@ class CondensedQP:
         """
         C, nv, dt = self.C, self.nv, self.dt
         H = self._H
-        H[:] = 0.0
-        H[np.diag_indices(self.n)] = self._w_acc
+        H[:] = self._H_constant
         g = np.zeros(self.n)
 
         # Position-level tasks (eq. 8): residual e_j = r^0 + j δ ṙ^0 + (Ψ d)_j − r_d^j.
@@ -227,7 +244,7 @@ class CondensedQP:
              np.broadcast_to(ts.joint_reference, (C, self.nj))], axis=1,
         )  # fmt: skip
         e_p = r0 + self._ramp[:, None] * rdot0 + self.Psi_p @ d_p - r_des
-        self._add_group(H, g, self._mask_p, self.Psi_p, J_p, e_p, self._w_p)
+        self._add_group(H, g, self._mask_p, self.Psi_p, J_p, e_p, self._w_p, self._rows_p)
 
         # Velocity-level tasks: joint velocities and angular momentum (eq. 9).
         J_v = self._J_v
@@ -235,7 +252,7 @@ class CondensedQP:
         d_v = np.concatenate([np.zeros((C, self.nj)), hk.momentum_drift], axis=1)
         v0 = np.concatenate([ts.joint_velocity, ts.angular_momentum])
         e_v = v0 + self.Psi_v @ d_v
-        self._add_group(H, g, self._mask_v, self.Psi_v, J_v, e_v, self._w_v)
+        self._add_group(H, g, self._mask_v, self.Psi_v, J_v, e_v, self._w_v, self._rows_v)
 
         # CoM rows used by the feasibility term, the ZMP and the stability constraints.
         Jc_xy = hk.com_jacobian[:, :2]  # (C, 2, nv)
