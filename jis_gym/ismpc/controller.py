@@ -55,7 +55,7 @@ from jis_gym.ismpc.tracking import (
     WholeBodyTracker,
 )
 from jis_gym.mpc.config import FEEDBACK_MODES, MPCConfig
-from jis_gym.mpc.controller import ControlOutput, FeasibilityRegion
+from jis_gym.mpc.controller import ControlOutput, FeasibilityRegion, FootstepPlanHolder
 from jis_gym.mpc.kalman import ComKalmanFilter
 from jis_gym.mpc.prediction import FeasibilityMaps
 from jis_gym.robot.model import RobotModel
@@ -168,7 +168,7 @@ def smoothed_foot_reference(plan: FootstepPlan, foot: str, t: float) -> FootTraj
     )  # fmt: skip
 
 
-class IsMpc:
+class IsMpc(FootstepPlanHolder):
     """IS-MPC baseline controller with the :class:`JisMpc` interface.
 
     Args:
@@ -216,17 +216,6 @@ class IsMpc:
         self.reset(q0)
 
     # ------------------------------------------------------------ state
-    @property
-    def plan(self) -> FootstepPlan:
-        """Footstep plan being executed; assign a modified plan between ticks."""
-        return self._plan
-
-    @plan.setter
-    def plan(self, plan: FootstepPlan) -> None:
-        if not isinstance(plan, FootstepPlan):
-            raise ValueError(f"plan must be a FootstepPlan, got {type(plan).__name__}")
-        self._plan = plan
-
     def reset(self, q0: np.ndarray) -> None:
         """Start from rest at ``q0``: ZMP state under the CoM, servo references at ``q0``."""
         q0 = np.asarray(q0, dtype=float)

@@ -93,7 +93,24 @@ def _yaw_rotation(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-class JisMpc:
+class FootstepPlanHolder:
+    """The footstep plan a controller executes, replaceable between ticks (validated)."""
+
+    _plan: FootstepPlan
+
+    @property
+    def plan(self) -> FootstepPlan:
+        """Footstep plan being executed; assign a modified plan between ticks."""
+        return self._plan
+
+    @plan.setter
+    def plan(self, plan: FootstepPlan) -> None:
+        if not isinstance(plan, FootstepPlan):
+            raise ValueError(f"plan must be a FootstepPlan, got {type(plan).__name__}")
+        self._plan = plan
+
+
+class JisMpc(FootstepPlanHolder):
     """The Joint-Level IS-MPC controller.
 
     Args:
@@ -138,17 +155,6 @@ class JisMpc:
         self.reset(q0)
 
     # ------------------------------------------------------------ state
-    @property
-    def plan(self) -> FootstepPlan:
-        """Footstep plan being executed; assign a modified plan between ticks."""
-        return self._plan
-
-    @plan.setter
-    def plan(self, plan: FootstepPlan) -> None:
-        if not isinstance(plan, FootstepPlan):
-            raise ValueError(f"plan must be a FootstepPlan, got {type(plan).__name__}")
-        self._plan = plan
-
     def reset(self, q0: np.ndarray) -> None:
         """Start from rest at ``q0``: zero initial guess, servo references at ``q0``."""
         self.solution = np.zeros((self.C, self.nv))  # w of the last tick, (C, nv)
