@@ -200,6 +200,61 @@ class JisMpc(FootstepPlanHolder):
         # The base twist is in the base frame (Pinocchio), so it turns with the base.
         self._q_int = q_new
 
+    def _lagged_model_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The model's own state ``lag_compensation_s`` ago (history kept here)."""
+        self._state_history.append((self._q_int.copy(), self._v_int.copy()))
+        n = max(1, round(self.config.lag_compensation_s / self.control_dt))
+        if len(self._state_history) > n + 1:
+            self._state_history.pop(0)
+        return self._state_history[0]
+
+    def _prediction_start(self, q_meas, v_meas, t):
+        """State ``(q, ν)`` the prediction starts from, per ``MPCConfig.feedback``."""
+        cfg, model = self.config, self.model
+        if cfg.feedback == "internal":
+            if cfg.heading_feedback_s > 0.0:
+                self._correct_heading(q_meas, t)
+            return self._q_int, self._v_int
+        lagged = cfg.lag_compensation_s > 0.0
+        if cfg.feedback == "measured":
+            if not lagged:
+                return q_meas, v_meas
+            # Smith predictor on the whole state: the measured state advanced by what the
+            # model did over the servo lag.
+            q_old, v_old = self._lagged_model_state()
+            q = model.integrate(q_meas, model.difference(q_old, self._q_int))
+            return q, v_meas + (self._v_int - v_old)
+        # "hybrid": measured base, the model's joints.
+        q_base, v_base = q_meas, v_meas
+        if lagged:
+            # Advance the measured base by the model's own base motion over the servo lag,
+            # so that it is as recent as the joints it is combined with.
+            q_old, v_old = self._lagged_model_state()
+            dq = model.difference(q_old, self._q_int)
+            dq[6:] = 0.0
+            q_base = model.integrate(q_meas, dq)
+            v_base = v_meas + (self._v_int - v_old)
+        return (
+            np.concatenate([q_base[:7], self._q_int[7:]]),
+            np.concatenate([v_base[:6], self._v_int[6:]]),
+        )
+
+    def _com_for_prediction(self, com, com_vel, kin0):
+        """CoM state for the prediction: the filtered measurement, lag-compensated and
+        blended with the model's own (``com_feedback_gain``, ``com_velocity_feedback_gain``)."""
+        cfg = self.config
+        kin_int = kin0 if cfg.feedback == "internal" else None
+        if cfg.lag_compensation_s > 0.0 and cfg.feedback != "measured":
+            kin_int = kin_int or self.model.kinematics(self._q_int, self._v_int)
+            com, com_vel = self._smith_predictor(com, com_vel, kin_int)
+        if cfg.com_feedback_gain < 1.0 or cfg.com_velocity_feedback_gain < 1.0:
+            kin_int = kin_int or self.model.kinematics(self._q_int, self._v_int)
+            com = kin_int.com + cfg.com_feedback_gain * (com - kin_int.com)
+            com_vel = kin_int.com_velocity + cfg.com_velocity_feedback_gain * (
+                com_vel - kin_int.com_velocity
+            )
+        return com, com_vel
+
     def _smith_predictor(self, com, com_vel, kin_int):
         """Measured CoM advanced by the servo lag (a Smith predictor).
 
@@ -248,36 +303,7 @@ class JisMpc(FootstepPlanHolder):
         model, hk = self.model, self._hk
         guess = self._shifted_solution(t)
         q_meas, v_meas = q, v
-        if cfg.feedback == "measured" and cfg.lag_compensation_s > 0.0:
-            # Smith predictor on the whole state: the measured state advanced by what the
-            # model did over the servo lag.
-            self._state_history.append((self._q_int.copy(), self._v_int.copy()))
-            n = max(1, round(cfg.lag_compensation_s / self.control_dt))
-            if len(self._state_history) > n + 1:
-                self._state_history.pop(0)
-            q_old, v_old = self._state_history[0]
-            q = model.integrate(q_meas, model.difference(q_old, self._q_int))
-            v = v_meas + (self._v_int - v_old)
-        if cfg.feedback == "hybrid":
-            q_base, v_base = q_meas, v_meas
-            if cfg.lag_compensation_s > 0.0:
-                # Advance the measured base by the model's own base motion over the servo
-                # lag, so that it is as recent as the joints it is combined with.
-                self._state_history.append((self._q_int.copy(), self._v_int.copy()))
-                n = max(1, round(cfg.lag_compensation_s / self.control_dt))
-                if len(self._state_history) > n + 1:
-                    self._state_history.pop(0)
-                q_old, v_old = self._state_history[0]
-                dq = model.difference(q_old, self._q_int)
-                dq[6:] = 0.0
-                q_base = model.integrate(q_meas, dq)
-                v_base = v_meas + (self._v_int - v_old)
-            q = np.concatenate([q_base[:7], self._q_int[7:]])
-            v = np.concatenate([v_base[:6], self._v_int[6:]])
-        elif cfg.feedback == "internal":
-            if cfg.heading_feedback_s > 0.0:
-                self._correct_heading(q_meas, t)
-            q, v = self._q_int, self._v_int
+        q, v = self._prediction_start(q_meas, v_meas, t)
 
         # Auxiliary trajectory: the previous solution integrated from the current state.
         q_bar, v_bar = q, v
@@ -302,23 +328,9 @@ class JisMpc(FootstepPlanHolder):
 
         # CoM through the Kalman filter (double integrator, CoM acceleration input).
         self.kalman.predict(self._last_com_acc, self.control_dt)
-        if cfg.feedback == "measured":
-            com_meas, com_vel_meas = kin0.com, kin0.com_velocity
-        else:
-            meas_kin = model.kinematics(q_meas, v_meas)
-            com_meas, com_vel_meas = meas_kin.com, meas_kin.com_velocity
-        com, com_vel = self.kalman.update(com_meas, com_vel_meas)
-        com_filtered, com_vel_filtered = com.copy(), com_vel.copy()
-        kin_int = kin0 if cfg.feedback == "internal" else None
-        if cfg.lag_compensation_s > 0.0 and cfg.feedback != "measured":
-            kin_int = kin_int or model.kinematics(self._q_int, self._v_int)
-            com, com_vel = self._smith_predictor(com, com_vel, kin_int)
-        if cfg.com_feedback_gain < 1.0 or cfg.com_velocity_feedback_gain < 1.0:
-            kin_int = kin_int or model.kinematics(self._q_int, self._v_int)
-            k_fb = cfg.com_feedback_gain
-            com = kin_int.com + k_fb * (com - kin_int.com)
-            k_v = cfg.com_velocity_feedback_gain
-            com_vel = kin_int.com_velocity + k_v * (com_vel - kin_int.com_velocity)
+        meas_kin = kin0 if cfg.feedback == "measured" else model.kinematics(q_meas, v_meas)
+        com_filtered, com_vel_filtered = self.kalman.update(meas_kin.com, meas_kin.com_velocity)
+        com, com_vel = self._com_for_prediction(com_filtered, com_vel_filtered, kin0)
 
         ts = self._task_state(kin0, q, v, t, com, com_vel)
         limit_rows = self._near_limit_rows(ts, guess)
