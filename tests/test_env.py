@@ -460,3 +460,19 @@ def test_plain_mpc_walks_the_standard_gait_to_the_end() -> None:
     assert not terminated, info["termination_reason"]
     assert info["truncation_reason"] == "plan_end"
     assert info["com"][0] > 4.0  # 14 step lengths of 0.3 m
+
+
+def test_ismpc_is_selectable_as_the_low_level_controller() -> None:
+    """controller="ismpc" runs the IS-MPC baseline inside the same environment."""
+    env = gym.make("jis_gym/HRP4Walk-v0", mode="mpc", controller="ismpc")
+    env.reset(seed=0)
+    assert type(env.unwrapped.mpc).__name__ == "IsMpc"
+    _, reward, terminated, _, info = env.step(env.action_space.sample())
+    env.close()
+    assert np.isfinite(reward) and not terminated and info["qp_ok"]
+
+
+def test_unknown_controller_name_lists_the_valid_ones() -> None:
+    """An unknown controller name raises with the list of valid names."""
+    with pytest.raises(ValueError, match="jis, ismpc"):
+        gym.make("jis_gym/HRP4Walk-v0", controller="lqr")

@@ -333,9 +333,10 @@ class HRP4WalkEnv(gym.Env, EzPickle):
     pushes                 None | "none" | "random"  None        random pushes
                            | PushDistribution | dict
                            | sequence of Push
-    controller             MPCConfig | dict | None   None        JIS-MPC settings (a dict
-                                                                 without com_height takes
-                                                                 the gait's)
+    controller             "jis" | "ismpc" |         None        the low-level controller:
+                           MPCConfig | dict | None               a name, or JIS-MPC settings
+                                                                 (a dict without com_height
+                                                                 takes the gait's)
     reward_weights         RewardWeights | dict      defaults    see Rewards
     max_qp_failures        int                       5           consecutive QP failures
     render_mode            None | "rgb_array" |      None
@@ -487,7 +488,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
 
         self._closed = False
         self._needs_reset = True
-        self.mpc: JisMpc | None = None
+        self.mpc: JisMpc | Any | None = None  # JisMpc or IsMpc (same interface)
 
     # ------------------------------------------------------------------ construction
     @staticmethod
@@ -539,14 +540,26 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             f"or a sequence of Push, got {pushes!r}"
         )
 
+    #: Low-level controllers by name; both share MPCConfig's horizons and CoM height.
+    CONTROLLERS: tuple[str, ...] = ("jis", "ismpc")
+
     def _make_controller(self, controller) -> MPCConfig:
+        self.controller_name = "jis"
+        if isinstance(controller, str):
+            if controller not in self.CONTROLLERS:
+                raise ValueError(
+                    f"controller {controller!r} is not known; valid names: "
+                    f"{', '.join(self.CONTROLLERS)} (or an MPCConfig / dict of its fields)"
+                )
+            self.controller_name = controller
+            controller = None
         if isinstance(controller, MPCConfig):
             return controller
         if controller is None:
             controller = {}
         if not isinstance(controller, Mapping):
             raise ValueError(
-                f"controller must be an MPCConfig or a dict of its fields, got "
+                f"controller must be 'jis', 'ismpc', an MPCConfig or a dict of its fields, got "
                 f"{type(controller).__name__}"
             )
         _check_fields(MPCConfig, controller, "controller")
@@ -581,7 +594,12 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             sole_height_m=float(m.sole_positions[:, 2].mean()),
         )  # fmt: skip
         self.plan = self.nominal_plan
-        self.mpc = JisMpc(self.robot, self.plan, self.mpc_config, m.q, control_dt=self.dt)
+        if self.controller_name == "ismpc":
+            from jis_gym.ismpc.controller import IsMpc
+
+            self.mpc = IsMpc(self.robot, self.plan, self.mpc_config, m.q, control_dt=self.dt)
+        else:
+            self.mpc = JisMpc(self.robot, self.plan, self.mpc_config, m.q, control_dt=self.dt)
         self._offsets: dict[int, tuple[float, float]] = {}
         self._measurement = m
         self._output: ControlOutput | None = None
