@@ -13,6 +13,16 @@ from jis_gym.robot import description as desc
 __all__ = ["plot_push_radial", "plot_scenario"]
 
 
+
+def _save(fig, path) -> Path:
+    """Lay out ``fig``, write it to ``path`` (folders created) as PNG, close it."""
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    _pyplot().close(fig)
+    return path
+
 def _pyplot():
     import matplotlib
 
@@ -70,12 +80,7 @@ def plot_scenario(result, path: str | Path) -> Path:
         a.set_ylabel(f"{axis} [m]")
         a.legend(loc="best", fontsize=8)
         a.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_push_radial(
@@ -113,9 +118,4 @@ def plot_push_radial(
     ax.set_title(title or "maximum sustained push force [N]\n(angle: where the push comes from; "
                  "0° front, 90° left)", fontsize=10)  # fmt: skip
     ax.legend(loc="lower right", bbox_to_anchor=(1.15, -0.05))
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
