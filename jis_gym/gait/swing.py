@@ -55,7 +55,9 @@ class FootTrajectory(NamedTuple):
     yaw_rate: NDArray[np.float64]
 
 
-def foot_reference(plan: FootstepPlan, foot: Foot, t: ArrayLike) -> FootTrajectory:
+def foot_reference(
+    plan: FootstepPlan, foot: Foot, t: ArrayLike, *, time_law: str | None = None
+) -> FootTrajectory:
     """Reference pose and its derivatives for one foot (Section VII).
 
     Args:
@@ -63,6 +65,7 @@ def foot_reference(plan: FootstepPlan, foot: Foot, t: ArrayLike) -> FootTrajecto
         foot: ``"left"`` or ``"right"``.
         t: Times [s], shape ``(N,)``; before the start and after the end of the plan the
             foot rests on its initial / final footprint.
+        time_law: ``"linear"`` or ``"quintic"`` to override ``plan.config.swing_time_law``.
 
     Returns:
         The :class:`FootTrajectory` (position, velocity, acceleration, yaw, yaw rate).
@@ -76,7 +79,10 @@ def foot_reference(plan: FootstepPlan, foot: Foot, t: ArrayLike) -> FootTrajecto
     phase = np.where(swinging, (t - t_start) / duration, 1.0)
     # Time law along the swing path: s(phase) = phase (the paper), or a quintic that
     # starts and ends at rest. ds, dds are derivatives with respect to phase.
-    if plan.config.swing_time_law == "quintic":
+    law = plan.config.swing_time_law if time_law is None else time_law
+    if law not in ("linear", "quintic"):
+        raise ValueError(f"time_law must be 'linear' or 'quintic', got {law!r}")
+    if law == "quintic":
         alpha = phase**3 * (10.0 - 15.0 * phase + 6.0 * phase**2)
         ds = 30.0 * phase**2 * (1.0 - phase) ** 2
         dds = 60.0 * phase * (1.0 - phase) * (1.0 - 2.0 * phase)

@@ -134,38 +134,10 @@ class IsMpcConfig:
         return cls(**values)
 
 
-def _smoothstep(alpha: float) -> tuple[float, float, float]:
-    """Quintic ``s(α) = 10α³ − 15α⁴ + 6α⁵`` and its first two derivatives."""
-    a = min(max(alpha, 0.0), 1.0)
-    return (
-        a**3 * (10.0 - 15.0 * a + 6.0 * a * a),
-        30.0 * a * a * (1.0 - a) ** 2,
-        60.0 * a * (1.0 - a) * (1.0 - 2.0 * a),
-    )
-
-
 def smoothed_foot_reference(plan: FootstepPlan, foot: str, t: float) -> FootTrajectory:
-    """:func:`foot_reference` along the time warp ``t' = t_s + s(α) T_s`` of a swing.
-
-    With ``α = (t − t_s) / T_s`` and the quintic ``s`` of :func:`_smoothstep`, the path is
-    the paper's (linear in x, y, parabolic in z, linear yaw) but it starts and ends at rest:
-    ``ṗ = p'(t') s'(α)``, ``p̈ = p''(t') s'(α)² + p'(t') s''(α) / T_s``. Outside a swing the
-    reference is unchanged.
-    """
-    tt = np.array([t])
-    target = int(plan.footprint_index(foot, tt)[0])
-    t_start, t_land = float(plan.t_start[target]), float(plan.t_land[target])
-    if not t_start <= t < t_land:
-        return foot_reference(plan, foot, tt)
-    duration = t_land - t_start
-    s, ds, dds = _smoothstep((t - t_start) / duration)
-    warped = min(t_start + s * duration, np.nextafter(t_land, -np.inf))
-    ref = foot_reference(plan, foot, np.array([warped]))
-    return FootTrajectory(
-        position=ref.position, velocity=ref.velocity * ds,
-        acceleration=ref.acceleration * ds * ds + ref.velocity * dds / duration,
-        yaw=ref.yaw, yaw_rate=ref.yaw_rate * ds,
-    )  # fmt: skip
+    """:func:`foot_reference` at one time with the quintic time law (the paper's path,
+    starting and ending at rest), whatever the plan's own ``swing_time_law``."""
+    return foot_reference(plan, foot, np.array([t]), time_law="quintic")
 
 
 class IsMpc(FootstepPlanHolder):
