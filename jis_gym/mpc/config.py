@@ -6,8 +6,6 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
-import numpy as np
-
 from jis_gym.robot import description as desc
 
 Tracking = Literal["feasibility", "zmp"]
@@ -176,6 +174,3 @@ class MPCConfig:
         """``η = √(g / z_c)`` [1/s] (eq. 10)."""
         return math.sqrt(self.gravity / self.com_height)
 
-
-def joint_weight_vector(weights: MPCWeights) -> np.ndarray:
-    return np.asarray(weights.joint_position, dtype=float)
