@@ -258,3 +258,12 @@ def test_integrate_difference_inverse(robot: RobotModel, random_states) -> None:
 def test_unknown_frame_raises(robot: RobotModel) -> None:
     with pytest.raises(ValueError, match="frame 'nose'"):
         robot.frame_placement(robot.neutral(), "nose")
+
+
+def test_com_state_matches_kinematics(robot: RobotModel, random_states) -> None:
+    """The CoM-only evaluation gives the CoM position and velocity of the full pass."""
+    for q, v in random_states:
+        com, com_velocity = robot.com_state(q, v)
+        kin = robot.kinematics(q, v)
+        np.testing.assert_allclose(com, kin.com, atol=1e-12)
+        np.testing.assert_allclose(com_velocity, kin.com_velocity, atol=1e-12)

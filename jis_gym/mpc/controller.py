@@ -328,8 +328,11 @@ class JisMpc(FootstepPlanHolder):
 
         # CoM through the Kalman filter (double integrator, CoM acceleration input).
         self.kalman.predict(self._last_com_acc, self.control_dt)
-        meas_kin = kin0 if cfg.feedback == "measured" else model.kinematics(q_meas, v_meas)
-        com_filtered, com_vel_filtered = self.kalman.update(meas_kin.com, meas_kin.com_velocity)
+        if cfg.feedback == "measured":
+            com_meas, com_vel_meas = kin0.com, kin0.com_velocity
+        else:
+            com_meas, com_vel_meas = model.com_state(q_meas, v_meas)
+        com_filtered, com_vel_filtered = self.kalman.update(com_meas, com_vel_meas)
         com, com_vel = self._com_for_prediction(com_filtered, com_vel_filtered, kin0)
 
         ts = self._task_state(kin0, q, v, t, com, com_vel)

@@ -118,6 +118,11 @@ class RobotModel:
         """CoM position ``p_c(q)`` [m]."""
         return pin.centerOfMass(self.model, self.data, q, False).copy()
 
+    def com_state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """CoM position [m] and velocity [m/s] at ``(q, ν)``, without the Jacobians."""
+        pin.centerOfMass(self.model, self.data, q, v, False)
+        return self.data.com[0].copy(), self.data.vcom[0].copy()
+
     def frame_placement(self, q: np.ndarray, frame: str) -> pin.SE3:
         """World placement of ``frame`` at ``q``."""
         pin.framesForwardKinematics(self.model, self.data, q)
