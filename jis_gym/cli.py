@@ -175,6 +175,16 @@ def _eval_parser() -> argparse.ArgumentParser:
     gait.add_argument(
         "--max-duration", type=_positive_float, default=None, help="cap on the simulated time [s]"
     )
+    gait.add_argument(
+        "--actuation", choices=["position", "acceleration"], default="position",
+        help="simulated joints: position servos (default) or exact joint accelerations "
+        "(the paper's DART setup)",
+    )  # fmt: skip
+    gait.add_argument(
+        "--feedback", choices=["internal", "hybrid", "measured"], default=None,
+        help="state the MPC predicts from (default: MPCConfig's, internal); measured is "
+        "the paper's loop",
+    )  # fmt: skip
     gait.add_argument("--video", default=None, help="write an MP4 of the run")
     gait.add_argument("--json", default=None, help="write metrics, footsteps and the log (JSON)")
     gait.add_argument("--plot", default=None, help="footsteps/CoM/ZMP plot (PNG)")
@@ -287,6 +297,7 @@ def _eval_gait(args: argparse.Namespace) -> int:
             joint_limits=not args.no_joint_limits, push_force_n=args.push_force,
             push_angle_deg=args.push_angle, push_time_s=args.push_time,
             push_duration_s=args.push_duration, max_duration_s=args.max_duration,
+            actuation=args.actuation, feedback=args.feedback,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -67,6 +68,8 @@ def hold_controller():
         ({"max_duration_s": -1.0}, "max_duration_s"),
         ({"joint_limits": "yes"}, "joint_limits"),
         ({"velocity_mps": 3.0}, "velocity_mps"),
+        ({"actuation": "torque"}, "actuation"),
+        ({"feedback": "open-loop"}, "feedback"),
     ],
 )
 def test_scenario_config_rejects_bad_input(kwargs, field) -> None:
@@ -90,6 +93,17 @@ def test_scenario_config_key_and_roundtrip() -> None:
     assert a.push().magnitude_n == 30.0 and ScenarioConfig().push() is None
     assert a.mpc_config().tracking == "feasibility"
     assert ScenarioConfig(tracking="zmp", joint_limits=False).mpc_config().joint_limits is False
+    assert ScenarioConfig(feedback="measured").mpc_config().feedback == "measured"
+    assert ScenarioConfig(actuation="acceleration").key() != ScenarioConfig().key()
+
+
+def test_scenario_keys_of_committed_campaign_still_resume() -> None:
+    """Settings added since (actuation, feedback) leave the identity of older runs alone."""
+    path = Path(__file__).resolve().parents[1] / "docs" / "push-campaign" / "campaign.json"
+    configs = json.loads(path.read_text())["configs"]
+    for entry in configs[:: max(1, len(configs) // 20)]:
+        data = {k: v for k, v in entry.items() if k != "key"}
+        assert ScenarioConfig.from_dict(data).key() == entry["key"]
 
 
 # ----------------------------------------------------------------------------- metrics

@@ -10,6 +10,7 @@ import pytest
 from jis_gym.robot import description as desc
 from jis_gym.robot.model import RobotModel
 from jis_gym.sim.simulator import Measurement, Push, Simulator
+from jis_gym.sim.world import WorldConfig
 
 # --- helpers ---------------------------------------------------------------------------
 
@@ -221,6 +222,49 @@ def test_bad_settle_time_raises(sim: Simulator) -> None:
 
 
 # --- rendering -------------------------------------------------------------------------
+
+
+def test_acceleration_actuation_realises_the_commanded_joint_accelerations() -> None:
+    """With ``actuation="acceleration"`` every joint follows q̈_j exactly while the soles are
+    on the floor: the velocities change by u·Δt over each tick and the positions integrate
+    it (the base moves as the dynamics and the contacts make it)."""
+    sim = Simulator(WorldConfig(actuation="acceleration"))
+    m = sim.measure()
+    q0 = m.q[7:].copy()
+    dt, ticks = sim.dt, 60
+    k = np.arange(desc.N_JOINTS)
+    u_of = lambda i: 0.8 * np.sin(0.3 * i + k) * (k < 8) + 0.1 * np.cos(0.2 * i) * (k >= 8)  # noqa: E731
+    qdot_expected = np.zeros(desc.N_JOINTS)
+    q_expected = q0.copy()
+    for i in range(ticks):
+        u = u_of(i)
+        # Each physics step is an (implicit-fast) Euler step with this acceleration.
+        for _ in range(sim.config.substeps):
+            qdot_expected = qdot_expected + sim.config.physics_dt_s * u
+            q_expected = q_expected + sim.config.physics_dt_s * qdot_expected
+        m = sim.step(q0, None, joint_acceleration=u)
+    np.testing.assert_allclose(m.v[6:], qdot_expected, atol=1e-8)
+    np.testing.assert_allclose(m.q[7:], q_expected, atol=1e-8)
+    assert sim.saturated_steps == 0
+    assert m.contact.all()
+    # The same commands with position servos do not give these joint motions.
+    servo = Simulator()
+    for i in range(ticks):
+        ms = servo.step(q_expected, qdot_expected)
+    assert np.max(np.abs(ms.v[6:] - qdot_expected)) > 1e-3
+
+
+def test_acceleration_actuation_bad_input() -> None:
+    with pytest.raises(ValueError, match="actuation must be one of"):
+        WorldConfig(actuation="torque")
+    with pytest.raises(ValueError, match="contact_solref"):
+        WorldConfig(contact_solref=(0.001, 1.0))
+    sim = Simulator(WorldConfig(actuation="acceleration"))
+    q = sim.joint_positions()
+    with pytest.raises(ValueError, match="joint_acceleration is required"):
+        sim.step(q)
+    with pytest.raises(ValueError, match="joint_acceleration"):
+        sim.step(q, None, joint_acceleration=np.full(desc.N_JOINTS, np.nan))
 
 
 def test_render_rgb_frame(sim: Simulator) -> None:

@@ -44,6 +44,8 @@ class ControllerOutput:
             (for JIS-MPC: QP preparation + solve, ``ControlOutput.mpc_time_s``).
         timings: optional breakdown [s].
         predicted_zmp: optional ``(C, 2)`` ZMP over the horizon.
+        joint_acceleration: optional ``(20,)`` commanded ``q̈_j`` [rad/s²], what an
+            acceleration-actuated simulation applies (None: only servo references).
     """
 
     q_ref: np.ndarray
@@ -53,6 +55,7 @@ class ControllerOutput:
     compute_time_s: float = math.nan
     timings: dict[str, float] = field(default_factory=dict)
     predicted_zmp: np.ndarray | None = None
+    joint_acceleration: np.ndarray | None = None
 
 
 @runtime_checkable
@@ -151,7 +154,7 @@ class MpcController:
         return ControllerOutput(
             q_ref=out.q_ref, qdot_ref=out.qdot_ref, ok=bool(out.qp_ok), status=str(out.qp_status),
             compute_time_s=float(out.mpc_time_s), timings=timings,
-            predicted_zmp=out.predicted_zmp,
+            predicted_zmp=out.predicted_zmp, joint_acceleration=out.joint_acceleration,
         )  # fmt: skip
 
 

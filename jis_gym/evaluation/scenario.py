@@ -58,6 +58,11 @@ class ScenarioConfig:
         push_force_n: push magnitude [N]; 0 means no push.
         push_angle_deg: direction the push comes from (0 front, 90 left) [deg].
         push_time_s: push start [s]; push_duration_s: its duration [s].
+        actuation: how the simulated joints are driven, ``"position"`` (servos, default) or
+            ``"acceleration"`` (exact joint accelerations, as the paper's DART simulation;
+            see :class:`jis_gym.sim.world.WorldConfig`).
+        feedback: the MPC's ``MPCConfig.feedback`` (``"internal"``, ``"hybrid"``,
+            ``"measured"``); None keeps the default.
         max_duration_s: cap on the simulated time [s]; None: plan end + settle_after_s.
         settle_after_s: simulated time after the plan's end [s].
         name: label; derived from the settings when empty.
@@ -73,6 +78,8 @@ class ScenarioConfig:
     push_angle_deg: float = 0.0
     push_time_s: float = 3.0
     push_duration_s: float = 0.1
+    actuation: str = "position"
+    feedback: str | None = None
     max_duration_s: float | None = None
     settle_after_s: float = 1.0
     name: str = ""
@@ -110,6 +117,15 @@ class ScenarioConfig:
             raise ValueError(f"push_time_s must be >= 0 s, got {self.push_time_s!r}")
         if not (_is_number(self.push_duration_s) and 0 < self.push_duration_s <= 10):
             raise ValueError(f"push_duration_s must be in (0, 10] s, got {self.push_duration_s!r}")
+        from jis_gym.mpc.config import FEEDBACK_MODES
+        from jis_gym.sim.world import ACTUATION_MODES
+
+        if self.actuation not in ACTUATION_MODES:
+            raise ValueError(f"actuation must be one of {ACTUATION_MODES}, got {self.actuation!r}")
+        if self.feedback is not None and self.feedback not in FEEDBACK_MODES:
+            raise ValueError(
+                f"feedback must be one of {FEEDBACK_MODES} or None, got {self.feedback!r}"
+            )
         if self.max_duration_s is not None and not (
             _is_number(self.max_duration_s) and self.max_duration_s > 0
         ):
@@ -132,6 +148,10 @@ class ScenarioConfig:
             parts.append("no-joint-limits")
         if self.push_force_n > 0:
             parts.append(f"push{self.push_force_n:g}N@{self.push_angle_deg:g}deg")
+        if self.actuation != "position":
+            parts.append(f"{self.actuation}-actuated")
+        if self.feedback is not None:
+            parts.append(f"feedback-{self.feedback}")
         return "/".join(parts)
 
     def gait_config(self):
@@ -150,9 +170,10 @@ class ScenarioConfig:
     def mpc_config(self):
         from jis_gym.mpc.config import MPCConfig
 
+        options: dict[str, Any] = {} if self.feedback is None else {"feedback": self.feedback}
         return MPCConfig(
             tracking=self.tracking, joint_limits=self.joint_limits,
-            com_height=self.gait_config().com_height_m,
+            com_height=self.gait_config().com_height_m, **options,
         )  # fmt: skip
 
     def push(self):
@@ -180,6 +201,11 @@ class ScenarioConfig:
         """Stable hash of the settings (16 hex digits): the identity of a run."""
         d = self.to_dict()
         d.pop("name")
+        # Settings added later are part of the identity only when they are not the default,
+        # so that results files written before them still resume.
+        for name, default in (("actuation", "position"), ("feedback", None)):
+            if d[name] == default:
+                d.pop(name)
         for k, v in d.items():  # 30 and 30.0 are the same setting
             if isinstance(v, int) and not isinstance(v, bool) and k != "num_steps":
                 d[k] = float(v)
@@ -280,9 +306,10 @@ def run_scenario(
     from jis_gym.gait.footsteps import plan_from_velocity
     from jis_gym.robot import description as desc
     from jis_gym.sim.simulator import SimulationDiverged, Simulator
+    from jis_gym.sim.world import WorldConfig
 
     wall0 = time.perf_counter()
-    sim = Simulator()
+    sim = Simulator(WorldConfig(actuation=config.actuation))
     m = sim.measure()
     gait = config.gait_config()
     left = (*m.sole_positions[0, :2], _yaw(m.sole_rotations[0]))
@@ -328,7 +355,7 @@ def run_scenario(
             t0 = time.perf_counter()
             out = controller.step(m)
             try:
-                m = sim.step(out.q_ref, out.qdot_ref)
+                m = sim.step(out.q_ref, out.qdot_ref, out.joint_acceleration)
             except SimulationDiverged:
                 fell_at, reason = sim.time_s, "simulation diverged"
                 break

@@ -1,4 +1,5 @@
-"""The simulated HRP-4: position servos at 100 Hz, pushes, and per-tick measurements."""
+"""The simulated HRP-4: position servos (or exact joint accelerations) at 100 Hz, pushes, and
+per-tick measurements."""
 
 from __future__ import annotations
 
@@ -89,11 +90,24 @@ class SimulationDiverged(RuntimeError):
 
 
 class Simulator:
-    """HRP-4 in MuJoCo, driven by joint position/velocity references once per tick.
+    """HRP-4 in MuJoCo, driven once per tick by joint position/velocity references
+    (``actuation="position"``) or by joint accelerations (``actuation="acceleration"``).
+
+    Acceleration actuation realises a commanded ``q̈_j`` exactly, whatever the contacts do,
+    as DART's acceleration-actuated joints in the paper's simulation: at every physics step
+    the base acceleration ``a_b`` is found for which the generalized force of MuJoCo's
+    inverse dynamics (soft contacts included) vanishes on the floating base,
+    ``τ_b(a_b, q̈_j) = (Jᵀ f_push)_b``, by Newton steps on the piecewise-linear map
+    ``∂τ_b/∂a_b = M_bb + J_bᵀ D J_b`` (active constraint rows); the joint rows of that force
+    are the torques applied. Torques beyond the effort limits are clipped (and the
+    acceleration then differs from the command; :attr:`saturated_steps` counts it).
 
     Args:
         config: physics settings.
     """
+
+    #: Newton steps per physics step for the base acceleration (2 suffice in practice).
+    NEWTON_STEPS = 4
 
     def __init__(self, config: WorldConfig | None = None) -> None:
         self.config = config or WorldConfig()
@@ -113,6 +127,13 @@ class Simulator:
         self._kv_over_kp = self.config.servo_kv / max(self.config.servo_kp, 1e-12)
         self._pushes: tuple[Push, ...] = ()
         self._force6 = np.zeros(6)
+        self._servo_gain = self.model.actuator_gainprm.copy()
+        self._servo_bias = self.model.actuator_biasprm.copy()
+        self._effort = self.model.actuator_forcerange[:, 1].copy()
+        self._mass_matrix = np.zeros((self.model.nv, self.model.nv))
+        self._push_force = np.zeros(self.model.nv)
+        self._qacc = np.zeros(self.model.nv)
+        self.saturated_steps = 0
         self.reset()
 
     @property
@@ -161,6 +182,7 @@ class Simulator:
         mujoco.mj_kinematics(self.model, self.data)
         lowest = min(self.data.xpos[b][2] for b in self._soles)
         self.data.qpos[2] -= lowest
+        self._use_servos(True)
         self.data.ctrl[:] = joints
         self._pushes = ()
         self.data.xfrc_applied[:] = 0.0
@@ -171,7 +193,22 @@ class Simulator:
         self.data.qvel[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
         self._last_push = np.zeros(3)
+        if self.config.actuation == "acceleration":
+            self._use_servos(False)  # from now on the actuators apply the computed torques
+            self._qacc[:] = 0.0
+            self.data.ctrl[:] = 0.0
+        self.saturated_steps = 0
         return self.measure()
+
+    def _use_servos(self, servos: bool) -> None:
+        """Position servos (the model as built) or direct torque motors (force = ctrl)."""
+        if servos:
+            self.model.actuator_gainprm[:] = self._servo_gain
+            self.model.actuator_biasprm[:] = self._servo_bias
+        else:
+            self.model.actuator_gainprm[:] = 0.0
+            self.model.actuator_gainprm[:, 0] = 1.0
+            self.model.actuator_biasprm[:] = 0.0
 
     def set_pushes(self, pushes: tuple[Push, ...] | list[Push]) -> None:
         """Schedule pushes on the torso (replacing earlier ones)."""
@@ -183,11 +220,22 @@ class Simulator:
     def joint_positions(self) -> np.ndarray:
         return self.data.qpos[self._joint_qpos].copy()
 
-    def step(self, q_ref: np.ndarray, qdot_ref: np.ndarray | None = None) -> Measurement:
-        """Advance one control tick with servo references ``q_ref``, ``q̇_ref``.
+    def step(
+        self,
+        q_ref: np.ndarray,
+        qdot_ref: np.ndarray | None = None,
+        joint_acceleration: np.ndarray | None = None,
+    ) -> Measurement:
+        """Advance one control tick.
+
+        Args:
+            q_ref, qdot_ref: ``(20,)`` servo references (position actuation).
+            joint_acceleration: ``(20,)`` ``q̈_j`` held over the tick [rad/s²]; required with
+                acceleration actuation, where ``q_ref``/``qdot_ref`` are only checked.
 
         Raises:
-            ValueError: non-finite or wrongly shaped references.
+            ValueError: non-finite or wrongly shaped references, or no joint acceleration
+                with acceleration actuation.
             SimulationDiverged: MuJoCo became unstable.
         """
         q_ref = self._check_joints(q_ref, "q_ref")
@@ -196,12 +244,22 @@ class Simulator:
             if qdot_ref is None
             else self._check_joints(qdot_ref, "qdot_ref")
         )
-        self.data.ctrl[:] = q_ref + self._kv_over_kp * qdot_ref
+        accelerate = self.config.actuation == "acceleration"
+        if accelerate:
+            if joint_acceleration is None:
+                raise ValueError("joint_acceleration is required with actuation='acceleration'")
+            joint_acceleration = self._check_joints(joint_acceleration, "joint_acceleration")
+        else:
+            self.data.ctrl[:] = q_ref + self._kv_over_kp * qdot_ref
         warnings_before = int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
         for _ in range(self.config.substeps):
             force = sum((p.force(self.data.time) for p in self._pushes), np.zeros(3))
             self.data.xfrc_applied[self._torso, :3] = force
+            if accelerate:
+                self.data.ctrl[:] = self._torques_for(joint_acceleration, force)
             mujoco.mj_step(self.model, self.data)
+            if accelerate:
+                self._qacc[:] = self.data.qacc
         # mj_step leaves the derived quantities (xpos, subtree CoM, contacts) of the state
         # *before* its last integration; recompute them so that every field of the
         # measurement refers to the same instant. This does not alter the trajectory.
@@ -214,6 +272,36 @@ class Simulator:
         ):
             raise SimulationDiverged(f"MuJoCo simulation diverged at t = {self.data.time:.3f} s")
         return self.measure()
+
+    def _torques_for(self, joint_acceleration: np.ndarray, push: np.ndarray) -> np.ndarray:
+        """Joint torques that give ``joint_acceleration`` now (see the class docstring)."""
+        model, data, nv = self.model, self.data, self.model.nv
+        external = self._push_force
+        external[:] = 0.0
+        if np.any(push):
+            mujoco.mj_applyFT(
+                model, data, push, np.zeros(3), data.xipos[self._torso], self._torso, external
+            )  # fmt: skip
+        data.qacc[:] = self._qacc  # base acceleration of the last step: the first guess
+        data.qacc[self._joint_dof] = joint_acceleration
+        mujoco.mj_inverse(model, data)
+        for _ in range(self.NEWTON_STEPS):
+            residual = data.qfrc_inverse[:6] - external[:6]
+            if np.max(np.abs(residual)) < 1e-9:
+                break
+            mujoco.mj_fullM(model, data, self._mass_matrix)
+            jacobian = self._mass_matrix[:6, :6].copy()
+            n = data.nefc
+            active = data.efc_state[:n] == mujoco.mjtConstraintState.mjCNSTRSTATE_QUADRATIC
+            if np.any(active):
+                J = data.efc_J[: n * nv].reshape(n, nv)[active, :6]
+                jacobian += J.T @ (data.efc_D[:n][active, None] * J)
+            data.qacc[:6] -= np.linalg.solve(jacobian, residual)
+            mujoco.mj_inverseSkip(model, data, mujoco.mjtStage.mjSTAGE_VEL, 0)
+        tau = data.qfrc_inverse[self._joint_dof] - external[self._joint_dof]
+        if np.any(np.abs(tau) > self._effort):
+            self.saturated_steps += 1
+        return np.clip(tau, -self._effort, self._effort)
 
     def measure(self) -> Measurement:
         """Measurements at the current state (derived quantities from the last forward pass)."""

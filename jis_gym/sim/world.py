@@ -17,6 +17,9 @@ from jis_gym.robot import description as desc
 #: Contact bits: the floor collides with every robot geom, robot geoms not with each other.
 _FLOOR_BIT, _ROBOT_BIT = 1, 2
 
+#: How the joints are driven (:class:`WorldConfig`).
+ACTUATION_MODES = ("position", "acceleration")
+
 
 @dataclass(frozen=True, kw_only=True)
 class WorldConfig:
@@ -29,6 +32,11 @@ class WorldConfig:
         contact_solref: MuJoCo ``solref`` (time constant [s], damping ratio) of floor contacts.
         servo_kp: servo stiffness [N m/rad]; servo_kv: servo damping [N m s/rad].
         armature: reflected rotor inertia per joint [kg m²].
+        actuation: ``"position"`` (default): the joints are position servos tracking the
+            references of each tick, as on the real HRP-4. ``"acceleration"``: the joints
+            follow commanded accelerations exactly, as the acceleration-actuated joints of
+            the paper's DART simulation; the torques come from MuJoCo's inverse dynamics
+            (:meth:`Simulator.step`), bounded by the joint effort limits.
     """
 
     physics_dt_s: float = 0.001
@@ -38,8 +46,11 @@ class WorldConfig:
     servo_kp: float = desc.SERVO_KP
     servo_kv: float = desc.SERVO_KV
     armature: float = desc.ARMATURE
+    actuation: str = "position"
 
     def __post_init__(self) -> None:
+        if self.actuation not in ACTUATION_MODES:
+            raise ValueError(f"actuation must be one of {ACTUATION_MODES}, got {self.actuation!r}")
         if not 0.0001 <= self.physics_dt_s <= 0.005:
             raise ValueError(f"physics_dt_s must be in [0.0001, 0.005] s, got {self.physics_dt_s}")
         ratio = self.control_dt_s / self.physics_dt_s
@@ -47,6 +58,12 @@ class WorldConfig:
             raise ValueError(
                 f"control_dt_s must be a positive multiple of physics_dt_s ({self.physics_dt_s}),"
                 f" got {self.control_dt_s}"
+            )
+        timeconst, damping = self.contact_solref
+        if not (2 * self.physics_dt_s <= timeconst <= 1.0 and 0.1 <= damping <= 10.0):
+            raise ValueError(
+                "contact_solref must be (time constant in [2 physics_dt_s, 1] s, damping ratio"
+                f" in [0.1, 10]), got {self.contact_solref}"
             )
         if not 0.1 <= self.friction <= 3.0:
             raise ValueError(f"friction must be in [0.1, 3], got {self.friction}")
@@ -70,6 +87,8 @@ def build_spec(config: WorldConfig) -> mujoco.MjSpec:
     spec.option.timestep = config.physics_dt_s
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+    # Acceleration actuation reads the constraint Jacobian as a dense matrix.
+    spec.option.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
 
