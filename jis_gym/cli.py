@@ -130,6 +130,7 @@ def demo_main(argv: list[str] | None = None) -> int:
 def _eval_parser() -> argparse.ArgumentParser:
     from jis_gym.evaluation.campaign import PAPER_PUSH_DIRECTIONS_DEG, PAPER_PUSH_FORCES_N
     from jis_gym.evaluation.controllers import controller_names
+    from jis_gym.setups import LOOP_SETUPS
 
     names = controller_names()
     parser = argparse.ArgumentParser(
@@ -176,14 +177,9 @@ def _eval_parser() -> argparse.ArgumentParser:
         "--max-duration", type=_positive_float, default=None, help="cap on the simulated time [s]"
     )
     gait.add_argument(
-        "--actuation", choices=["position", "acceleration"], default="position",
-        help="simulated joints: position servos (default) or exact joint accelerations "
-        "(the paper's DART setup)",
-    )  # fmt: skip
-    gait.add_argument(
-        "--feedback", choices=["internal", "hybrid", "measured"], default=None,
-        help="state the MPC predicts from (default: MPCConfig's, internal); measured is "
-        "the paper's loop",
+        "--setup", choices=list(LOOP_SETUPS), default="servo",
+        help="closed loop: position servos with the MPC on its own state (default), or "
+        "the paper's acceleration-actuated joints with measured-state feedback",
     )  # fmt: skip
     gait.add_argument("--video", default=None, help="write an MP4 of the run")
     gait.add_argument("--json", default=None, help="write metrics, footsteps and the log (JSON)")
@@ -227,6 +223,8 @@ def _eval_parser() -> argparse.ArgumentParser:
     )
     camp.add_argument("--track", choices=["feasibility", "zmp"], default="feasibility")
     camp.add_argument("--no-joint-limits", action="store_true")
+    camp.add_argument("--setup", choices=list(LOOP_SETUPS), default="servo",
+                   help="closed loop (see jis_gym.setups): servo (default) or paper")  # fmt: skip
     camp.add_argument("--retry-errors", action="store_true", help="rerun runs that raised")
     camp.add_argument("--no-progress", action="store_true")
 
@@ -247,6 +245,8 @@ def _eval_parser() -> argparse.ArgumentParser:
     table.add_argument("--steps", type=int, default=None,
                        help="footsteps per run (default: each gait's preset)")  # fmt: skip
     table.add_argument("--retry-errors", action="store_true", help="rerun runs that raised")
+    table.add_argument("--setup", choices=list(LOOP_SETUPS), default="servo",
+                    help="closed loop (see jis_gym.setups): servo (default) or paper")  # fmt: skip
     table.add_argument("--no-progress", action="store_true")
 
     rep = sub.add_parser(
@@ -275,6 +275,8 @@ def _eval_parser() -> argparse.ArgumentParser:
     rep.add_argument("--no-videos", action="store_true", help="do not render the MP4s")
     rep.add_argument("--retry-errors", action="store_true", help="rerun runs that raised")
     rep.add_argument("--no-progress", action="store_true")
+    rep.add_argument("--setup", choices=list(LOOP_SETUPS), default="servo",
+                     help="closed loop (see jis_gym.setups): servo (default) or paper")  # fmt: skip
     return parser
 
 
@@ -297,7 +299,7 @@ def _eval_gait(args: argparse.Namespace) -> int:
             joint_limits=not args.no_joint_limits, push_force_n=args.push_force,
             push_angle_deg=args.push_angle, push_time_s=args.push_time,
             push_duration_s=args.push_duration, max_duration_s=args.max_duration,
-            actuation=args.actuation, feedback=args.feedback,
+            setup=args.setup,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -366,7 +368,7 @@ def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
             args.controller, directions_deg=args.directions, forces_n=args.forces,
             push_time_s=args.push_time, push_duration_s=args.push_duration,
             speed_mps=args.speed, num_steps=args.steps, tracking=args.track,
-            joint_limits=not args.no_joint_limits,
+            joint_limits=not args.no_joint_limits, setup=args.setup,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -376,7 +378,7 @@ def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
         "directions_deg": args.directions, "forces_n": args.forces,
         "push_time_s": args.push_time, "push_duration_s": args.push_duration,
         "speed_mps": args.speed, "num_steps": args.steps, "tracking": args.track,
-        "joint_limits": not args.no_joint_limits,
+        "joint_limits": not args.no_joint_limits, "setup": args.setup,
     }  # fmt: skip
     cmd = ["jis-eval", *(sys.argv[1:] if argv is None else argv)]
     res = run_campaign(
@@ -434,6 +436,7 @@ def _eval_gait_table(args: argparse.Namespace, argv: list[str] | None) -> int:
         rows, configs, path = run_gait_table(
             args.controller, args.out, workers=args.workers, num_steps=args.steps,
             progress=not args.no_progress, retry_errors=args.retry_errors, command_line=cmd,
+            setup=args.setup,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -455,7 +458,7 @@ def _eval_report(args: argparse.Namespace, argv: list[str] | None) -> int:
             args.out, controllers=args.controller, quick=args.quick, workers=args.workers,
             gait_steps=args.steps, push_steps=args.push_steps, directions=args.directions,
             forces=args.forces, videos=not args.no_videos, progress=not args.no_progress,
-            retry_errors=args.retry_errors, command_line=cmd,
+            retry_errors=args.retry_errors, command_line=cmd, setup=args.setup,
             log=lambda text: print(text, flush=True),
         )  # fmt: skip
     except ValueError as exc:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -87,3 +89,37 @@ def test_walks_four_steps_in_mujoco() -> None:
     assert m["qp_failures"] == 0
     # The plan's last footprints are 3 step lengths (0.9 m) ahead of the first ones.
     assert m["distance_m"] == pytest.approx(0.9, abs=0.09)
+
+
+@pytest.mark.slow
+def test_paper_loop_walks_on_the_measured_state_in_mujoco() -> None:
+    """The paper's loop (setup="paper"): joints realise the MPC's accelerations exactly and
+    every prediction starts from the measured state; the 4-step standard gait is walked to
+    its end without a QP failure."""
+    from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
+
+    result = run_scenario(ScenarioConfig(gait="standard", num_steps=4, setup="paper"))
+    m = result.metrics
+    assert m["success"], m
+    assert m["qp_failures"] == 0
+    assert m["zmp_inside_fraction"] > 0.99
+    assert m["distance_m"] == pytest.approx(0.9, abs=0.09)
+
+
+@pytest.mark.slow
+def test_paper_loop_with_both_feet_held_in_double_support_falls() -> None:
+    """The same loop with (17) on both soles in double support, as the paper's text has it,
+    falls within the first two steps (README, Deviations 1): a sole that lands late or
+    tilted is frozen there, and the planned ZMP moves onto a foot that carries no load."""
+    from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
+    from jis_gym.setups import LOOP_SETUPS
+
+    paper = LOOP_SETUPS["paper"]
+    both = dataclasses.replace(paper, double_support_contact="both")
+    LOOP_SETUPS["paper-both"] = both
+    try:
+        result = run_scenario(ScenarioConfig(gait="standard", num_steps=4, setup="paper-both"))
+    finally:
+        del LOOP_SETUPS["paper-both"]
+    assert not result.metrics["success"]
+    assert result.metrics["fell_at_s"] < 4.0

@@ -274,7 +274,7 @@ def test_termination_reasons(monkeypatch: pytest.MonkeyPatch) -> None:
     env.reset(seed=0)
     original = Simulator.step
 
-    def diverge(self, q_ref, qdot_ref=None):
+    def diverge(self, q_ref, qdot_ref=None, joint_acceleration=None):
         raise SimulationDiverged("boom")
 
     monkeypatch.setattr(Simulator, "step", diverge)
@@ -343,6 +343,7 @@ def test_bad_actions_raise(mode: str, action, match: str) -> None:
         ({"max_adjustment_m": 0.0}, "max_adjustment_m"),
         ({"adjusted_steps": 3}, r"\[1, 2\]"),
         ({"max_qp_failures": 0}, "max_qp_failures"),
+        ({"setup": "dart"}, "setup.*'servo', 'paper'"),
     ],
 )
 def test_bad_kwargs_raise_with_valid_values(kwargs: dict, match: str) -> None:
@@ -470,6 +471,26 @@ def test_ismpc_is_selectable_as_the_low_level_controller() -> None:
     _, reward, terminated, _, info = env.step(env.action_space.sample())
     env.close()
     assert np.isfinite(reward) and not terminated and info["qp_ok"]
+
+
+def test_paper_setup_closes_the_loop_on_the_measured_state() -> None:
+    """setup="paper": acceleration-actuated joints, MPC from the measured state; an
+    explicit MPCConfig keeps its own loop settings."""
+    from jis_gym.mpc.config import MPCConfig
+
+    env = gym.make("jis_gym/HRP4Walk-v0", mode="mpc", setup="paper")
+    base = env.unwrapped
+    assert base.sim.config.actuation == "acceleration"
+    assert base.mpc_config.feedback == "measured"
+    assert base.mpc_config.double_support_contact == "support"
+    env.reset(seed=0)
+    for _ in range(10):  # 1 s: the ZMP moves onto the first support foot
+        _, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert np.isfinite(reward) and not (terminated or truncated) and info["qp_ok"]
+    assert info["com"][1] < -0.03
+    env.close()
+    cfg = MPCConfig()
+    assert HRP4WalkEnv(setup="paper", controller=cfg).mpc_config is cfg
 
 
 def test_unknown_controller_name_lists_the_valid_ones() -> None:

@@ -68,8 +68,7 @@ def hold_controller():
         ({"max_duration_s": -1.0}, "max_duration_s"),
         ({"joint_limits": "yes"}, "joint_limits"),
         ({"velocity_mps": 3.0}, "velocity_mps"),
-        ({"actuation": "torque"}, "actuation"),
-        ({"feedback": "open-loop"}, "feedback"),
+        ({"setup": "dart"}, "setup"),
     ],
 )
 def test_scenario_config_rejects_bad_input(kwargs, field) -> None:
@@ -93,12 +92,14 @@ def test_scenario_config_key_and_roundtrip() -> None:
     assert a.push().magnitude_n == 30.0 and ScenarioConfig().push() is None
     assert a.mpc_config().tracking == "feasibility"
     assert ScenarioConfig(tracking="zmp", joint_limits=False).mpc_config().joint_limits is False
-    assert ScenarioConfig(feedback="measured").mpc_config().feedback == "measured"
-    assert ScenarioConfig(actuation="acceleration").key() != ScenarioConfig().key()
+    paper = ScenarioConfig(setup="paper").mpc_config()
+    assert paper.feedback == "measured" and paper.double_support_contact == "support"
+    assert ScenarioConfig().mpc_config().feedback == "internal"
+    assert ScenarioConfig(setup="paper").key() != ScenarioConfig().key()
 
 
 def test_scenario_keys_of_committed_campaign_still_resume() -> None:
-    """Settings added since (actuation, feedback) leave the identity of older runs alone."""
+    """A setting added since (setup) leaves the identity of older runs alone."""
     path = Path(__file__).resolve().parents[1] / "docs" / "push-campaign" / "campaign.json"
     configs = json.loads(path.read_text())["configs"]
     for entry in configs[:: max(1, len(configs) // 20)]:

@@ -173,6 +173,26 @@ def test_contact_flags_one_foot_in_single_two_in_double(plan: FootstepPlan) -> N
     assert np.any(~double)
 
 
+def test_support_foot_carries_the_preceding_single_support(plan: FootstepPlan) -> None:
+    """support_flags: the stance foot in single support; in double support the stance foot
+    of the single support before (after, for the initial one); both once standing."""
+    t = dense_times(plan)
+    support, contact = plan.support_flags(t), plan.contact_flags(t)
+    double = plan.is_double_support(t)
+    standing = t >= plan.end_time
+    assert np.all(support[~double] == contact[~double])
+    assert np.all(support[double & ~standing].sum(axis=1) == 1)
+    assert np.all(support[standing].all(axis=1))
+    assert np.all(~support | contact)  # a support foot is always in contact
+    # Initial double support: the first single support's stance foot.
+    first_ss = t[~double][0]
+    np.testing.assert_array_equal(support[0], plan.contact_flags(np.array([first_ss]))[0])
+    # Every later double support keeps the stance foot of the single support before it.
+    for i in np.flatnonzero(double[1:] & ~double[:-1]) + 1:
+        if not standing[i]:
+            np.testing.assert_array_equal(support[i], contact[i - 1])
+
+
 def test_swing_foot_is_the_one_not_in_contact(plan: FootstepPlan) -> None:
     """In single support the foot off the ground is the one moving to the swing target."""
     t = dense_times(plan)

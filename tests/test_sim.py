@@ -231,7 +231,7 @@ def test_acceleration_actuation_realises_the_commanded_joint_accelerations() -> 
     sim = Simulator(WorldConfig(actuation="acceleration"))
     m = sim.measure()
     q0 = m.q[7:].copy()
-    dt, ticks = sim.dt, 60
+    ticks = 60
     k = np.arange(desc.N_JOINTS)
     u_of = lambda i: 0.8 * np.sin(0.3 * i + k) * (k < 8) + 0.1 * np.cos(0.2 * i) * (k >= 8)  # noqa: E731
     qdot_expected = np.zeros(desc.N_JOINTS)
@@ -249,7 +249,7 @@ def test_acceleration_actuation_realises_the_commanded_joint_accelerations() -> 
     assert m.contact.all()
     # The same commands with position servos do not give these joint motions.
     servo = Simulator()
-    for i in range(ticks):
+    for _ in range(ticks):
         ms = servo.step(q_expected, qdot_expected)
     assert np.max(np.abs(ms.v[6:] - qdot_expected)) > 1e-3
 

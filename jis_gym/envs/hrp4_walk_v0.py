@@ -20,6 +20,7 @@ from jis_gym.mpc.config import MPCConfig, MPCWeights
 from jis_gym.mpc.controller import ControlOutput, JisMpc
 from jis_gym.robot import description as desc
 from jis_gym.robot.model import RobotModel
+from jis_gym.setups import loop_setup
 from jis_gym.sim.simulator import Measurement, Push, SimulationDiverged, Simulator
 
 __all__ = [
@@ -337,6 +338,10 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                            MPCConfig | dict | None               a name, or JIS-MPC settings
                                                                  (a dict without com_height
                                                                  takes the gait's)
+    setup                  "servo" | "paper"         "servo"     how the loop is closed
+                                                                 (jis_gym.setups): world and,
+                                                                 unless an MPCConfig is given,
+                                                                 the MPC's feedback
     reward_weights         RewardWeights | dict      defaults    see Rewards
     max_qp_failures        int                       5           consecutive QP failures
     render_mode            None | "rgb_array" |      None
@@ -370,6 +375,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         max_step_length_m: float = 0.60,
         pushes: None | str | PushDistribution | Mapping[str, Any] | Sequence[Push] = None,
         controller: MPCConfig | Mapping[str, Any] | None = None,
+        setup: str = "servo",
         reward_weights: RewardWeights | Mapping[str, float] | None = None,
         max_qp_failures: int = 5,
         render_mode: str | None = None,
@@ -384,7 +390,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             adjusted_steps=adjusted_steps, max_adjustment_m=max_adjustment_m,
             min_step_width_m=min_step_width_m, max_step_width_m=max_step_width_m,
             max_step_length_m=max_step_length_m, pushes=pushes, controller=controller,
-            reward_weights=reward_weights, max_qp_failures=max_qp_failures,
+            setup=setup, reward_weights=reward_weights, max_qp_failures=max_qp_failures,
             render_mode=render_mode, width=width, height=height, camera=camera,
             report_timing=report_timing,
         )  # fmt: skip
@@ -424,6 +430,8 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             raise ValueError(f"report_timing must be True or False, got {report_timing!r}")
         self.report_timing = report_timing
         self.push_distribution, self.fixed_pushes = self._make_pushes(pushes)
+        self.setup = loop_setup(setup)
+        self.setup_name = setup
         self.mpc_config = self._make_controller(controller)
         if reward_weights is None:
             reward_weights = RewardWeights()
@@ -437,7 +445,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             )
         self.reward_weights = reward_weights
 
-        self.sim = Simulator()
+        self.sim = Simulator(self.setup.world)
         self.dt = self.sim.dt
         if isinstance(decision_period, str):
             if decision_period != "footstep":
@@ -565,6 +573,8 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         _check_fields(MPCConfig, controller, "controller")
         fields = dict(controller)
         fields.setdefault("com_height", self.gait_config.com_height_m)
+        fields.setdefault("feedback", self.setup.feedback)
+        fields.setdefault("double_support_contact", self.setup.double_support_contact)
         if isinstance(fields.get("weights"), Mapping):
             _check_fields(MPCWeights, fields["weights"], "controller weights")
             fields["weights"] = MPCWeights(**fields["weights"])
@@ -652,7 +662,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             self._output = out
             self._consecutive_failures = 0 if out.qp_ok else self._consecutive_failures + 1
             try:
-                m = self.sim.step(out.q_ref, out.qdot_ref)
+                m = self.sim.step(out.q_ref, out.qdot_ref, out.joint_acceleration)
             except SimulationDiverged as exc:
                 termination, detail = "diverged", str(exc)
             except ValueError as exc:  # non-finite controller output

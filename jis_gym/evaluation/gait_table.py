@@ -58,18 +58,24 @@ def scenario_label(config: dict[str, Any] | ScenarioConfig) -> str:
 
 
 def gait_table_configs(
-    controllers: Iterable[str] = ("jis", "ismpc"), *, num_steps: int | None = None
-) -> list[ScenarioConfig]:
-    """The gait-table runs: every controller × :data:`GAITS`, then JIS-MPC's ablations."""
+    controllers: Iterable[str] = ("jis", "ismpc"), *, num_steps: int | None = None,
+    setup: str = "servo",
+) -> list[ScenarioConfig]:  # fmt: skip
+    """The gait-table runs: every controller × :data:`GAITS`, then JIS-MPC's ablations,
+    all in the loop ``setup``."""
     controllers = list(controllers)
     configs: list[ScenarioConfig] = []
     for ctrl in controllers:
         for gait in GAITS:
-            configs.append(ScenarioConfig(gait=gait, num_steps=num_steps, controller=ctrl))
+            configs.append(
+                ScenarioConfig(gait=gait, num_steps=num_steps, controller=ctrl, setup=setup)
+            )
         if ctrl == ABLATION_CONTROLLER:
             for gait, overrides in ABLATIONS:
                 configs.append(
-                    ScenarioConfig(gait=gait, num_steps=num_steps, controller=ctrl, **overrides)
+                    ScenarioConfig(
+                        gait=gait, num_steps=num_steps, controller=ctrl, setup=setup, **overrides
+                    )
                 )
     return [
         ScenarioConfig.from_dict(c.to_dict() | {"name": f"{c.controller}: {scenario_label(c)}"})
@@ -235,14 +241,16 @@ def run_gait_table(
     retry_errors: bool = False,
     command_line: list[str] | None = None,
     run_fn: Callable[[ScenarioConfig], dict[str, Any]] | None = None,
+    setup: str = "servo",
 ) -> tuple[list[dict[str, Any]], list[ScenarioConfig], Path]:
     """Run (or resume) the gait table in ``out_dir``; returns its rows, configs and the .md."""
     out = Path(out_dir)
-    configs = gait_table_configs(controllers, num_steps=num_steps)
+    configs = gait_table_configs(controllers, num_steps=num_steps, setup=setup)
     plot_dir = out / PLOTS_DIR
     plot_dir.mkdir(parents=True, exist_ok=True)
     fn = run_fn or functools.partial(run_gait_scenario, plot_dir=str(plot_dir))
-    info = {"campaign": "gait-table", "controllers": list(controllers), "num_steps": num_steps}
+    info = {"campaign": "gait-table", "controllers": list(controllers), "num_steps": num_steps,
+            "setup": setup}  # fmt: skip
     res = run_campaign(
         configs, out, workers=workers, run_fn=fn, progress=progress,
         retry_errors=retry_errors, command_line=command_line, campaign_info=info,

@@ -399,7 +399,7 @@ def videos_markdown(entries: list[dict[str, Any]]) -> str:
 def report_push_configs(
     controllers: Iterable[str], *, quick: bool = False,
     directions: Iterable[float] | None = None, forces: Iterable[float] | None = None,
-    num_steps: int | None = 8,
+    num_steps: int | None = 8, setup: str = "servo",
 ) -> list[ScenarioConfig]:  # fmt: skip
     dirs = (
         directions
@@ -408,7 +408,8 @@ def report_push_configs(
     )
     fs = forces if forces is not None else (QUICK_PUSH_FORCES_N if quick else PAPER_PUSH_FORCES_N)
     return push_campaign_configs(list(controllers), directions_deg=list(dirs),
-                                 forces_n=list(fs), num_steps=num_steps)  # fmt: skip
+                                 forces_n=list(fs), num_steps=num_steps,
+                                 setup=setup)  # fmt: skip
 
 
 def run_report(
@@ -427,8 +428,10 @@ def run_report(
     command_line: list[str] | None = None,
     push_run_fn: Callable[[ScenarioConfig], dict[str, Any]] | None = None,
     log: Callable[[str], None] | None = print,
+    setup: str = "servo",
 ) -> Path:
-    """Run (or resume) every stage in ``out_dir`` and write ``out_dir/report.md``."""
+    """Run (or resume) every stage in ``out_dir`` and write ``out_dir/report.md``; every run
+    closes the loop as the named ``setup`` (:data:`jis_gym.setups.LOOP_SETUPS`)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     controllers = list(controllers)
@@ -437,13 +440,14 @@ def run_report(
 
     # 1. push campaign
     push_configs = report_push_configs(controllers, quick=quick, directions=directions,
-                                       forces=forces, num_steps=push_steps)  # fmt: skip
+                                       forces=forces, num_steps=push_steps,
+                                       setup=setup)  # fmt: skip
     dirs = sorted({c.push_angle_deg for c in push_configs})
     fs = sorted({c.push_force_n for c in push_configs})
     _say(log, f"[1/4] push campaign: {len(push_configs)} runs ({len(controllers)} controllers × "
               f"{len(dirs)} directions × {len(fs)} forces) in {out / PUSH_DIR}")  # fmt: skip
     info = {"campaign": "push-recovery", "controllers": controllers, "directions_deg": dirs,
-            "forces_n": fs, "num_steps": push_steps, "quick": quick}  # fmt: skip
+            "forces_n": fs, "num_steps": push_steps, "quick": quick, "setup": setup}  # fmt: skip
     res = run_campaign(push_configs, out / PUSH_DIR, workers=workers, run_fn=push_run_fn,
                        progress=progress, retry_errors=retry_errors, command_line=cmd,
                        campaign_info=info)  # fmt: skip
@@ -458,7 +462,7 @@ def run_report(
     _say(log, f"[2/4] gait table in {out / GAIT_DIR}")
     gait_rows, gait_configs, gait_md = run_gait_table(
         controllers, out / GAIT_DIR, workers=workers, num_steps=gait_steps, progress=progress,
-        retry_errors=retry_errors, command_line=cmd,
+        retry_errors=retry_errors, command_line=cmd, setup=setup,
     )  # fmt: skip
     _say(log, f"      {len(gait_rows)} runs -> {gait_md}")
 

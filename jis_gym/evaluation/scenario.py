@@ -58,11 +58,8 @@ class ScenarioConfig:
         push_force_n: push magnitude [N]; 0 means no push.
         push_angle_deg: direction the push comes from (0 front, 90 left) [deg].
         push_time_s: push start [s]; push_duration_s: its duration [s].
-        actuation: how the simulated joints are driven, ``"position"`` (servos, default) or
-            ``"acceleration"`` (exact joint accelerations, as the paper's DART simulation;
-            see :class:`jis_gym.sim.world.WorldConfig`).
-        feedback: the MPC's ``MPCConfig.feedback`` (``"internal"``, ``"hybrid"``,
-            ``"measured"``); None keeps the default.
+        setup: how the loop is closed, ``"servo"`` (default) or ``"paper"``
+            (:data:`jis_gym.setups.LOOP_SETUPS`).
         max_duration_s: cap on the simulated time [s]; None: plan end + settle_after_s.
         settle_after_s: simulated time after the plan's end [s].
         name: label; derived from the settings when empty.
@@ -78,8 +75,7 @@ class ScenarioConfig:
     push_angle_deg: float = 0.0
     push_time_s: float = 3.0
     push_duration_s: float = 0.1
-    actuation: str = "position"
-    feedback: str | None = None
+    setup: str = "servo"
     max_duration_s: float | None = None
     settle_after_s: float = 1.0
     name: str = ""
@@ -117,15 +113,9 @@ class ScenarioConfig:
             raise ValueError(f"push_time_s must be >= 0 s, got {self.push_time_s!r}")
         if not (_is_number(self.push_duration_s) and 0 < self.push_duration_s <= 10):
             raise ValueError(f"push_duration_s must be in (0, 10] s, got {self.push_duration_s!r}")
-        from jis_gym.mpc.config import FEEDBACK_MODES
-        from jis_gym.sim.world import ACTUATION_MODES
+        from jis_gym.setups import loop_setup
 
-        if self.actuation not in ACTUATION_MODES:
-            raise ValueError(f"actuation must be one of {ACTUATION_MODES}, got {self.actuation!r}")
-        if self.feedback is not None and self.feedback not in FEEDBACK_MODES:
-            raise ValueError(
-                f"feedback must be one of {FEEDBACK_MODES} or None, got {self.feedback!r}"
-            )
+        loop_setup(self.setup)
         if self.max_duration_s is not None and not (
             _is_number(self.max_duration_s) and self.max_duration_s > 0
         ):
@@ -148,10 +138,8 @@ class ScenarioConfig:
             parts.append("no-joint-limits")
         if self.push_force_n > 0:
             parts.append(f"push{self.push_force_n:g}N@{self.push_angle_deg:g}deg")
-        if self.actuation != "position":
-            parts.append(f"{self.actuation}-actuated")
-        if self.feedback is not None:
-            parts.append(f"feedback-{self.feedback}")
+        if self.setup != "servo":
+            parts.append(f"{self.setup}-setup")
         return "/".join(parts)
 
     def gait_config(self):
@@ -168,12 +156,11 @@ class ScenarioConfig:
             raise ValueError(f"gait overrides: {exc}") from None
 
     def mpc_config(self):
-        from jis_gym.mpc.config import MPCConfig
+        from jis_gym.setups import loop_setup
 
-        options: dict[str, Any] = {} if self.feedback is None else {"feedback": self.feedback}
-        return MPCConfig(
+        return loop_setup(self.setup).mpc_config(
             tracking=self.tracking, joint_limits=self.joint_limits,
-            com_height=self.gait_config().com_height_m, **options,
+            com_height=self.gait_config().com_height_m,
         )  # fmt: skip
 
     def push(self):
@@ -203,9 +190,8 @@ class ScenarioConfig:
         d.pop("name")
         # Settings added later are part of the identity only when they are not the default,
         # so that results files written before them still resume.
-        for name, default in (("actuation", "position"), ("feedback", None)):
-            if d[name] == default:
-                d.pop(name)
+        if d["setup"] == "servo":
+            d.pop("setup")
         for k, v in d.items():  # 30 and 30.0 are the same setting
             if isinstance(v, int) and not isinstance(v, bool) and k != "num_steps":
                 d[k] = float(v)
@@ -305,11 +291,11 @@ def run_scenario(
     import jis_gym  # noqa: F401 - headless MUJOCO_GL before mujoco loads
     from jis_gym.gait.footsteps import plan_from_velocity
     from jis_gym.robot import description as desc
+    from jis_gym.setups import loop_setup
     from jis_gym.sim.simulator import SimulationDiverged, Simulator
-    from jis_gym.sim.world import WorldConfig
 
     wall0 = time.perf_counter()
-    sim = Simulator(WorldConfig(actuation=config.actuation))
+    sim = Simulator(loop_setup(config.setup).world)
     m = sim.measure()
     gait = config.gait_config()
     left = (*m.sole_positions[0, :2], _yaw(m.sole_rotations[0]))

@@ -150,6 +150,18 @@ class PhaseTable:
     zmp_to_xy: NDArray[np.float64]
 
 
+def _support_table(phases: PhaseTable) -> NDArray[np.bool_]:
+    """Per phase, the support foot (see :meth:`FootstepPlan.support_flags`)."""
+    contact, double = phases.contact, phases.double_support
+    support = contact.copy()
+    last = len(contact) - 1
+    for p in np.flatnonzero(double[:last]):  # the final (standing) phase keeps both feet
+        neighbour = p - 1 if p > 0 and not double[p - 1] else p + 1
+        if not double[neighbour]:
+            support[p] = contact[neighbour]
+    return support
+
+
 def _build_phase_table(footsteps: Sequence[Footstep], final_double_support_s: float) -> PhaseTable:
     """Chain the phases of a footstep sequence (see the module docstring)."""
     num_swings = len(footsteps) - 2
@@ -228,6 +240,7 @@ class FootstepPlan:
     )
     _step_start: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     _step_duration: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    _support: NDArray[np.bool_] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         """Check alternation and timing, then precompute the lookup tables."""
@@ -257,6 +270,7 @@ class FootstepPlan:
             for foot in FOOT_ORDER
         )
         object.__setattr__(self, "_foot_steps", foot_steps)
+        object.__setattr__(self, "_support", _readonly(_support_table(self._phases)))
         # Steps -1 (initial double support) .. S (standing): single-support starts.
         phase_start = self._phases.start_s
         step_start = np.concatenate([phase_start[:1], phase_start[1::2]])
@@ -361,6 +375,16 @@ class FootstepPlan:
     def contact_flags(self, t: ArrayLike) -> NDArray[np.bool_]:
         """Contact state at times ``t`` [s], shape ``(N, 2)``, columns (left, right)."""
         return self._phases.contact[self.phase_index(t)]
+
+    def support_flags(self, t: ArrayLike) -> NDArray[np.bool_]:
+        """The support foot at times ``t`` [s], shape ``(N, 2)``, columns (left, right).
+
+        In single support the stance foot; in double support the stance foot of the single
+        support before it (of the one after it for the initial double support); both feet
+        while standing after the end. The contact set of the paper's reference
+        implementation (``MPCConfig.double_support_contact="support"``).
+        """
+        return self._support[self.phase_index(t)]
 
     def swing_target_index(self, t: ArrayLike) -> NDArray[np.int64]:
         """Footprint the swing foot is moving to at times ``t``, -1 in double support."""

@@ -13,6 +13,8 @@ TRACKING_MODES: tuple[str, ...] = ("feasibility", "zmp")
 SOLVERS: tuple[str, ...] = ("daqp", "osqp", "proxsuite")
 #: Which state the MPC starts each prediction from (see :class:`MPCConfig`).
 FEEDBACK_MODES: tuple[str, ...] = ("measured", "hybrid", "internal")
+#: Which soles the contact constraint (17) holds in double support (see :class:`MPCConfig`).
+DOUBLE_SUPPORT_CONTACTS: tuple[str, ...] = ("both", "support")
 
 
 def _joint_regulation_weights() -> tuple[float, ...]:
@@ -118,6 +120,13 @@ class MPCConfig:
         touchdown_constraint: also fix the height, roll and pitch of a sole at its first
             contact sample (the position form (2) of the contact constraint; not in the
             paper, off by default).
+        double_support_contact: the soles (17) holds still in double support. ``"both"``
+            (default), as the paper states it. ``"support"``, as the paper's reference
+            implementation does it: only the foot that carried the preceding single support
+            (the next one's stance foot before the first step); the foot that has just
+            landed is held on its footprint by its pose task alone, so that a sole that
+            touches down late or tilted is still brought onto its footprint instead of being
+            frozen where it is.
     """
 
     delta_t: float = 0.1
@@ -137,6 +146,8 @@ class MPCConfig:
     servo_lead_s: float = 0.0
     touchdown_constraint: bool = False
     heading_feedback_s: float = 2.0
+    double_support_contact: str = "both"
+
     def __post_init__(self) -> None:
         if not 0.01 <= self.delta_t <= 0.5:
             raise ValueError(f"delta_t must be in [0.01, 0.5] s, got {self.delta_t}")
@@ -150,6 +161,11 @@ class MPCConfig:
             raise ValueError(f"tracking must be one of {TRACKING_MODES}, got {self.tracking!r}")
         if self.feedback not in FEEDBACK_MODES:
             raise ValueError(f"feedback must be one of {FEEDBACK_MODES}, got {self.feedback!r}")
+        if self.double_support_contact not in DOUBLE_SUPPORT_CONTACTS:
+            raise ValueError(
+                f"double_support_contact must be one of {DOUBLE_SUPPORT_CONTACTS}, got "
+                f"{self.double_support_contact!r}"
+            )
         for name in ("com_feedback_gain", "com_velocity_feedback_gain"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
@@ -173,4 +189,3 @@ class MPCConfig:
     def eta(self) -> float:
         """``η = √(g / z_c)`` [1/s] (eq. 10)."""
         return math.sqrt(self.gravity / self.com_height)
-

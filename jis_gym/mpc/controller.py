@@ -427,6 +427,9 @@ class JisMpc(FootstepPlanHolder):
         # alone would let a sole start lifting up to δ_t before its lift-off time, while the
         # ZMP box of sample j−1 still relies on it.
         contact = plan.contact_flags(times) | plan.contact_flags(times - self.config.delta_t)
+        if self.config.double_support_contact == "support":
+            support = plan.support_flags(times) | plan.support_flags(times - self.config.delta_t)
+            contact &= support
         # Touch-down pending: the sole is more than 1 mm above its reference now.
         airborne = foot_pose[:, 2] - np.array([left.position[0, 2], right.position[0, 2]]) > 1e-3
         sample = self.preview(plan, t)

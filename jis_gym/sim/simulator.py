@@ -171,8 +171,10 @@ class Simulator:
         """
         if not 0.0 <= settle_s <= 5.0:
             raise ValueError(f"settle_s must be in [0, 5] s, got {settle_s}")
-        joints = self.half_sitting() if joint_positions is None else self._check_joints(
-            joint_positions, "joint_positions"
+        joints = (
+            self.half_sitting()
+            if joint_positions is None
+            else self._check_joints(joint_positions, "joint_positions")
         )
         mujoco.mj_resetData(self.model, self.data)
         x, y, yaw = base_xy_yaw

@@ -1,0 +1,81 @@
+"""Closed-loop setups: how the controller's commands reach the simulated HRP-4, and which
+state the MPC predicts from.
+
+Two setups, chosen by name wherever a loop is closed (``ScenarioConfig.setup``,
+``jis-eval ... --setup``, the environment's ``setup=``):
+
+``"servo"`` (default)
+    The real HRP-4's actuation: position servos (kp 1e4, kv 300) tracking the integrated
+    MPC accelerations, 1-ms physics. The MPC predicts from its own integrated state
+    (``MPCConfig.feedback="internal"``), because closing the paper's loop through the
+    servos' lag falls in the second step (README, Deviations 1). CoM disturbances are left to
+    the servos.
+
+``"paper"``
+    The paper's simulation, as its reference implementation runs it in DART: joints that
+    realise the commanded accelerations exactly (``WorldConfig.actuation="acceleration"``),
+    the MPC started every tick from the full measured state (``feedback="measured"``, CoM
+    through the Kalman filter), and, in double support, the contact constraint (17) on the
+    support foot only (``double_support_contact="support"``). Physics at 5 ms: DART steps at
+    10 ms there; with 1-2 ms steps MuJoCo resolves the touch-down impacts of the rigid,
+    acceleration-locked legs into a rocking between the feet that the MPC, which has no
+    contact-force model, cannot follow (README, Deviations 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from jis_gym.mpc.config import MPCConfig
+from jis_gym.sim.world import WorldConfig
+
+__all__ = ["LOOP_SETUPS", "LoopSetup", "loop_setup"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class LoopSetup:
+    """One way of closing the loop.
+
+    Attributes:
+        world: the simulated world (actuation, physics step).
+        feedback: ``MPCConfig.feedback``, the state each prediction starts from.
+        double_support_contact: ``MPCConfig.double_support_contact``.
+        summary: one line for logs and reports.
+    """
+
+    world: WorldConfig
+    feedback: str
+    double_support_contact: str
+    summary: str
+
+    def mpc_config(self, **fields: Any) -> MPCConfig:
+        """An :class:`MPCConfig` with this setup's loop settings; ``fields`` override them."""
+        loop = {"feedback": self.feedback, "double_support_contact": self.double_support_contact}
+        return MPCConfig(**(loop | fields))
+
+
+LOOP_SETUPS: dict[str, LoopSetup] = {
+    "servo": LoopSetup(
+        world=WorldConfig(),
+        feedback="internal",
+        double_support_contact="both",
+        summary="position servos, 1-ms physics, MPC from its own state",
+    ),
+    "paper": LoopSetup(
+        world=WorldConfig(actuation="acceleration", physics_dt_s=0.005),
+        feedback="measured",
+        double_support_contact="support",
+        summary="acceleration-actuated joints (as the paper's DART), 5-ms physics, "
+        "MPC from the measured state",
+    ),
+}
+
+
+def loop_setup(name: str) -> LoopSetup:
+    """The setup called ``name`` (``ValueError`` lists the valid names)."""
+    try:
+        return LOOP_SETUPS[name]
+    except (KeyError, TypeError):
+        valid = ", ".join(repr(k) for k in LOOP_SETUPS)
+        raise ValueError(f"setup: unknown loop setup {name!r}; valid names: {valid}") from None
