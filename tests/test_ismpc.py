@@ -143,10 +143,15 @@ def test_holds_the_initial_double_support_in_mujoco(start) -> None:
     assert ctrl.qp_failures == 0
 
 
-def _steps_walked(sim, plan, model, duration_s: float) -> tuple[int, float | None]:
-    """Footsteps completed (landed with the robot upright) before a fall, and the fall time."""
+def _walk(sim, plan, model, duration_s: float, config: IsMpcConfig | None = None):
+    """Closed loop until ``duration_s`` or a fall.
+
+    Returns:
+        ``(steps, fell, meas, ctrl)``: footsteps completed (landed with the robot still up one
+        double support later), the fall time or None, the last measurement, the controller.
+    """
     meas = sim.reset()
-    ctrl = IsMpc(model, plan, IsMpcConfig(), meas.q)
+    ctrl = IsMpc(model, plan, config or IsMpcConfig(), meas.q)
     fell = None
     for _ in range(round(duration_s / sim.dt)):
         out = ctrl.step(meas.q, meas.v, meas.time_s)
@@ -159,15 +164,43 @@ def _steps_walked(sim, plan, model, duration_s: float) -> tuple[int, float | Non
             fell = meas.time_s
             break
     t_end = meas.time_s if fell is None else fell
-    # A step counts once it has landed and the robot was still up one double support later.
     landed = [s.t_land for s in plan.footsteps[2:]]
-    return sum(t + plan.config.double_support_s <= t_end for t in landed), fell
+    steps = sum(t + plan.config.double_support_s <= t_end for t in landed)
+    return steps, fell, meas, ctrl
+
+
+def test_lip_state_blends_measured_and_own_com(start) -> None:
+    """K = 0: the tracker's own CoM; K = 1 without filter: the filtered measurement."""
+    _, meas, plan, model = start
+    kin = model.kinematics(meas.q, meas.v)
+    com, vel = kin.com + np.array([0.02, -0.01, 0.0]), kin.com_velocity + 0.1
+    for gain, tau, expected in ((0.0, 0.0, 0.0), (1.0, 0.0, 1.0), (0.5, 0.0, 0.5)):
+        config = IsMpcConfig(com_feedback_gain=gain, com_feedback_time_constant_s=tau)
+        ctrl = IsMpc(model, plan, config, meas.q)
+        c, v = ctrl._lip_com_state(com, vel, kin)
+        np.testing.assert_allclose(c, kin.com + expected * (com - kin.com), atol=1e-12)
+        np.testing.assert_allclose(v, kin.com_velocity + expected * 0.1, atol=1e-12)
+    # With the filter, a constant deviation enters as 1 − (1 − h/τ)^n.
+    ctrl = IsMpc(model, plan, IsMpcConfig(com_feedback_time_constant_s=0.5), meas.q)
+    for _ in range(50):
+        c, _ = ctrl._lip_com_state(com, vel, kin)
+    np.testing.assert_allclose(c[0] - kin.com[0], 0.02 * (1.0 - 0.98**50), rtol=1e-9)
+    with pytest.raises(ValueError):
+        IsMpcConfig(com_feedback_gain=-0.1)
+    with pytest.raises(ValueError):
+        IsMpcConfig(com_feedback_time_constant_s=-1.0)
 
 
 @pytest.mark.slow
 def test_walks_the_standard_gait_in_mujoco(start) -> None:
-    """As many steps of the standard gait as it manages (the LIP baseline's limit)."""
+    """The default IS-MPC walks the (6-step) standard gait to its end in MuJoCo."""
     sim, _, plan, model = start
-    steps, fell = _steps_walked(sim, plan, model, plan.end_time + 1.0)
-    print(f"IS-MPC walked {steps} steps of {plan.num_swings}; fell at {fell}")
-    assert steps >= 1
+    steps, fell, meas, ctrl = _walk(sim, plan, model, plan.end_time + 0.5)
+    assert fell is None, f"fell at {fell} s after {steps} steps"
+    assert steps == plan.num_swings
+    assert ctrl.qp_failures == 0
+    # Forward progress: the CoM ends between the last two footprints (the plan's 0.3 m
+    # steps), within 5 cm of their midpoint.
+    last = np.mean([f.position[:2] for f in plan.footsteps[-2:]], axis=0)
+    assert np.linalg.norm(meas.com[:2] - last) < 0.05
+    assert meas.com[0] > 0.3 * (plan.num_swings - 2)

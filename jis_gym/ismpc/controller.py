@@ -9,16 +9,60 @@ One tick:
    integrator driven by the CoM acceleration commanded at the previous tick);
 2. the gait references are sampled with the same :class:`ZmpPreview` (moving box, centre,
    anticipative tail ``tails[0]``) at ``t + j δ``, ``j = 1 .. C``;
-3. IS-MPC (:class:`jis_gym.ismpc.lip_mpc.LipMpc`) solves one QP per axis from the filtered
-   CoM and its own ZMP state, and advances the ZMP state by one control period;
-4. the whole-body tracker (:class:`jis_gym.ismpc.tracking.WholeBodyTracker`) turns the LIP
+3. the tracking layer's state is the controller's own integrated configuration
+   (``feedback="internal"``), its base yaw turned towards the measured heading with a 2-s
+   time constant as in JIS-MPC; the LIP's CoM state is that model's CoM corrected by the
+   low-pass-filtered deviation of the filtered measurement from it (see "Closing the
+   loop" below);
+4. IS-MPC (:class:`jis_gym.ismpc.lip_mpc.LipMpc`) solves one QP per axis from that CoM
+   state and its own ZMP state, and advances the ZMP state by one control period;
+5. the whole-body tracker (:class:`jis_gym.ismpc.tracking.WholeBodyTracker`) turns the LIP
    CoM acceleration ``η² (x_c − x_z)`` (with the position / velocity reference obtained by
    integrating it from the tracker's own CoM, so that the tracker's PD terms only keep its
    kinematics consistent while the CoM feedback is IS-MPC's; the height goes to ``z_c``),
    the feet references (:func:`foot_reference`, optionally time-warped, see
    :func:`smoothed_foot_reference`) and the torso yaw (:func:`torso_yaw_reference`) into
    ``ν̇``;
-5. the joint part of ``ν̇`` is integrated into the servo references exactly as JIS-MPC does.
+6. the joint part of ``ν̇`` is integrated into the servo references exactly as JIS-MPC does.
+
+Closing the loop (where this differs from Scianca et al.)
+    IS-MPC starts every QP from the measured CoM. We start it from
+    ``c = c_own + K · LP_τ(c_meas − c_own)`` (and the same for ``ċ``), where ``c_own`` is
+    the CoM of the tracker's own configuration, ``c_meas`` the Kalman-filtered
+    measurement and ``LP_τ`` a first-order low-pass of time constant ``τ``
+    (``com_feedback_gain`` K = 1, ``com_feedback_time_constant_s`` τ = 1 s by default):
+    a complementary filter, the measured CoM below ``1 / (2π τ) ≈ 0.16 Hz``, the model's
+    above. The measured CoM still sets where the LIP is (K = 1 at steady state), but the
+    step-rate (1 Hz) and sway (1.7–2.7 Hz) deviations the position servos add are not fed
+    back. Measured in MuJoCo, standard gait (15 steps, 0.3 m/s), scripts in /tmp/ismpc:
+
+    * the tracking layer is not what fails: until the fall it realises the LIP CoM
+      acceleration to ≤ 0.07 m/s² (of up to 0.8 m/s²) and the swing foot to ≤ 6 mm, with
+      no joint limit active (with the default loop the trailing ankle pitch reaches its
+      upper limit for 1–2 ticks at the end of each single support);
+    * the measured CoM deviates from the commanded one: the measured ZMP is 4–5 cm ahead
+      of the LIP's ``x_z`` on average (in double support the front sole takes the load
+      at touch-down, 13 cm ahead of ``x_z``), and the measured DCM departs from the
+      model's by 17–34 mm per step;
+    * fed back unfiltered (K = 1, τ = 0: the paper's loop, the previous behaviour), that
+      deviation goes round the loop through the stability constraint and the servo lag and
+      grows: DCM deviation 20 → 95 → 190 mm in steps 1–3, the LIP ZMP on a box bound on
+      94–100 % of the ticks from t = 2 s, the QP infeasible on 74–85 % of them, fall at
+      4.1 s after 2 steps (174 QP failures);
+    * unfiltered blends walk the 15 steps for K ≤ 0.3 (K = 0.5 falls at 6.5 s), but
+      K = 0.2 falls at 0.1 m/s; with the filter (K = 1) τ = 0.1 s falls at 5.7 s, τ = 0.2 s
+      and above walk 0.3 m/s, τ ≥ 0.5 s also 0.1 and 0.2 m/s (τ = 0.5, 1, 2 s: all 15
+      steps at 0.1, 0.2 and 0.3 m/s, 0 QP failures);
+    * with τ = 1 s the measured CoM stays within 18 mm (x) / 16 mm (y) of the model's over
+      the whole walk and ends at x = 4.207 m (the plan: 4.20 m); without any CoM
+      feedback (K = 0, JIS-MPC's default) it also walks, but drifts 68 mm ahead of the
+      model and ends at 4.272 m;
+    * without the heading feedback the standard gait falls at 15.2 s, in the last step;
+      with ``feedback="hybrid"`` / ``"measured"`` at 2.7 / 2.4 s; without the smoothed
+      swing (``smooth_swing=False``) at 3.7 s.
+
+    Neither K nor τ goes into the returned CoM, region or ``f``: they are those of the
+    filtered measurement.
 
 On an infeasible IS-MPC QP the stability constraint is softened (weight 1e4) and, if that
 fails too, the shifted previous inputs are applied; on a failed tracking QP the
@@ -58,6 +102,7 @@ from jis_gym.mpc.config import FEEDBACK_MODES, MPCConfig
 from jis_gym.mpc.controller import ControlOutput, FeasibilityRegion, FootstepPlanHolder
 from jis_gym.mpc.kalman import ComKalmanFilter
 from jis_gym.mpc.prediction import FeasibilityMaps
+from jis_gym.robot import description as desc
 from jis_gym.robot.model import RobotModel
 
 __all__ = ["IsMpc", "IsMpcConfig", "smoothed_foot_reference"]
@@ -76,9 +121,17 @@ class IsMpcConfig:
         feedback: the state the tracking layer starts from: ``"internal"`` (default: the
             controller's own integrated configuration, i.e. kinematic control of the
             position-controlled robot), ``"hybrid"`` (measured floating base, own joints) or
-            ``"measured"`` (see :class:`MPCConfig`). IS-MPC itself always starts from the
-            filtered measured CoM. In MuJoCo (standard gait, 6 steps) "internal" walked
-            3 steps, "hybrid" 2, "measured" 1. Not taken from an :class:`MPCConfig`.
+            ``"measured"`` (see :class:`MPCConfig`). With the default CoM loop, the standard
+            gait falls at 2.7 s with "hybrid" and 2.4 s with "measured" (module
+            docstring). Not taken from an :class:`MPCConfig`.
+        com_feedback_gain, com_feedback_time_constant_s: ``K`` and ``τ`` [s] of the CoM
+            state the LIP starts from, ``c_own + K · LP_τ(c_meas − c_own)`` (module
+            docstring, "Closing the loop"); ``τ = 0`` is no filter, ``K = 1, τ = 0`` the
+            paper's loop (falls at 4.1 s), ``K = 0`` no CoM feedback (JIS-MPC's default).
+        heading_feedback_s: with ``feedback="internal"``, time constant [s] with which the
+            tracker's base yaw follows the measured heading, pivoting about the soles in
+            contact (as ``MPCConfig.heading_feedback_s``, from which
+            :meth:`from_mpc_config` takes it); 0 turns it off.
         gains, weights: tracking gains and weights.
         smooth_swing: track the swing references of :func:`foot_reference` along the
             time warp :func:`smoothed_foot_reference` (zero velocity and acceleration at
@@ -101,6 +154,9 @@ class IsMpcConfig:
     weights: TrackingWeights = field(default_factory=TrackingWeights)
     smooth_swing: bool = True
     height_rate: float = 2.0
+    com_feedback_gain: float = 1.0
+    com_feedback_time_constant_s: float = 1.0
+    heading_feedback_s: float = 2.0
 
     def __post_init__(self) -> None:
         if not 0.01 <= self.delta_t <= 0.5:
@@ -116,6 +172,12 @@ class IsMpcConfig:
             raise ValueError(f"com_height must be in [0.3, 1.0] m, got {self.com_height}")
         if self.feedback not in FEEDBACK_MODES:
             raise ValueError(f"feedback must be one of {FEEDBACK_MODES}, got {self.feedback!r}")
+        if not (math.isfinite(self.com_feedback_gain) and self.com_feedback_gain >= 0.0):
+            raise ValueError(f"com_feedback_gain must be >= 0, got {self.com_feedback_gain}")
+        for name in ("com_feedback_time_constant_s", "heading_feedback_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be >= 0 s, got {value}")
 
     @property
     def eta(self) -> float:
@@ -129,6 +191,7 @@ class IsMpcConfig:
             preview_steps=config.preview_steps, com_height=config.com_height,
             gravity=config.gravity, solver=config.solver,
             joint_limit_margin=config.joint_limit_margin,
+            heading_feedback_s=config.heading_feedback_s,
         )  # fmt: skip
         values.update(overrides)
         return cls(**values)
@@ -206,6 +269,51 @@ class IsMpc(FootstepPlanHolder):
         self._last_com_acc = np.zeros(3)
         self._com_ref_p, self._com_ref_v, self._com_ref_a = com.copy(), np.zeros(3), np.zeros(3)
         self._last_u = np.zeros(self.nv - 6)
+        self._com_error = np.zeros((2, 3))  # filtered (c, ċ) measured − tracker's own
+
+    def _correct_heading(self, q_meas: np.ndarray, t: float) -> None:
+        """Turn the tracker's base towards the measured heading (first order, ``τ``).
+
+        The same correction as :meth:`JisMpc._correct_heading`: only yaw (what the floor lets
+        drift), pivoting about the soles the plan has in contact so that the model's contacts
+        stay on their footprints.
+        """
+        q_int = self._q_int
+        R_model = pin.Quaternion(q_int[6], *q_int[3:6]).toRotationMatrix()
+        R_meas = pin.Quaternion(q_meas[6], *q_meas[3:6]).toRotationMatrix()
+        yaw_error = pin.log3(R_meas @ R_model.T)[2]
+        a = yaw_error * self.control_dt / self.config.heading_feedback_s
+        c, s_ = math.cos(a), math.sin(a)
+        turn = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+        support = self._plan.contact_flags(np.array([t]))[0]
+        names = [n for n, f in zip(desc.SOLE_FRAMES, support, strict=True) if f] or list(
+            desc.SOLE_FRAMES
+        )
+
+        def pivot(q: np.ndarray) -> np.ndarray:
+            return np.mean([self.model.frame_placement(q, n).translation for n in names], axis=0)
+
+        before = pivot(q_int)
+        q_new = q_int.copy()
+        quat = pin.Quaternion(turn @ R_model)
+        q_new[3:7] = [quat.x, quat.y, quat.z, quat.w]
+        q_new[:3] += before - pivot(q_new)
+        self._q_int = q_new
+
+    def _lip_com_state(self, com, com_vel, kin) -> tuple[np.ndarray, np.ndarray]:
+        """CoM state ``(c, ċ)`` the LIP starts from: the tracker's own CoM plus the filtered,
+        weighted deviation of the (Kalman-filtered) measurement from it (module docstring,
+        "Closing the loop")."""
+        cfg = self.config
+        error = np.stack([com - kin.com, com_vel - kin.com_velocity])
+        tau = cfg.com_feedback_time_constant_s
+        if tau > 0.0:
+            self._com_error += min(1.0, self.control_dt / tau) * (error - self._com_error)
+            error = self._com_error
+        return (
+            kin.com + cfg.com_feedback_gain * error[0],
+            kin.com_velocity + cfg.com_feedback_gain * error[1],
+        )
 
     def _measured_com(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         m, d = self.model.model, self.model.data
@@ -233,26 +341,31 @@ class IsMpc(FootstepPlanHolder):
         tail = sample.tails[0]
         t_prep = time.perf_counter()
 
-        # 3. IS-MPC.
+        # 3. Tracking state, and the CoM state of the LIP.
+        if cfg.feedback == "hybrid":
+            qt = np.concatenate([q_meas[:7], self._q_int[7:]])
+            vt = np.concatenate([v_meas[:6], self._v_int[6:]])
+        elif cfg.feedback == "internal":
+            if cfg.heading_feedback_s > 0.0:
+                self._correct_heading(q_meas, t)
+            qt, vt = self._q_int, self._v_int
+        else:
+            qt, vt = q_meas, v_meas
+        kin = model.kinematics(qt, vt)
+        lip_com, lip_vel = self._lip_com_state(com, com_vel, kin)
+        t_kin = time.perf_counter()
+
+        # 4. IS-MPC.
         res = self.lip.step(
-            t, com[:2], com_vel[:2], centre[:, 1 : C + 1], zmin[:, 1 : C + 1],
+            t, lip_com[:2], lip_vel[:2], centre[:, 1 : C + 1], zmin[:, 1 : C + 1],
             zmax[:, 1 : C + 1], tail,
         )  # fmt: skip
         if not res.ok:
             self.mpc_failures += 1
         t_mpc = time.perf_counter()
 
-        # 4. Whole-body tracking.
-        if cfg.feedback == "hybrid":
-            qt = np.concatenate([q_meas[:7], self._q_int[7:]])
-            vt = np.concatenate([v_meas[:6], self._v_int[6:]])
-        elif cfg.feedback == "internal":
-            qt, vt = self._q_int, self._v_int
-        else:
-            qt, vt = q_meas, v_meas
-        kin = model.kinematics(qt, vt)
-        ref = self._reference(t, com, com_vel, res.com_acceleration_now)
-        t_kin = time.perf_counter()
+        # 5. Whole-body tracking.
+        ref = self._reference(t, res.com_acceleration_now)
         try:
             a, tres = self.tracker.solve(kin, qt, vt, ref)
             tracking_ok, tracking_status = a is not None, tres.status.value
@@ -297,12 +410,12 @@ class IsMpc(FootstepPlanHolder):
             qp_status=status, qp_ok=bool(res.ok and tracking_ok), region=region,
             mpc_time_s=t_solve - t0, solve_time_s=res.solve_time_s, com=com,
             com_velocity=com_vel, predicted_com=predicted_com, predicted_zmp=predicted_zmp,
-            timings={"prepare_s": t_prep - t0, "lip_mpc_s": t_mpc - t_prep,
-                     "kinematics_s": t_kin - t_mpc, "tracking_s": t_solve - t_kin,
+            timings={"prepare_s": t_prep - t0, "kinematics_s": t_kin - t_prep,
+                     "lip_mpc_s": t_mpc - t_kin, "tracking_s": t_solve - t_mpc,
                      "total_s": t_end - t0},
         )  # fmt: skip
 
-    def _reference(self, t, com, com_vel, com_acc_xy) -> TrackingReference:
+    def _reference(self, t: float, com_acc_xy: np.ndarray) -> TrackingReference:
         plan = self._plan
         tt = np.array([t])
         left, right = (

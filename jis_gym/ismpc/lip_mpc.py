@@ -29,9 +29,9 @@ QP (one per axis, ``C = 10`` variables ``U = (ẋ_z^k .. ẋ_z^{k+C−1})``)
     DCM (``Φ_u`` row of ``S_u``), which is algebraically the same as their
     ``Σ e^{−iηδ}``-weighted sum of the inputs.
 
-:class:`LipMpc` holds the state: the CoM comes from outside (the filtered measurement), the
-ZMP is the MPC's own state, integrated with the first optimal input over each control
-period ``h`` (10 ms).
+:class:`LipMpc` holds the state: the CoM comes from outside (in :class:`IsMpc`, the tracker's
+own CoM corrected by the low-pass-filtered measured deviation), the ZMP is the MPC's own
+state, integrated with the first optimal input over each control period ``h`` (10 ms).
 """
 
 from __future__ import annotations
