@@ -49,6 +49,12 @@ Closing the loop (where this differs from Scianca et al.)
       grows: DCM deviation 20 → 95 → 190 mm in steps 1–3, the LIP ZMP on a box bound on
       94–100 % of the ticks from t = 2 s, the QP infeasible on 74–85 % of them, fall at
       4.1 s after 2 steps (174 QP failures);
+    * servo lag is not the only source of that deviation: on exactly realised joint
+      accelerations (``WorldConfig(actuation="acceleration")``, 6 steps) the paper's loop
+      still falls, at 6.0 s after 4 steps (the default loop walks all 6 in both
+      actuations); the tracker's own motion already has a multibody ZMP (with ``l̇``) 37 mm
+      (median, x, single support) off the LIP's ``x_z``, and an angular-momentum damping
+      task in the tracker (weight 1 or 10) made the standard gait fall (10.0 / 3.2 s);
     * unfiltered blends walk the 15 steps for K ≤ 0.3 (K = 0.5 falls at 6.5 s), but
       K = 0.2 falls at 0.1 m/s; with the filter (K = 1) τ = 0.1 s falls at 5.7 s, τ = 0.2 s
       and above walk 0.3 m/s, τ ≥ 0.5 s also 0.1 and 0.2 m/s (τ = 0.5, 1, 2 s: all 15
