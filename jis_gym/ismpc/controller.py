@@ -191,7 +191,14 @@ class IsMpcConfig:
 
     @classmethod
     def from_mpc_config(cls, config: MPCConfig, **overrides) -> IsMpcConfig:
-        """The IS-MPC settings sharing a JIS-MPC configuration's horizons, height, solver."""
+        """The IS-MPC settings sharing a JIS-MPC configuration's horizons, height, solver.
+
+        The loop settings (``feedback``, ``com_feedback_*``) stay IS-MPC's own: in the paper's
+        setup (``jis_gym.setups``, acceleration-actuated joints) the standard gait walks 6/6
+        steps with them, while the tracker started from the measured state
+        (``feedback="measured"``) falls at 3.2 s with the unfiltered CoM (``τ = 0``) and at
+        2.9 s with ``τ = 1`` s.
+        """
         values = dict(
             delta_t=config.delta_t, control_steps=config.control_steps,
             preview_steps=config.preview_steps, com_height=config.com_height,
