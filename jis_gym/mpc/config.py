@@ -40,7 +40,17 @@ class MPCWeights:
     """Cost weights of Section V (diagonal entries), defaults from Section VII.
 
     Attributes:
-        acceleration: ``W_v̇`` on every generalized acceleration.
+        acceleration: ``W_v̇`` on every generalized acceleration. It is also what keeps the
+            plans inside the range where the linearisation about the auxiliary trajectory
+            holds. With the paper's 1e-4, the long-step gait (1-m swings, legs near full
+            extension at touch-down and lift-off) fails on the MPC's own prediction model:
+            the planned accelerations, mostly of the leg joints, grow from about 50 rad/s²
+            at 1.5 s to several hundred by 2.0 s, the feet's drift terms ``J̇ ν̄`` reach
+            hundreds of m/s², and the QP is infeasible from 2.04 s. With 7e-4 or more (or
+            1e-3 on the 12 leg joints only) the 6-step long-step plan is walked on the model
+            with the joint limits; without them the knee hyperextends (to −1.2 rad) and the
+            model diverges at 4.2 s, as in the paper's ablation. The default stays at the
+            paper's value.
         feasibility: ``W_f`` on ``f − f̃`` (x, y).
         angular_momentum: ``W_l`` on ``l`` (x, y, z).
         torso_orientation: ``W_ϑt``.
