@@ -515,12 +515,12 @@ def run_report(
         push_configs=push_configs, push_rows=push_rows, push_summary=push_summary,
         push_paths=push_paths, gait_rows=gait_rows, gait_configs=gait_configs, bench=bench,
         items=items, video_entries=video_entries, videos=videos, ref=ref, baseline=baseline,
-        elapsed=time.perf_counter() - t_start,
+        elapsed=time.perf_counter() - t_start, setup=setup,
     )  # fmt: skip
     path = out / REPORT_FILE
     path.write_text(text)
     (out / "report.json").write_text(json.dumps(_json_safe({
-        "controllers": controllers, "quick": quick, "command_line": cmd,
+        "controllers": controllers, "quick": quick, "command_line": cmd, "setup": setup,
         "push_summary": push_summary, "benchmark": bench, "paper_comparison": items,
         "videos": video_entries,
     }), indent=1))  # fmt: skip
@@ -530,6 +530,7 @@ def run_report(
 
 def _report_markdown(**k: Any) -> str:
     from jis_gym.evaluation.campaign import _package_version
+    from jis_gym.setups import loop_setup
 
     s = k["push_summary"]
     n_err_push = sum(r.get("status") != "ok" for r in k["push_rows"])
@@ -545,6 +546,7 @@ def _report_markdown(**k: Any) -> str:
         f" — {len(s['directions_deg'])} directions × {len(s['forces_n'])} forces; "
         f"{len(k['push_rows'])} push runs ({n_err_push} raised), {len(k['gait_rows'])} gait "
         f"runs ({n_err_gait} raised)",
+        f"- loop setup: `{k['setup']}` ({loop_setup(k['setup']).summary})",
         f"- machine: {os.cpu_count()} cores, workers {k['workers'] or 'all'}; this invocation "
         f"took {k['elapsed']:.0f} s (finished runs are reused)",
         "",
