@@ -373,3 +373,69 @@ def test_jis_mpc_first_qp_at_rest(robot):
     # Predicted ZMP inside the bounds the QP imposed (up to the solver tolerance).
     _tail, zmin, zmax = mpc._region_inputs
     assert np.all(out.predicted_zmp.T >= zmin - 1e-6) and np.all(out.predicted_zmp.T <= zmax + 1e-6)
+
+
+# ---------------------------------------------------------------- block-local equalities
+def _solve_dense(data):
+    """Minimiser of the equality-constrained QP (no inequalities) by the KKT system."""
+    n, m = data.H.shape[0], data.A_eq.shape[0]
+    K = np.block([[data.H, data.A_eq.T], [data.A_eq, np.zeros((m, m))]])
+    return np.linalg.solve(K, np.concatenate([-data.g, data.b_eq]))[:n]
+
+
+@pytest.mark.parametrize(
+    ("tracking", "touchdown"), [("feasibility", False), ("zmp", False), ("feasibility", True)]
+)
+def test_build_reduced_is_the_same_qp(tracking, touchdown):
+    from jis_gym.mpc.condensed import reduce_block_equalities
+
+    hk, ts = _synthetic(21)
+    ts.airborne = np.array([False, touchdown])
+    ts.contact[0, 1] = True  # with touchdown: the right sole lands at j = 1
+    qp = CondensedQP(
+        control_steps=C, delta_t=DT, nv=NV, maps=FeasibilityMaps.build(C, DT, ETA), mass=MASS,
+        gravity=GRAVITY, weights=MPCWeights(), joint_lower=LOWER, joint_upper=UPPER,
+        tracking=tracking, touchdown=touchdown,
+    )  # fmt: skip
+    full = qp.build(hk, ts)
+    full = type(full)(**{k: np.array(v) for k, v in vars(full).items()})
+    reduced = qp.build_reduced(hk, ts)
+    generic = reduce_block_equalities(full, NV)
+    assert reduced is not None and generic is not None
+    r, n_r = reduced.data, reduced.data.H.shape[0]
+    # Left foot: 6 one-sample rows per sample; right foot: 3 samples before lift-off; the
+    # landing at j = 8 keeps its full-sum rows (they involve samples 0..7).
+    assert n_r < C * NV and r.A_eq.shape[0] < full.A_eq.shape[0]
+    for name in ("H", "g", "A_eq", "b_eq", "A_in", "l", "u"):
+        a, b = getattr(r, name), getattr(generic.data, name)
+        scale = max(1.0, np.abs(b).max())
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * scale, err_msg=name)
+    np.testing.assert_allclose(r.H, r.H.T, rtol=0, atol=1e-12 * np.abs(r.H).max())
+    # Z is orthonormal, w_p and w_p + Z y satisfy every equality of the full QP.
+    y = np.random.default_rng(0).normal(size=n_r)
+    Zy = reduced.expand(y) - reduced.w_p
+    np.testing.assert_allclose(np.linalg.norm(Zy), np.linalg.norm(y), rtol=1e-12)
+    local = np.abs(full.A_eq).reshape(-1, C, NV).sum(axis=2).astype(bool).sum(axis=1) == 1
+    np.testing.assert_allclose(full.A_eq[local] @ reduced.expand(y), full.b_eq[local], atol=1e-12)
+    # The same minimiser (equality-constrained; the inequalities are projected alike).
+    w_full = _solve_dense(full)
+    w_red = reduced.expand(_solve_dense(r))
+    np.testing.assert_allclose(w_red, w_full, rtol=0, atol=1e-8 * max(1.0, np.abs(w_full).max()))
+    np.testing.assert_allclose(r.A_in @ _solve_dense(r) - full.A_in @ w_full, r.l - full.l,
+                               atol=1e-8)  # fmt: skip
+
+
+def test_reduction_declines_rank_deficient_rows():
+    from jis_gym.mpc.condensed import QPData, reduce_block_equalities
+
+    rng = np.random.default_rng(3)
+    n = 2 * NV
+    A = np.zeros((3, n))
+    A[0, :NV] = rng.normal(size=NV)
+    A[1, :NV] = 2.0 * A[0, :NV]  # the same row twice in block 0
+    A[2] = rng.normal(size=n)
+    data = QPData(H=np.eye(n), g=np.zeros(n), A_eq=A, b_eq=np.zeros(3), A_in=np.zeros((0, n)),
+                  l=np.zeros(0), u=np.zeros(0))  # fmt: skip
+    assert reduce_block_equalities(data, NV) is None
+    A[1, :NV] = rng.normal(size=NV)
+    assert reduce_block_equalities(data, NV).data.H.shape == (n - 2, n - 2)

@@ -19,6 +19,7 @@ from jis_gym.mpc.prediction import (
     position_matrix,
     velocity_matrix,
 )
+from jis_gym.mpc.qp import blas_threads
 
 
 @dataclass
@@ -174,6 +175,7 @@ class CondensedQP:
         self._add_hessian(H0, self._mask_p, self._J_p[:, 16:], self._w_p[16:])
         self._add_hessian(H0, self._mask_v, self._J_v[:, : self.nj], self._w_v[: self.nj])
         self._H_constant = H0
+        self._mask_cache: dict = {}
 
     # ------------------------------------------------------------------ cost
     @staticmethod
@@ -217,12 +219,125 @@ class CondensedQP:
             limit_rows: indices of the joint-limit rows (16) to include (all if None); see
                 :meth:`joint_limit_rows`. The controller adds the rows of joints near their
                 limits and re-solves if an omitted row is violated, so (16) holds exactly.
+
+        BLAS runs on one thread here (see :func:`jis_gym.mpc.qp.blas_threads`): at these
+        sizes a second thread gains little and, on a loaded machine, costs milliseconds.
         """
-        C, nv, dt = self.C, self.nv, self.dt
+        with blas_threads(1):
+            return self._build(hk, ts, limit_rows)
+
+    def _build(self, hk: HorizonKinematics, ts: TaskState, limit_rows) -> QPData:
         H = self._H
         H[:] = self._H_constant
         g = np.zeros(self.n)
+        for mask, Psi, J, e, w, rows in self._cost_groups(hk, ts):
+            self._add_group(H, g, mask, Psi, J, e, w, rows)
+        cons = self._constraints(hk, ts, limit_rows)
+        if self.tracking != "feasibility":
+            # Ablation: ZMP tracks the moving-box centre over i = 0..C−1.
+            for Z, r in self._zmp_tracking(cons, ts):
+                H += self._w_zmp * (Z.T @ Z)
+                g += self._w_zmp * (Z.T @ r)
+        A_eq, b_eq, A_in, lower, upper = cons[:5]
+        return QPData(H=H, g=g, A_eq=A_eq, b_eq=b_eq, A_in=A_in, l=lower, u=upper)
 
+    def build_reduced(
+        self, hk: HorizonKinematics, ts: TaskState, limit_rows=None, rank_tol: float = 1e-9
+    ) -> ReducedQP | None:
+        """The QP of :meth:`build` with its block-local equality rows eliminated.
+
+        Same minimiser as :meth:`build` (``w* = w_p + Z y*``, see
+        :func:`reduce_block_equalities`), but the cost is assembled directly in ``y``: every
+        task Jacobian ``J^i`` becomes ``J^i Z_i`` and its drift ``J̇^i ν̄^i`` gains
+        ``J^i w_p^i``, so the ``C nv × C nv`` Hessian is never formed. None when nothing can
+        be eliminated (or a block's rows are rank deficient); then use :meth:`build`.
+        """
+        with blas_threads(1):
+            return self._build_reduced(hk, ts, limit_rows, rank_tol)
+
+    def _build_reduced(self, hk, ts, limit_rows, rank_tol) -> ReducedQP | None:
+        C, nv = self.C, self.nv
+        cons = self._constraints(hk, ts, limit_rows, split=True)
+        A_eq, b_eq, A_in, lower, upper = cons[:5]
+        local = cons[7]
+        if not local:
+            return None
+        owner = np.concatenate([np.full(b.size, i) for i, _, b in local])
+        ns = _null_spaces(
+            owner, np.vstack([E for _, E, _ in local]), np.concatenate([b for _, _, b in local]),
+            C, rank_tol,
+        )  # fmt: skip
+        if ns is None:
+            return None
+        Z, w_p, valid = ns
+        kz = Z.shape[2]
+        n_r = valid.size
+        W_p = w_p.reshape(C, nv)
+        masks = self._reduced_masks(kz, valid)
+        H = None
+        g_pad = np.zeros(C * kz)
+        for k, (_, Psi, J, e, w, _) in enumerate(self._cost_groups(hk, ts)):
+            # r = (Ψ ⊗ J)(w_p + Z y) + e: Jacobians J Z, residual e + Ψ (J w_p).
+            JZ = np.matmul(J, Z)  # (C, m, kz)
+            e = e + Psi @ np.einsum("imn,in->im", J, W_p)
+            sw = np.sqrt(w)
+            JZ *= sw[None, :, None]
+            Jcat = JZ.transpose(1, 0, 2).reshape(J.shape[1], C * kz)
+            if n_r < C * kz:
+                Jcat = Jcat.take(valid, axis=1)
+            K = Jcat.T @ Jcat
+            K *= masks[k]
+            if H is None:
+                H = K
+            else:
+                H += K
+            Pe = Psi.T @ (e * sw)
+            g_pad += np.einsum("imn,im->in", JZ, Pe).reshape(-1)
+        H.ravel()[:: n_r + 1] += self._w_acc  # Z_iᵀ Z_i = I
+        g = g_pad[valid] if n_r < C * kz else g_pad
+        # Constraints: the rows that are not eliminated, projected (A Z, bounds − A w_p).
+        A = np.vstack([A_eq, A_in])
+        m, m_r = A.shape[0], A_eq.shape[0]
+        AZ = np.empty((m, C * kz))
+        np.matmul(A.reshape(m, C, nv).transpose(1, 0, 2), Z,
+                  out=AZ.reshape(m, C, kz).transpose(1, 0, 2))  # fmt: skip
+        if n_r < C * kz:
+            AZ = AZ.take(valid, axis=1)
+        shift = A @ w_p
+        if self.tracking != "feasibility":
+            zmp = ((Zr @ _expand_rows(Z, valid, C, nv), r + Zr @ w_p)
+                   for Zr, r in self._zmp_tracking(cons, ts))  # fmt: skip
+            for Zr, r in zmp:
+                H += self._w_zmp * (Zr.T @ Zr)
+                g += self._w_zmp * (Zr.T @ r)
+        data = QPData(
+            H=H, g=g, A_eq=AZ[:m_r], b_eq=b_eq - shift[:m_r], A_in=AZ[m_r:],
+            l=lower - shift[m_r:], u=upper - shift[m_r:],
+        )  # fmt: skip
+        return ReducedQP(data, w_p, Z, valid)
+
+    def _reduced_masks(self, kz: int, valid: np.ndarray) -> list[np.ndarray]:
+        """``(ΨᵀΨ) ⊗ 1`` of each cost group for blocks of ``kz`` columns, kept columns only
+        (cached: the contact pattern changes a few times per step)."""
+        key = (kz, valid.tobytes())
+        masks = self._mask_cache.get(key)
+        if masks is None:
+            ones = np.ones((kz, kz))
+            P = [self.Psi_p, self.Psi_v] + ([self.Psi_f] if self.tracking == "feasibility" else [])
+            masks = []
+            for Psi in P:
+                M = np.kron(Psi.T @ Psi, ones)
+                masks.append(np.ascontiguousarray(M[np.ix_(valid, valid)]))
+            if len(self._mask_cache) > 64:
+                self._mask_cache.clear()
+            self._mask_cache[key] = masks
+        return masks
+
+    def _cost_groups(self, hk: HorizonKinematics, ts: TaskState):
+        """The cost terms ``Σ_j ‖Σ_i Ψ_{ji} J^i ν̇^i + e_j‖²_W`` grouped by ``Ψ``: tuples
+        ``(mask, Ψ, J (C, m, nv), e (C, m), w (m,), rows)``; ``rows`` are the task rows whose
+        Hessian is not in the constant part (see ``__init__``)."""
+        C, nv = self.C, self.nv
         # Position-level tasks (eq. 8): residual e_j = r^0 + j δ ṙ^0 + (Ψ d)_j − r_d^j.
         J_p = self._J_p
         J_p[:, 0:3] = hk.torso_jacobian
@@ -244,7 +359,7 @@ class CondensedQP:
              np.broadcast_to(ts.joint_reference, (C, self.nj))], axis=1,
         )  # fmt: skip
         e_p = r0 + self._ramp[:, None] * rdot0 + self.Psi_p @ d_p - r_des
-        self._add_group(H, g, self._mask_p, self.Psi_p, J_p, e_p, self._w_p, self._rows_p)
+        groups = [(self._mask_p, self.Psi_p, J_p, e_p, self._w_p, self._rows_p)]
 
         # Velocity-level tasks: joint velocities and angular momentum (eq. 9).
         J_v = self._J_v
@@ -252,27 +367,28 @@ class CondensedQP:
         d_v = np.concatenate([np.zeros((C, self.nj)), hk.momentum_drift], axis=1)
         v0 = np.concatenate([ts.joint_velocity, ts.angular_momentum])
         e_v = v0 + self.Psi_v @ d_v
-        self._add_group(H, g, self._mask_v, self.Psi_v, J_v, e_v, self._w_v, self._rows_v)
-
-        # CoM rows used by the feasibility term, the ZMP and the stability constraints.
-        Jc_xy = hk.com_jacobian[:, :2]  # (C, 2, nv)
-        dc_xy = hk.com_drift[:, :2]  # (C, 2)
-        x0, xd0 = ts.com[:2], ts.com_velocity[:2]
-        zmp_rows, zmp_const = self._zmp_rows(hk, x0, xd0)
+        groups.append((self._mask_v, self.Psi_v, J_v, e_v, self._w_v, self._rows_v))
 
         if self.tracking == "feasibility":
             # ‖f^j − f̃^j‖², f^j = α x_c^j + β ẋ_c^j (Section VI).
             a, b = self.maps.alpha, self.maps.beta
+            x0, xd0 = ts.com[:2], ts.com_velocity[:2]
             f_free = a * x0 + (a * self._ramp[:, None] + b) * xd0  # (C, 2)
-            e_f = f_free + self.Psi_f @ dc_xy - ts.f_centre.T
-            self._add_group(H, g, self._mask_f, self.Psi_f, Jc_xy, e_f, self._w_f)
-        else:
-            # Ablation: ZMP tracks the moving-box centre over i = 0..C−1.
-            for axis in range(2):
-                Z = zmp_rows[axis]
-                r = zmp_const[axis] - ts.zmp_centre[axis]
-                H += self._w_zmp * (Z.T @ Z)
-                g += self._w_zmp * (Z.T @ r)
+            e_f = f_free + self.Psi_f @ hk.com_drift[:, :2] - ts.f_centre.T
+            groups.append(
+                (self._mask_f, self.Psi_f, hk.com_jacobian[:, :2], e_f, self._w_f, slice(None))
+            )
+        return groups
+
+    def _constraints(self, hk: HorizonKinematics, ts: TaskState, limit_rows, split=False):
+        """``(A_eq, b_eq, A_in, l, u, zmp_rows, zmp_const)``: stability (15), contact (17);
+        ZMP (12) and joint limits (16). ``split``: ``A_eq`` has the rows that involve more
+        than one sample only, and an 8th item lists the others, ``(owner, E, b)``."""
+        C, dt = self.C, self.dt
+        Jc_xy = hk.com_jacobian[:, :2]  # (C, 2, nv)
+        dc_xy = hk.com_drift[:, :2]  # (C, 2)
+        x0, xd0 = ts.com[:2], ts.com_velocity[:2]
+        zmp_rows, zmp_const = self._zmp_rows(hk, x0, xd0)
 
         # Equalities: stability (15) in x and y, contact (17).
         Phi_u = self.maps.Phi_u
@@ -282,9 +398,16 @@ class CondensedQP:
             A_stab[axis] = (Phi_u[:, None] * Jc_xy[:, axis]).reshape(-1)
             phi = x0[axis] + (1.0 / self.maps.eta + C * dt) * xd0[axis]
             b_stab[axis] = ts.dcm_tail[axis] - phi - Phi_u @ dc_xy[:, axis]
-        A_contact, b_contact = self._contact_rows(hk, ts)
-        A_eq = np.vstack([A_stab, A_contact])
-        b_eq = np.concatenate([b_stab, b_contact])
+        if split:
+            groups = self._contact_groups(hk, ts)
+            local = [grp for grp in groups if grp[0] >= 0]
+            dense = [grp for grp in groups if grp[0] < 0]
+            A_eq = np.vstack([A_stab] + [A for _, A, _ in dense])
+            b_eq = np.concatenate([b_stab] + [b for _, _, b in dense])
+        else:
+            A_contact, b_contact = self._contact_rows(hk, ts)
+            A_eq = np.vstack([A_stab, A_contact])
+            b_eq = np.concatenate([b_stab, b_contact])
 
         # Inequalities: ZMP (12) and joint limits (16).
         A_in = [zmp_rows[0], zmp_rows[1]]
@@ -297,10 +420,17 @@ class CondensedQP:
             A_in.append(A_lim)
             lower.append(lo_lim)
             upper.append(up_lim)
-        return QPData(
-            H=H, g=g, A_eq=A_eq, b_eq=b_eq,
-            A_in=np.vstack(A_in), l=np.concatenate(lower), u=np.concatenate(upper),
+        out = (
+            A_eq, b_eq, np.vstack(A_in), np.concatenate(lower), np.concatenate(upper),
+            zmp_rows, zmp_const,
         )  # fmt: skip
+        return out + (local,) if split else out
+
+    @staticmethod
+    def _zmp_tracking(cons, ts: TaskState):
+        """Ablation ``tracking="zmp"``: rows ``Z`` and offsets ``r`` of ``ZMP − box centre``."""
+        zmp_rows, zmp_const = cons[5], cons[6]
+        return [(zmp_rows[axis], zmp_const[axis] - ts.zmp_centre[axis]) for axis in range(2)]
 
     # ------------------------------------------------------------ constraints
     def _zmp_rows(self, hk: HorizonKinematics, x0, xd0):
@@ -311,28 +441,48 @@ class CondensedQP:
         """
         C, nv = self.C, self.nv
         M = self.maps.M
+        diag = np.arange(C)
         rows, consts = [], []
         for axis, (l_axis, sign) in enumerate(((1, -1.0), (0, 1.0))):
             Jc = hk.com_jacobian[:, axis]  # (C, nv)
-            Z = (M[:, :, None] * Jc[None, :, :]).reshape(C, C * nv)
+            Z = M[:, :, None] * Jc[None, :, :]  # (C, C, nv)
             # Angular-momentum term on the diagonal blocks (M_l = ∓ I / (m g)).
-            for i in range(C):
-                Z[i, i * nv : (i + 1) * nv] += sign / self.mg * hk.momentum_jacobian[i, l_axis]
+            Z[diag, diag] += (sign / self.mg) * hk.momentum_jacobian[:, l_axis]
             mu = x0[axis] + self._ramp0 * xd0[axis]
             const = mu + M @ hk.com_drift[:, axis] + sign / self.mg * hk.momentum_drift[:, l_axis]
-            rows.append(Z)
+            rows.append(Z.reshape(C, C * nv))
             consts.append(const)
         return rows, consts
 
     def _contact_rows(self, hk: HorizonKinematics, ts: TaskState):
+        """Contact (17) rows ``(A, b)`` of :meth:`_contact_groups`, stacked."""
+        groups = self._contact_groups(hk, ts)
+        if not groups:
+            return np.zeros((0, self.n)), np.zeros(0)
+        nv = self.nv
+        A = np.zeros((sum(b.size for _, _, b in groups), self.n))
+        r = 0
+        for owner, Ag, b in groups:
+            if owner < 0:
+                A[r : r + b.size] = Ag
+            else:
+                A[r : r + b.size, owner * nv : (owner + 1) * nv] = Ag
+            r += b.size
+        return A, np.concatenate([b for _, _, b in groups])
+
+    def _contact_groups(self, hk: HorizonKinematics, ts: TaskState):
         """Contact (17): ``ṗ_sf^j = 0`` for every foot in contact at ``j = 1..C``.
 
         ``ṗ^j = ṗ^0 + δ Σ_{i<j} (J^i ν̇^i + J̇^i ν̄^i)``. When the foot is also in contact at
         ``j − 1`` the row reduces to ``J^{j−1} ν̇^{j−1} = −J̇^{j−1} ν̄^{j−1}`` (same set,
         block-sparse); the first sample of a contact keeps the full sum.
+
+        Returns:
+            ``[(owner, A, b)]`` in row order: rows that involve sample ``owner`` only have
+            ``A`` of shape ``(r, nv)`` (its block); the others ``owner = −1``, ``A (r, C nv)``.
         """
         C, nv, dt = self.C, self.nv, self.dt
-        rows, rhs = [], []
+        groups = []
         for foot in range(2):
             # A sole above its footprint now must first touch down at j = 1 (position rows);
             # one constant acceleration cannot also zero its velocity there, so the
@@ -345,25 +495,29 @@ class CondensedQP:
                 landing = self.touchdown and j == 1 and ts.airborne[foot]
                 if landing or (self.touchdown and j > 1 and not ts.contact[j - 2, foot]):
                     A_land, b_land = self._touchdown_rows(hk, ts, foot, j)
-                    rows.append(A_land)
-                    rhs.append(b_land)
+                    if j == 1:
+                        groups.append((0, A_land[:, :nv], b_land))
+                    else:
+                        groups.append((-1, A_land, b_land))
                 if landing:
                     pending = True
                     continue
-                A = np.zeros((6, self.n))
                 if j > 1 and ts.contact[j - 2, foot] and not pending:
-                    A[:, (j - 1) * nv : j * nv] = hk.foot_jacobian[j - 1, foot]
-                    b = -hk.foot_drift[j - 1, foot]
+                    groups.append(
+                        (j - 1, hk.foot_jacobian[j - 1, foot], -hk.foot_drift[j - 1, foot])
+                    )
                 else:
-                    for i in range(j):
-                        A[:, i * nv : (i + 1) * nv] = dt * hk.foot_jacobian[i, foot]
                     b = -ts.foot_velocity[foot] - dt * hk.foot_drift[:j, foot].sum(axis=0)
+                    if j == 1:
+                        groups.append((0, dt * hk.foot_jacobian[0, foot], b))
+                    else:
+                        A = np.zeros((6, self.n))
+                        A[:, : j * nv] = dt * hk.foot_jacobian[:j, foot].transpose(1, 0, 2).reshape(
+                            6, j * nv
+                        )
+                        groups.append((-1, A, b))
                 pending = False
-                rows.append(A)
-                rhs.append(b)
-        if not rows:
-            return np.zeros((0, self.n)), np.zeros(0)
-        return np.vstack(rows), np.concatenate(rhs)
+        return groups
 
     #: Pose coordinates fixed at touch-down: height, roll and pitch of the sole.
     _TOUCHDOWN = np.array([2, 3, 4])
@@ -381,9 +535,165 @@ class CondensedQP:
         nv, rows = self.nv, self._TOUCHDOWN
         A = np.zeros((rows.size, self.n))
         psi = self.Psi_p[j - 1, :j]
-        A[:, : j * nv] = (psi[:, None, None] * hk.foot_jacobian[:j, foot][:, rows]).transpose(
-            1, 0, 2
-        ).reshape(rows.size, j * nv)
+        A[:, : j * nv] = (
+            (psi[:, None, None] * hk.foot_jacobian[:j, foot][:, rows])
+            .transpose(1, 0, 2)
+            .reshape(rows.size, j * nv)
+        )
         free = ts.foot_pose[foot, rows] + j * self.dt * ts.foot_velocity[foot, rows]
         free = free + psi @ hk.foot_drift[:j, foot][:, rows]
         return A, ts.foot_reference[j - 1, foot, rows] - free
+
+
+# ------------------------------------------------------------ block-local equalities
+@dataclass(frozen=True)
+class ReducedQP:
+    """A :class:`QPData` with its block-local equality rows eliminated.
+
+    ``w = w_p + Z y``: ``Z`` is block diagonal, block ``i`` an orthonormal basis ``Z_i`` of the
+    null space of the equality rows that involve block ``i`` only; ``w_p`` satisfies those
+    rows. ``data`` is the same QP in ``y`` (fewer variables and rows).
+
+    Attributes:
+        Z: ``(nb, block, kz)`` the ``Z_i``, zero-padded to ``kz`` columns.
+        valid: ``(nb · kz,)`` indices of the padded columns that are variables of ``y``.
+    """
+
+    data: QPData
+    w_p: np.ndarray
+    Z: np.ndarray
+    valid: np.ndarray
+
+    def expand(self, y: np.ndarray) -> np.ndarray:
+        """``w = w_p + Z y``."""
+        nb, block, kz = self.Z.shape
+        yp = np.zeros(nb * kz)
+        yp[self.valid] = y
+        return self.w_p + np.matmul(self.Z, yp.reshape(nb, kz, 1)).reshape(-1)
+
+
+def reduce_block_equalities(data: QPData, block: int, rank_tol: float = 1e-9):
+    """Eliminate the equality rows whose support is one block of ``block`` variables.
+
+    The contact rows (17) of a foot that stays in contact are ``J^{j−1} ν̇^{j−1} = b``: they
+    involve sample ``j − 1`` only. Each block's rows ``E_i`` (``k_i × nv``, full row rank) give
+    ``ν̇^i = E_i⁺ b_i + Z_i y_i`` with ``Z_i`` an orthonormal null-space basis (QR of
+    ``E_iᵀ``), so the QP shrinks by ``Σ k_i`` variables and rows; the remaining rows and the
+    Hessian are projected block by block (``Z`` orthonormal: the conditioning of ``H`` is
+    kept). The minimiser is the same: ``w* = w_p + Z y*``. Returns None when there is nothing
+    to eliminate or a block's rows are rank deficient (the caller then solves ``data``).
+    """
+    with blas_threads(1):
+        return _reduce_block_equalities(data, block, rank_tol)
+
+
+def _block_null_spaces(A_eq: np.ndarray, b_eq: np.ndarray, block: int, rank_tol: float):
+    """``(local, Z, w_p, valid)`` of :func:`reduce_block_equalities`, or None."""
+    n = A_eq.shape[1]
+    m_eq = A_eq.shape[0]
+    if m_eq == 0 or n % block:
+        return None
+    nb = n // block
+    touched = np.abs(A_eq).reshape(m_eq, nb, block).sum(axis=2) > 0.0  # (m_eq, nb)
+    local = np.count_nonzero(touched, axis=1) == 1
+    if not local.any():
+        return None
+    rows = np.flatnonzero(local)
+    owner = np.argmax(touched[rows], axis=1)
+    E = A_eq[rows[:, None], owner[:, None] * block + np.arange(block)]
+    ns = _null_spaces(owner, E, b_eq[rows], nb, rank_tol)
+    return None if ns is None else (local, *ns)
+
+
+def _null_spaces(owner, E, b, nb: int, rank_tol: float):
+    """Null spaces of block-local equality rows ``E_r ν̇^{owner_r} = b_r``.
+
+    Args:
+        owner: ``(r,)`` block of each row; E: ``(r, block)`` the rows; b: ``(r,)``.
+
+    Returns:
+        ``(Z, w_p, valid)`` (see :class:`ReducedQP`), or None if a block's rows are rank
+        deficient (or as many as its variables).
+    """
+    block = E.shape[1]
+    order = np.argsort(owner, kind="stable")  # grouped by block, order kept
+    owner, E, b = owner[order], E[order], b[order]
+    counts = np.bincount(owner, minlength=nb)
+    k_max = int(counts.max())
+    if k_max >= block:
+        return None
+    # E_i (k_i × block) zero-padded to k_max rows: one batched QR of the E_iᵀ. The padding
+    # columns of E_iᵀ are zero, their Householder reflectors the identity, so the first k_i
+    # columns of Q_i span the rows of E_i and the others their orthogonal complement.
+    first = np.cumsum(counts) - counts
+    pos = np.arange(owner.size) - first[owner]
+    Ep = np.zeros((nb, block, k_max))
+    Ep[owner, :, pos] = E
+    Q, R = np.linalg.qr(Ep, mode="complete")  # Q (nb, block, block)
+    d = np.abs(R[owner, pos, pos])
+    if d.min() <= rank_tol * max(d.max(), 1.0):
+        return None
+    # E_i = R_iᵀ Q_iᵀ (first k_i columns): w_p = Q₁ R⁻ᵀ b, padded with a unit diagonal
+    # (the padding rows and columns of R_i are exactly zero).
+    ar = np.arange(k_max)
+    Rt = R[:, :k_max, :k_max].transpose(0, 2, 1).copy()
+    Rt[:, ar, ar] += ar[None, :] >= counts[:, None]
+    rhs = np.zeros((nb, k_max, 1))
+    rhs[owner, pos, 0] = b
+    z = np.linalg.solve(Rt, rhs)
+    w_p = np.matmul(Q[:, :, :k_max], z).reshape(-1)
+    # Z_i = Q_i[:, k_i:], padded to kz = block − min k_i columns.
+    kz = block - int(counts.min())
+    Z = np.zeros((nb, block, kz))
+    for k in np.unique(counts):
+        blocks = counts == k
+        Z[blocks, :, : block - k] = Q[blocks, :, k:]
+    keep = np.arange(kz)[None, :] < (block - counts)[:, None]  # (nb, kz)
+    valid = np.flatnonzero(keep.reshape(-1))
+    return Z, w_p, valid
+
+
+def _reduce_block_equalities(data: QPData, block: int, rank_tol: float):
+    n = data.H.shape[0]
+    ns = _block_null_spaces(data.A_eq, data.b_eq, block, rank_tol)
+    if ns is None:
+        return None
+    local, Z, w_p, valid = ns
+    nb, kz = n // block, Z.shape[2]
+    A_eq = data.A_eq
+    rest = np.flatnonzero(~local)
+    m_r = rest.size
+    A = np.vstack([A_eq[rest], data.A_in])
+    m = A.shape[0]
+    H = data.H
+    n_r = valid.size
+    # H Z block by block (batched, padded columns), its valid columns, then Zᵀ (H Z).
+    HZ = np.empty((n, nb * kz))
+    np.matmul(H.reshape(n, nb, block).transpose(1, 0, 2), Z,
+              out=HZ.reshape(n, nb, kz).transpose(1, 0, 2))  # fmt: skip
+    HZ = HZ.take(valid, axis=1)
+    H_r = np.matmul(Z.transpose(0, 2, 1), HZ.reshape(nb, block, n_r)).reshape(nb * kz, n_r)
+    AZ = np.empty((m, nb * kz))
+    np.matmul(A.reshape(m, nb, block).transpose(1, 0, 2), Z,
+              out=AZ.reshape(m, nb, kz).transpose(1, 0, 2))  # fmt: skip
+    g_full = data.g + H @ w_p
+    g_r = np.matmul(Z.transpose(0, 2, 1), g_full.reshape(nb, block, 1)).reshape(-1)
+    if n_r < nb * kz:
+        H_r = H_r.take(valid, axis=0)
+        AZ = AZ.take(valid, axis=1)
+        g_r = g_r[valid]
+    shift = A @ w_p
+    reduced = QPData(
+        H=H_r, g=g_r, A_eq=AZ[:m_r], b_eq=data.b_eq[rest] - shift[:m_r], A_in=AZ[m_r:],
+        l=data.l - shift[m_r:], u=data.u - shift[m_r:],
+    )  # fmt: skip
+    return ReducedQP(reduced, w_p, Z, valid)
+
+
+def _expand_rows(Z: np.ndarray, valid: np.ndarray, C: int, nv: int) -> np.ndarray:
+    """The block-diagonal ``Z`` as a dense ``(C nv, n_r)`` matrix (ablation path only)."""
+    kz = Z.shape[2]
+    D = np.zeros((C * nv, C * kz))
+    for i in range(C):
+        D[i * nv : (i + 1) * nv, i * kz : (i + 1) * kz] = Z[i]
+    return D[:, valid]

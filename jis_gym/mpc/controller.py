@@ -8,6 +8,7 @@ first optimal acceleration, and integrate it into the servo position and velocit
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -18,7 +19,7 @@ import pinocchio as pin
 from jis_gym.gait.footsteps import FootstepPlan, wrap_angle
 from jis_gym.gait.swing import feet_reference
 from jis_gym.gait.zmp import ZmpPreview
-from jis_gym.mpc.condensed import CondensedQP, HorizonKinematics, TaskState
+from jis_gym.mpc.condensed import CondensedQP, HorizonKinematics, ReducedQP, TaskState
 from jis_gym.mpc.config import MPCConfig
 from jis_gym.mpc.kalman import ComKalmanFilter
 from jis_gym.mpc.prediction import FeasibilityMaps
@@ -270,12 +271,29 @@ class JisMpc(FootstepPlanHolder):
         old_c, old_v = self._com_history[0]
         return com + kin_int.com - old_c, com_vel + kin_int.com_velocity - old_v
 
+    #: Build and solve the QP with its one-sample contact rows (17) eliminated (the same
+    #: minimiser, :meth:`CondensedQP.build_reduced`). The result's ``x`` is then still ``w``;
+    #: its objective and residual are those of the reduced QP.
+    reduce_equalities = True
+
+    def _build(self, hk, ts, limit_rows):
+        if self.reduce_equalities:
+            reduced = self.qp.build_reduced(hk, ts, limit_rows)
+            if reduced is not None:
+                return reduced
+        return self.qp.build(hk, ts, limit_rows)
+
     def _solve(self, qp_data):
+        reduced = qp_data if isinstance(qp_data, ReducedQP) else None
+        data = qp_data if reduced is None else reduced.data
         problem = QPProblem(
-            H=qp_data.H, g=qp_data.g, A_eq=qp_data.A_eq, b_eq=qp_data.b_eq,
-            A_in=qp_data.A_in, l=qp_data.l, u=qp_data.u, check_symmetry=False,
+            H=data.H, g=data.g, A_eq=data.A_eq, b_eq=data.b_eq,
+            A_in=data.A_in, l=data.l, u=data.u, check_symmetry=False,
         )  # fmt: skip
-        return self.solver.solve(problem)
+        result = self.solver.solve(problem)
+        if reduced is not None and result.x is not None:
+            result = dataclasses.replace(result, x=reduced.expand(result.x))
+        return result
 
     #: Joint-limit rows are included when the previous plan comes this close [rad].
     LIMIT_WATCH_RAD = 0.15
@@ -337,7 +355,7 @@ class JisMpc(FootstepPlanHolder):
 
         ts = self._task_state(kin0, q, v, t, com, com_vel)
         limit_rows = self._near_limit_rows(ts, guess)
-        qp_data = self.qp.build(hk, ts, limit_rows)
+        qp_data = self._build(hk, ts, limit_rows)
         t_build = time.perf_counter()
         result = self._solve(qp_data)
         # Constraint generation for (16): add any omitted joint-limit row the solution
@@ -352,7 +370,7 @@ class JisMpc(FootstepPlanHolder):
             if violated.size == 0:
                 break
             limit_rows = np.union1d(limit_rows, violated)
-            qp_data = self.qp.build(hk, ts, limit_rows)
+            qp_data = self._build(hk, ts, limit_rows)
             result = self._solve(qp_data)
         t_solve = time.perf_counter()
 
