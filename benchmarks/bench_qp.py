@@ -131,6 +131,9 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--daqp-form", choices=("ldp", "qp"), default="ldp", help="DaqpSolver(form=...)"
     )
+    ap.add_argument(
+        "--osqp-form", choices=("ldp", "qp"), default="ldp", help="OsqpSolver(form=...)"
+    )
     args = ap.parse_args(argv)
 
     print(f"machine: {machine_info()}")
@@ -160,7 +163,7 @@ def main(argv=None) -> int:
     # Solvers are interleaved tick by tick so that background load hits all alike.
     solvers = {}
     for name in args.solvers:
-        kw = {"form": args.daqp_form} if name == "daqp" else {}
+        kw = {"daqp": {"form": args.daqp_form}, "osqp": {"form": args.osqp_form}}.get(name, {})
         solvers[name] = make_solver(name, **kw)
     stats = {name: {"t": [], "it": [], "dev": [], "res": [], "fail": 0} for name in solvers}
     for p, xr in zip(problems, refs, strict=True):

@@ -9,6 +9,7 @@ from jis_gym.mpc.qp import (
     DEFAULT_SOLVER,
     SOLVER_NAMES,
     DaqpSolver,
+    OsqpSolver,
     QPProblem,
     QPResult,
     QPStatus,
@@ -174,6 +175,22 @@ def test_daqp_forms_agree(seq_problems):
     b = DaqpSolver(form="qp").solve(p)
     assert a.found and b.found
     np.testing.assert_allclose(a.x, b.x, atol=1e-7 * max(1.0, np.abs(b.x).max()))
+
+
+@pytest.mark.parametrize("idx", [0, 1])
+def test_osqp_forms_agree(seq_problems, idx):
+    """OSQP on the least-distance form and on the dense QP: the same QP (to OSQP's accuracy;
+    the LDP form also matches daqp to 1e-7 after polishing)."""
+    p = seq_problems[idx]
+    a = OsqpSolver(form="ldp").solve(p)
+    b = OsqpSolver(form="qp").solve(p)
+    ref = DaqpSolver().solve(p)
+    assert a.found and b.found and ref.found
+    scale = max(1.0, np.abs(ref.x).max())
+    np.testing.assert_allclose(a.x, ref.x, atol=1e-7 * scale)
+    np.testing.assert_allclose(b.x, ref.x, atol=1e-2 * scale)
+    with pytest.raises(ValueError, match="form"):
+        OsqpSolver(form="sparse")
 
 
 def test_no_constraints_and_infinite_bounds():

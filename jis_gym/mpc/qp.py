@@ -563,21 +563,37 @@ _OSQP_STATUS = {
 
 
 class OsqpSolver(QPSolver):
-    """OSQP 1.x with dense CSC patterns (P upper triangle, A = [A_eq; A_in]).
+    """OSQP 1.x, in least-distance form (default) or on the dense QP.
+
+    ``form="ldp"`` (default): as :class:`DaqpSolver`, ``H = R^T R`` (LAPACK) and OSQP
+    solves ``min 1/2 |v|^2  s.t.  l + M v_g <= M v <= u + M v_g`` with ``M = A R^{-1}``,
+    ``v_g = R^{-T} g`` and ``x = R^{-1}(v - v_g)`` - the same QP.  P is the constant
+    identity, so the KKT matrix OSQP factorises each tick is sparse (its Schur complement
+    is ``m x m``, m the number of rows), and ADMM on an identity Hessian converges in a few
+    tens of iterations.  ``form="qp"``: dense CSC patterns of H (upper triangle) and
+    ``A = [A_eq; A_in]``, ``update(Px, Ax)`` tick to tick (a dense ``n + m`` KKT to
+    refactorise each tick).
 
     Defaults: eps_abs = eps_rel = 1e-5, polishing on, warm_starting on,
     max_iter 10000.  Any osqp setting can be passed (osqp 1.x names, e.g.
-    ``polishing``, ``warm_starting``).  Tick to tick ``update(Px, Ax, q, l, u)``
-    is used; on a structure change a new setup is made and warm started with
-    the previous x (and the inequality part of y).
+    ``polishing``, ``warm_starting``).  Tick to tick ``update(...)`` is used; on a
+    structure change a new setup is made and warm started with the previous primal
+    solution (and the inequality part of y).  ``blas_threads``: as in
+    :class:`DaqpSolver` (the LDP transform only).
     """
 
     name = "osqp"
 
-    def __init__(self, **settings):
+    def __init__(
+        self, form: Literal["ldp", "qp"] = "ldp", blas_threads: int | None = 1, **settings
+    ):
         super().__init__()
         import osqp  # noqa: F401
 
+        if form not in ("ldp", "qp"):
+            raise ValueError(f"OsqpSolver: form must be 'ldp' or 'qp', got {form!r}")
+        self.form = form
+        self.blas_threads = None if blas_threads is None else int(blas_threads)
         self.settings: dict[str, Any] = {
             "eps_abs": 1e-5,
             "eps_rel": 1e-5,
@@ -611,36 +627,63 @@ class OsqpSolver(QPSolver):
             self._pat = (n, m)
 
     def _solve(self, p: QPProblem):
+        with blas_threads(self.blas_threads if self.form == "ldp" else None):
+            return self._solve_impl(p)
+
+    def _solve_impl(self, p: QPProblem):
         import osqp
 
         ts = time.perf_counter()
         n, me, mi = p.structure
         m = me + mi
         self._patterns(n, m)
-        Px = p.H[self._triu]
         A = np.vstack([p.A_eq, p.A_in])
-        Ax = A.ravel(order="F")
         lo = np.concatenate([p.b_eq, np.maximum(p.l, -_BIG)])
         up = np.concatenate([p.b_eq, np.minimum(p.u, _BIG)])
+        if self.form == "ldp":
+            # H = R^T R; M^T = R^{-T} A^T (in place on the Fortran view A.T): M = A R^{-1}.
+            R, info = sla.lapack.dpotrf(p.H.T, lower=0, clean=1, overwrite_a=0)
+            if info != 0:
+                return QPStatus.NUMERICAL_ERROR, None, 0, 0.0, f"Cholesky of H failed ({info})"
+            A = sla.blas.dtrsm(1.0, R, A.T, side=0, lower=0, trans_a=1, overwrite_b=1).T
+            vg = sla.blas.dtrsv(R, p.g, lower=0, trans=1)  # R^{-T} g
+            Mv = A @ vg
+            lo += Mv
+            up += Mv
+            np.clip(lo, -_BIG, _BIG, out=lo)
+            np.clip(up, -_BIG, _BIG, out=up)
+            q = np.zeros(n)
+        else:
+            q = p.g
+        Ax = A.ravel(order="F")
         if self._model is None or self._structure is None:
-            P = sp.csc_matrix((Px, self._P_indices, self._P_indptr), shape=(n, n))
+            if self.form == "ldp":
+                P = sp.identity(n, format="csc")
+            else:
+                Px = p.H[self._triu]
+                P = sp.csc_matrix((Px, self._P_indices, self._P_indptr), shape=(n, n))
             Am = sp.csc_matrix((Ax, self._A_indices, self._A_indptr), shape=(m, n))
             model = osqp.OSQP()
-            model.setup(P, p.g.copy(), Am, lo, up, **self.settings)
+            model.setup(P, q.copy(), Am, lo, up, **self.settings)
             if self._x_prev is not None and self._x_prev.shape[0] == n:
                 y0 = np.zeros(m)
                 if self._y_in_prev is not None and self._y_in_prev.shape[0] == mi:
                     y0[me:] = self._y_in_prev
-                model.warm_start(x=self._x_prev, y=y0)
+                x0 = self._x_prev if self.form == "qp" else R @ self._x_prev + vg
+                model.warm_start(x=x0, y=y0)
             self._model = model
+        elif self.form == "ldp":
+            self._model.update(l=lo, u=up, Ax=Ax)
         else:
-            self._model.update(q=p.g, l=lo, u=up, Px=Px, Ax=Ax)
+            self._model.update(q=p.g, l=lo, u=up, Px=p.H[self._triu], Ax=Ax)
         setup_t = time.perf_counter() - ts
         res = self._model.solve(raise_error=False)
         status = _OSQP_STATUS.get(int(res.info.status_val), QPStatus.NUMERICAL_ERROR)
         if not status.is_success:
             return status, None, res.info.iter, setup_t, f"osqp status {res.info.status}"
         x = np.array(res.x, dtype=np.float64)
+        if self.form == "ldp":
+            x = sla.blas.dtrsv(R, x - vg, lower=0)  # x = R^{-1}(v - v_g)
         self._x_prev = x.copy()
         self._y_in_prev = np.array(res.y[me:], dtype=np.float64)
         return status, x, res.info.iter, setup_t, ""
