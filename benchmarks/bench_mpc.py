@@ -1,16 +1,19 @@
 """Timing of JIS-MPC in the closed loop.
 
-Run: ``python benchmarks/bench_mpc.py [--ticks N] [--gait standard]``. Walks the gait in
-MuJoCo for N control ticks (default 300, i.e. 3 s) and prints median and p95 [ms] of one
-MPC iteration (``ControlOutput.mpc_time_s``: QP preparation + solve), of a full control
-tick (controller + simulator), the breakdown of ``ControlOutput.timings``, and the
-real-time factor (simulated time / wall time of the ticks), with the machine it ran on.
-If the robot falls before N ticks, the ticks up to the fall are reported (and said so).
+Run: ``python benchmarks/bench_mpc.py [--ticks N] [--gait standard] [--solver osqp]
+[--full-qp]``. Walks the gait in MuJoCo for N control ticks (default 300, i.e. 3 s) and
+prints median and p95 [ms] of one MPC iteration (``ControlOutput.mpc_time_s``: QP
+preparation + solve), of a full control tick (controller + simulator), the breakdown of
+``ControlOutput.timings``, and the real-time factor (simulated time / wall time of the
+ticks), with the machine it ran on. ``--full-qp`` solves the QP with all its equality rows
+(``JisMpc.reduce_equalities = False``), for comparison. If the robot falls before N ticks,
+the ticks up to the fall are reported (and said so).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -40,6 +43,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--ticks", type=int, default=300, help="control ticks (default 300)")
     parser.add_argument("--gait", default="standard", choices=list(GAIT_PRESETS))
     parser.add_argument("--warmup", type=int, default=5, help="ticks left out of the stats")
+    parser.add_argument("--solver", default=None, help="QP backend (default: MPCConfig's)")
+    parser.add_argument(
+        "--full-qp", action="store_true",
+        help="solve the full QP (JisMpc.reduce_equalities = False), for comparison",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     if args.ticks <= args.warmup:
         parser.error("--ticks must exceed --warmup")
@@ -52,7 +60,11 @@ def main(argv: list[str] | None = None) -> int:
         gait, (*m.sole_positions[0, :2], yaw[0]), (*m.sole_positions[1, :2], yaw[1]),
         sole_height_m=float(m.sole_positions[:, 2].mean()),
     )  # fmt: skip
-    mpc = JisMpc(RobotModel(), plan, MPCConfig(com_height=gait.com_height_m), m.q, sim.dt)
+    config = MPCConfig(com_height=gait.com_height_m)
+    if args.solver is not None:
+        config = dataclasses.replace(config, solver=args.solver)
+    mpc = JisMpc(RobotModel(), plan, config, m.q, sim.dt)
+    mpc.reduce_equalities = not args.full_qp
 
     mpc_t, tick_t, ctrl_t, sim_t = [], [], [], []
     breakdown: dict[str, list[float]] = {}
@@ -81,7 +93,8 @@ def main(argv: list[str] | None = None) -> int:
             break
     n = len(tick_t)
     print(f"bench_mpc: JIS-MPC closed loop, gait {args.gait!r}, {n} ticks timed "
-          f"(after {args.warmup} warm-up), control period {sim.dt * 1e3:.0f} ms")  # fmt: skip
+          f"(after {args.warmup} warm-up), control period {sim.dt * 1e3:.0f} ms, solver "
+          f"{config.solver}, {'full' if args.full_qp else 'reduced'} QP")  # fmt: skip
     print(f"machine: {describe()}")
     if fell is not None:
         print(f"note: the robot fell at t = {fell[0]:.2f} s ({fell[1]}); stats cover the ticks "

@@ -159,6 +159,7 @@ class CondensedQP:
             self._limits = (np.asarray(joint_lower, float), np.asarray(joint_upper, float))
             # (16): q_j^j = q_j^0 + j δ q̇_j^0 + Σ_i Ψ_{ji} u^i, one row per (j, joint).
             self._A_limits = np.kron(self.Psi_p, self._selector)
+            self._limits_tiled = (np.tile(self._limits[0], C), np.tile(self._limits[1], C))
 
         # Preallocated work arrays.
         self._J_p = np.zeros((C, self._w_p.size, nv))
@@ -205,10 +206,9 @@ class CondensedQP:
             ``(A, lower, upper, q)``: rows ``A`` (``C n × C nv``), bounds on ``A w``, and the
             predicted positions ``q`` for ``w`` (the free response when ``w`` is None).
         """
-        C = self.C
         q_free = (ts.joint_position + self._ramp[:, None] * ts.joint_velocity).reshape(-1)
-        lower = np.tile(self._limits[0], C) - q_free
-        upper = np.tile(self._limits[1], C) - q_free
+        lower = self._limits_tiled[0] - q_free
+        upper = self._limits_tiled[1] - q_free
         q = q_free if w is None else q_free + self._A_limits @ w
         return self._A_limits, lower, upper, q
 
@@ -293,7 +293,7 @@ class CondensedQP:
                 H += K
             Pe = Psi.T @ (e * sw)
             g_pad += np.einsum("imn,im->in", JZ, Pe).reshape(-1)
-        H.ravel()[:: n_r + 1] += self._w_acc  # Z_iᵀ Z_i = I
+        H.flat[:: n_r + 1] += self._w_acc  # Z_iᵀ Z_i = I
         g = g_pad[valid] if n_r < C * kz else g_pad
         # Constraints: the rows that are not eliminated, projected (A Z, bounds − A w_p).
         A = np.vstack([A_eq, A_in])

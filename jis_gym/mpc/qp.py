@@ -6,7 +6,8 @@ Each 10-ms control tick the MPC solves one dense condensed QP
     subject to A_eq w = b_eq,    l <= A_in w <= u
 
 with n = 260 variables, 62-122 equality rows (single/double support) and
-~220 two-sided inequality rows (200 joint-limit rows, 20 ZMP rows).  The data
+~220 two-sided inequality rows (200 joint-limit rows, 20 ZMP rows); the controller
+hands the backends the smaller equivalent QP of ``CondensedQP.build_reduced``.  The data
 change slowly from tick to tick, so every backend keeps warm-start state
 between calls; when the problem *structure* (n, number of equality rows,
 number of inequality rows) changes, the backend silently re-runs its setup.
@@ -23,8 +24,10 @@ Backends
   ``sense`` argument).  daqp's automatic equality reduction
   (``eq_reduction=0``) roughly doubles the time at this size, so it is turned
   off (``eq_reduction=-1``).
-* :class:`OsqpSolver` - ADMM (osqp 1.x), dense CSC patterns so that
-  ``update(Px=..., Ax=...)`` can be used tick to tick; eps_abs = eps_rel = 1e-5.
+* :class:`OsqpSolver` - ADMM (osqp 1.x); eps_abs = eps_rel = 1e-5, polishing.
+  Default ``form="ldp"``: the same least-distance problem as daqp's (P = the constant
+  identity, ``update(Ax=..., l=..., u=...)`` tick to tick; the KKT matrix is sparse).
+  ``form="qp"``: dense CSC patterns of H and A, ``update(Px=..., Ax=...)``.
 * :class:`ProxsuiteSolver` - proximal augmented Lagrangian (proxsuite dense).
 
 Benchmark (``benchmarks/bench_qp.py --ticks 300``; synthetic slowly varying QPs
@@ -36,7 +39,12 @@ preparation; max|dx| vs. a proxsuite eps=1e-11 reference):
     solver     median ms  p95 ms  max ms  mean iter  max|dx|  failures
     daqp         3.40      3.99    4.99      1.9     4.0e-10      0
     proxsuite    4.29      5.29    9.79      6.3     3.7e-06      0
-    osqp        50.6      70.5   136.2     101.1     8.9e-04      0
+    osqp        50.6      70.5   136.2     101.1     8.9e-04      0   (form="qp")
+
+(osqp ``form="ldp"`` on these QPs, load ~4.5: 47 / 85 ms, max|dx| 2.9e-10; with 282
+dense rows its m x m Schur complement dominates. On the controller's QPs, whose contact
+rows are eliminated first (:meth:`CondensedQP.build_reduced`: 140-182 variables, 22-60
+rows), it takes ~3 ms against ~12 ms for ``form="qp"``.)
 
 On a quieter machine (load ~1): daqp 2.35 / 3.56 ms (median / p95), proxsuite
 3.09 / 4.20 ms, osqp 52 / 79 ms.  Cold (``--cold``): daqp 2.9 ms / 12.8 iter,

@@ -132,13 +132,15 @@ class RobotModel:
         """Evaluate all quantities of Section III at ``(q, ν)`` (one Pinocchio pass)."""
         model, data = self.model, self.data
         # Velocity-level kinematics with zero acceleration: data.a then holds J̇ν terms.
+        # The Jacobians and the CoM reuse this pass (their data-only overloads: no
+        # forward kinematics of their own).
         pin.forwardKinematics(model, data, q, v, self._zero_v)
-        pin.computeJointJacobians(model, data, q)
+        pin.computeJointJacobians(model, data)
         pin.updateFramePlacements(model, data)
-        com = pin.centerOfMass(model, data, q, v, self._zero_v, False)
+        com = pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
         com_velocity = data.vcom[0].copy()
         com_drift = data.acom[0].copy()
-        com_jacobian = pin.jacobianCenterOfMass(model, data, q, False)
+        com_jacobian = pin.jacobianCenterOfMass(model, data, False)
         # dccrba gives A(q) and Ȧ(q, ν) about the CoM with world-aligned axes (eq. 4-5).
         centroidal_dot = pin.computeCentroidalMapTimeVariation(model, data, q, v)
         centroidal_matrix = data.Ag.copy()
