@@ -439,3 +439,18 @@ def test_reduction_declines_rank_deficient_rows():
     assert reduce_block_equalities(data, NV) is None
     A[1, :NV] = rng.normal(size=NV)
     assert reduce_block_equalities(data, NV).data.H.shape == (n - 2, n - 2)
+
+
+def test_build_reduced_reuse_rebuilds_only_the_inequalities():
+    hk, ts = _synthetic(22)
+    qp = _qp()
+    first = qp.build_reduced(hk, ts, limit_rows=np.arange(5))
+    rows = np.array([0, 3, 17, 101, 150])
+    again = qp.build_reduced(hk, ts, limit_rows=rows, reuse=first)
+    fresh = qp.build_reduced(hk, ts, limit_rows=rows)
+    for name in ("H", "g", "A_eq", "b_eq", "A_in", "l", "u"):
+        np.testing.assert_allclose(
+            getattr(again.data, name), getattr(fresh.data, name), rtol=0, atol=1e-12,
+            err_msg=name,
+        )  # fmt: skip
+    assert again.data.A_in.shape[0] == 2 * C + rows.size

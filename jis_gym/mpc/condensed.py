@@ -10,6 +10,7 @@ then a Hadamard product with the precomputed mask ``(ΨᵀΨ) ⊗ 1``.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -242,8 +243,9 @@ class CondensedQP:
         return QPData(H=H, g=g, A_eq=A_eq, b_eq=b_eq, A_in=A_in, l=lower, u=upper)
 
     def build_reduced(
-        self, hk: HorizonKinematics, ts: TaskState, limit_rows=None, rank_tol: float = 1e-9
-    ) -> ReducedQP | None:
+        self, hk: HorizonKinematics, ts: TaskState, limit_rows=None, rank_tol: float = 1e-9,
+        reuse: ReducedQP | None = None,
+    ) -> ReducedQP | None:  # fmt: skip
         """The QP of :meth:`build` with its block-local equality rows eliminated.
 
         Same minimiser as :meth:`build` (``w* = w_p + Z y*``, see
@@ -251,9 +253,31 @@ class CondensedQP:
         task Jacobian ``J^i`` becomes ``J^i Z_i`` and its drift ``J̇^i ν̄^i`` gains
         ``J^i w_p^i``, so the ``C nv × C nv`` Hessian is never formed. None when nothing can
         be eliminated (or a block's rows are rank deficient); then use :meth:`build`.
+
+        ``reuse``: a ReducedQP built from the same ``hk`` and ``ts`` (only ``limit_rows``
+        differ): its cost, equalities and ``Z`` are kept, only the inequalities are rebuilt.
         """
         with blas_threads(1):
+            if reuse is not None:
+                return self._rebuild_inequalities(reuse, hk, ts, limit_rows)
             return self._build_reduced(hk, ts, limit_rows, rank_tol)
+
+    def _rebuild_inequalities(self, reuse: ReducedQP, hk, ts, limit_rows) -> ReducedQP:
+        _, _, A_in, lower, upper = self._constraints(hk, ts, limit_rows)[:5]
+        AZ, shift = self._project(A_in, reuse.Z, reuse.w_p, reuse.valid)
+        data = dataclasses.replace(reuse.data, A_in=AZ, l=lower - shift, u=upper - shift)
+        return ReducedQP(data, reuse.w_p, reuse.Z, reuse.valid)
+
+    def _project(self, A, Z, w_p, valid):
+        """``(A Z, A w_p)`` for rows ``A`` (``m × C nv``), kept columns only."""
+        C, nv, kz = self.C, self.nv, Z.shape[2]
+        m = A.shape[0]
+        AZ = np.empty((m, C * kz))
+        np.matmul(A.reshape(m, C, nv).transpose(1, 0, 2), Z,
+                  out=AZ.reshape(m, C, kz).transpose(1, 0, 2))  # fmt: skip
+        if valid.size < C * kz:
+            AZ = AZ.take(valid, axis=1)
+        return AZ, A @ w_p
 
     def _build_reduced(self, hk, ts, limit_rows, rank_tol) -> ReducedQP | None:
         C, nv = self.C, self.nv
@@ -296,14 +320,8 @@ class CondensedQP:
         H.flat[:: n_r + 1] += self._w_acc  # Z_iᵀ Z_i = I
         g = g_pad[valid] if n_r < C * kz else g_pad
         # Constraints: the rows that are not eliminated, projected (A Z, bounds − A w_p).
-        A = np.vstack([A_eq, A_in])
-        m, m_r = A.shape[0], A_eq.shape[0]
-        AZ = np.empty((m, C * kz))
-        np.matmul(A.reshape(m, C, nv).transpose(1, 0, 2), Z,
-                  out=AZ.reshape(m, C, kz).transpose(1, 0, 2))  # fmt: skip
-        if n_r < C * kz:
-            AZ = AZ.take(valid, axis=1)
-        shift = A @ w_p
+        m_r = A_eq.shape[0]
+        AZ, shift = self._project(np.vstack([A_eq, A_in]), Z, w_p, valid)
         if self.tracking != "feasibility":
             zmp = ((Zr @ _expand_rows(Z, valid, C, nv), r + Zr @ w_p)
                    for Zr, r in self._zmp_tracking(cons, ts))  # fmt: skip

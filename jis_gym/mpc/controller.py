@@ -276,9 +276,11 @@ class JisMpc(FootstepPlanHolder):
     #: its objective and residual are those of the reduced QP.
     reduce_equalities = True
 
-    def _build(self, hk, ts, limit_rows):
+    def _build(self, hk, ts, limit_rows, previous=None):
         if self.reduce_equalities:
-            reduced = self.qp.build_reduced(hk, ts, limit_rows)
+            # Re-solves differ by joint-limit rows only: keep the previous cost and Z.
+            reuse = previous if isinstance(previous, ReducedQP) else None
+            reduced = self.qp.build_reduced(hk, ts, limit_rows, reuse=reuse)
             if reduced is not None:
                 return reduced
         return self.qp.build(hk, ts, limit_rows)
@@ -370,7 +372,7 @@ class JisMpc(FootstepPlanHolder):
             if violated.size == 0:
                 break
             limit_rows = np.union1d(limit_rows, violated)
-            qp_data = self._build(hk, ts, limit_rows)
+            qp_data = self._build(hk, ts, limit_rows, previous=qp_data)
             result = self._solve(qp_data)
         t_solve = time.perf_counter()
 
