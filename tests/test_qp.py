@@ -133,12 +133,15 @@ def test_infeasible_returns_status(seq_problems, name, make_bad):
 
 @pytest.mark.parametrize("name", ["daqp", "proxsuite", "osqp"])
 def test_warm_start_reduces_iterations(name):
+    """Warm-started solves give the cold solution and never take more iterations; daqp's
+    active-set warm start (the default solver) takes strictly fewer. Iteration counts,
+    not wall time: a timing comparison would be flaky on a loaded machine."""
     s = _Seq(2)
     n_ticks = 4 if name == "osqp" else 8
     probs = [s.problem(62, drift=0.005) for _ in range(n_ticks)]
     warm = make_solver(name)
     cold = make_solver(name)
-    it_warm, it_cold, t_warm, t_cold = [], [], [], []
+    it_warm, it_cold = [], []
     for p in probs:
         rw = warm.solve(p)
         cold.reset()
@@ -147,13 +150,10 @@ def test_warm_start_reduces_iterations(name):
         np.testing.assert_allclose(rw.x, rc.x, atol=1e-4 * max(1.0, np.abs(rc.x).max()))
         it_warm.append(rw.iterations)
         it_cold.append(rc.iterations)
-        t_warm.append(rw.solve_time_s)
-        t_cold.append(rc.solve_time_s)
-    # skip the first tick (both cold); warm start must cut iterations or time
-    fewer_iter = np.mean(it_warm[1:]) < np.mean(it_cold[1:])
-    faster = np.median(t_warm[1:]) < np.median(t_cold[1:])
-    assert fewer_iter or faster, (it_warm, it_cold, t_warm, t_cold)
-    assert np.mean(it_warm[1:]) <= np.mean(it_cold[1:])
+    # skip the first tick (both cold)
+    assert np.mean(it_warm[1:]) <= np.mean(it_cold[1:]), (it_warm, it_cold)
+    if name == "daqp":
+        assert np.mean(it_warm[1:]) < 0.5 * np.mean(it_cold[1:]), (it_warm, it_cold)
 
 
 @pytest.mark.parametrize("name", SOLVER_NAMES)
