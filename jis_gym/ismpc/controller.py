@@ -105,10 +105,14 @@ from jis_gym.ismpc.tracking import (
     WholeBodyTracker,
 )
 from jis_gym.mpc.config import FEEDBACK_MODES, MPCConfig
-from jis_gym.mpc.controller import ControlOutput, FeasibilityRegion, FootstepPlanHolder
+from jis_gym.mpc.controller import (
+    ControlOutput,
+    FeasibilityRegion,
+    FootstepPlanHolder,
+    turn_towards_heading,
+)
 from jis_gym.mpc.kalman import ComKalmanFilter
 from jis_gym.mpc.prediction import FeasibilityMaps
-from jis_gym.robot import description as desc
 from jis_gym.robot.model import RobotModel
 
 __all__ = ["IsMpc", "IsMpcConfig", "smoothed_foot_reference"]
@@ -285,33 +289,12 @@ class IsMpc(FootstepPlanHolder):
         self._com_error = np.zeros((2, 3))  # filtered (c, ċ) measured − tracker's own
 
     def _correct_heading(self, q_meas: np.ndarray, t: float) -> None:
-        """Turn the tracker's base towards the measured heading (first order, ``τ``).
-
-        The same correction as :meth:`JisMpc._correct_heading`: only yaw (what the floor lets
-        drift), pivoting about the soles the plan has in contact so that the model's contacts
-        stay on their footprints.
-        """
-        q_int = self._q_int
-        R_model = pin.Quaternion(q_int[6], *q_int[3:6]).toRotationMatrix()
-        R_meas = pin.Quaternion(q_meas[6], *q_meas[3:6]).toRotationMatrix()
-        yaw_error = pin.log3(R_meas @ R_model.T)[2]
-        a = yaw_error * self.control_dt / self.config.heading_feedback_s
-        c, s_ = math.cos(a), math.sin(a)
-        turn = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
-        support = self._plan.contact_flags(np.array([t]))[0]
-        names = [n for n, f in zip(desc.SOLE_FRAMES, support, strict=True) if f] or list(
-            desc.SOLE_FRAMES
-        )
-
-        def pivot(q: np.ndarray) -> np.ndarray:
-            return np.mean([self.model.frame_placement(q, n).translation for n in names], axis=0)
-
-        before = pivot(q_int)
-        q_new = q_int.copy()
-        quat = pin.Quaternion(turn @ R_model)
-        q_new[3:7] = [quat.x, quat.y, quat.z, quat.w]
-        q_new[:3] += before - pivot(q_new)
-        self._q_int = q_new
+        """Turn the tracker's base towards the measured heading, as JIS-MPC does
+        (:func:`jis_gym.mpc.controller.turn_towards_heading`, time constant ``τ``)."""
+        self._q_int = turn_towards_heading(
+            self.model, self._plan, self._q_int, q_meas, t,
+            self.control_dt / self.config.heading_feedback_s,
+        )  # fmt: skip
 
     def _lip_com_state(self, com, com_vel, kin) -> tuple[np.ndarray, np.ndarray]:
         """CoM state ``(c, ċ)`` the LIP starts from: the tracker's own CoM plus the filtered,

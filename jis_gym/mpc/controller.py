@@ -94,6 +94,37 @@ def _yaw_rotation(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def turn_towards_heading(
+    model: RobotModel, plan: FootstepPlan, q_model: np.ndarray, q_meas: np.ndarray, t: float,
+    fraction: float,
+) -> np.ndarray:  # fmt: skip
+    """``q_model`` with its base yaw turned by ``fraction`` of its error to ``q_meas``.
+
+    A first-order correction (``fraction = Δt / τ``) of the controller's own state towards
+    the measured heading. Only yaw: it is what the floor lets drift (the soles turn slightly
+    at each step) and what the footstep plan is defined in. The rotation pivots about the
+    soles the plan has in contact at ``t``, so that the model's contacts stay on their
+    footprints. The base twist is in the base frame (Pinocchio), so it turns with the base.
+    """
+    R_model = pin.Quaternion(q_model[6], *q_model[3:6]).toRotationMatrix()
+    R_meas = pin.Quaternion(q_meas[6], *q_meas[3:6]).toRotationMatrix()
+    yaw_error = pin.log3(R_meas @ R_model.T)[2]
+    turn = _yaw_rotation(fraction * yaw_error)
+    support = plan.contact_flags(np.array([t]))[0]
+    names = [n for n, c in zip(desc.SOLE_FRAMES, support, strict=True) if c] or list(
+        desc.SOLE_FRAMES
+    )
+
+    def pivot(q: np.ndarray) -> np.ndarray:
+        return np.mean([model.frame_placement(q, n).translation for n in names], axis=0)
+
+    q_new = q_model.copy()
+    quat = pin.Quaternion(turn @ R_model)
+    q_new[3:7] = [quat.x, quat.y, quat.z, quat.w]
+    q_new[:3] += pivot(q_model) - pivot(q_new)
+    return q_new
+
+
 class FootstepPlanHolder:
     """The footstep plan a controller executes, replaceable between ticks (validated)."""
 
@@ -174,32 +205,11 @@ class JisMpc(FootstepPlanHolder):
         self._last_com_acc = np.zeros(3)
 
     def _correct_heading(self, q_meas: np.ndarray, t: float) -> None:
-        """Turn the model's base towards the measured heading (first order, ``τ``).
-
-        Only yaw: it is what the floor lets drift (the soles turn slightly at each step) and
-        what the footstep plan is defined in. The rotation pivots about the soles the plan
-        has in contact, so that the model's contacts stay on their footprints.
-        """
-        q_int = self._q_int
-        R_model = pin.Quaternion(q_int[6], *q_int[3:6]).toRotationMatrix()
-        R_meas = pin.Quaternion(q_meas[6], *q_meas[3:6]).toRotationMatrix()
-        yaw_error = pin.log3(R_meas @ R_model.T)[2]
-        turn = _yaw_rotation(yaw_error * self.control_dt / self.config.heading_feedback_s)
-        support = self._plan.contact_flags(np.array([t]))[0]
-        names = [n for n, c in zip(desc.SOLE_FRAMES, support, strict=True) if c] or list(
-            desc.SOLE_FRAMES
-        )
-
-        def pivot(q: np.ndarray) -> np.ndarray:
-            return np.mean([self.model.frame_placement(q, n).translation for n in names], axis=0)
-
-        before = pivot(q_int)
-        q_new = q_int.copy()
-        quat = pin.Quaternion(turn @ R_model)
-        q_new[3:7] = [quat.x, quat.y, quat.z, quat.w]
-        q_new[:3] += before - pivot(q_new)
-        # The base twist is in the base frame (Pinocchio), so it turns with the base.
-        self._q_int = q_new
+        """Turn the model's base towards the measured heading (:func:`turn_towards_heading`)."""
+        self._q_int = turn_towards_heading(
+            self.model, self._plan, self._q_int, q_meas, t,
+            self.control_dt / self.config.heading_feedback_s,
+        )  # fmt: skip
 
     def _lagged_model_state(self) -> tuple[np.ndarray, np.ndarray]:
         """The model's own state ``lag_compensation_s`` ago (history kept here)."""
