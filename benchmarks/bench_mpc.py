@@ -1,13 +1,14 @@
 """Timing of JIS-MPC in the closed loop.
 
 Run: ``python benchmarks/bench_mpc.py [--ticks N] [--gait standard] [--solver osqp]
-[--full-qp]``. Walks the gait in MuJoCo for N control ticks (default 300, i.e. 3 s) and
-prints median and p95 [ms] of one MPC iteration (``ControlOutput.mpc_time_s``: QP
+[--full-qp] [--setup paper]``. Walks the gait in MuJoCo for N control ticks (default 300,
+i.e. 3 s) and prints median and p95 [ms] of one MPC iteration (``ControlOutput.mpc_time_s``: QP
 preparation + solve), of a full control tick (controller + simulator), the breakdown of
 ``ControlOutput.timings``, and the real-time factor (simulated time / wall time of the
 ticks), with the machine it ran on. ``--full-qp`` solves the QP with all its equality rows
 (``JisMpc.reduce_equalities = False``), for comparison. If the robot falls before N ticks,
-the ticks up to the fall are reported (and said so).
+the ticks up to the fall are reported (and said so). ``--setup`` closes the loop as
+:data:`jis_gym.setups.LOOP_SETUPS` names it (default ``servo``).
 """
 
 from __future__ import annotations
@@ -24,9 +25,9 @@ from machine import describe
 import jis_gym  # noqa: F401 - headless MUJOCO_GL before mujoco loads
 from jis_gym.gait.config import GAIT_PRESETS, gait_preset
 from jis_gym.gait.footsteps import plan_from_velocity
-from jis_gym.mpc.config import MPCConfig
 from jis_gym.mpc.controller import JisMpc
 from jis_gym.robot.model import RobotModel
+from jis_gym.setups import LOOP_SETUPS
 from jis_gym.sim.simulator import SimulationDiverged, Simulator
 
 
@@ -48,11 +49,13 @@ def main(argv: list[str] | None = None) -> int:
         "--full-qp", action="store_true",
         help="solve the full QP (JisMpc.reduce_equalities = False), for comparison",
     )  # fmt: skip
+    parser.add_argument("--setup", default="servo", choices=list(LOOP_SETUPS))
     args = parser.parse_args(argv)
     if args.ticks <= args.warmup:
         parser.error("--ticks must exceed --warmup")
 
-    sim = Simulator()
+    setup = LOOP_SETUPS[args.setup]
+    sim = Simulator(setup.world)
     m = sim.measure()
     yaw = [math.atan2(R[1, 0], R[0, 0]) for R in m.sole_rotations]
     gait = gait_preset(args.gait)
@@ -60,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
         gait, (*m.sole_positions[0, :2], yaw[0]), (*m.sole_positions[1, :2], yaw[1]),
         sole_height_m=float(m.sole_positions[:, 2].mean()),
     )  # fmt: skip
-    config = MPCConfig(com_height=gait.com_height_m)
+    config = setup.mpc_config(com_height=gait.com_height_m)
     if args.solver is not None:
         config = dataclasses.replace(config, solver=args.solver)
     mpc = JisMpc(RobotModel(), plan, config, m.q, sim.dt)
@@ -75,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         out = mpc.step(m.q, m.v, m.time_s)
         t1 = time.perf_counter()
         try:
-            m = sim.step(out.q_ref, out.qdot_ref)
+            m = sim.step(out.q_ref, out.qdot_ref, out.joint_acceleration)
         except SimulationDiverged:
             fell = (sim.time_s, "simulation diverged")
             break
@@ -94,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     n = len(tick_t)
     print(f"bench_mpc: JIS-MPC closed loop, gait {args.gait!r}, {n} ticks timed "
           f"(after {args.warmup} warm-up), control period {sim.dt * 1e3:.0f} ms, solver "
-          f"{config.solver}, {'full' if args.full_qp else 'reduced'} QP")  # fmt: skip
+          f"{config.solver}, {'full' if args.full_qp else 'reduced'} QP, setup "
+          f"{args.setup!r}")  # fmt: skip
     print(f"machine: {describe()}")
     if fell is not None:
         print(f"note: the robot fell at t = {fell[0]:.2f} s ({fell[1]}); stats cover the ticks "
