@@ -123,3 +123,35 @@ def test_paper_loop_with_both_feet_held_in_double_support_falls() -> None:
         del LOOP_SETUPS["paper-both"]
     assert not result.metrics["success"]
     assert result.metrics["fell_at_s"] < 4.0
+
+
+def test_heading_correction_turns_about_the_soles_in_contact() -> None:
+    """turn_towards_heading: the yaw error shrinks by the given fraction, roll and pitch are
+    kept, and the soles in contact do not move (the turn pivots about them)."""
+    import pinocchio as pin
+
+    from jis_gym.mpc.controller import turn_towards_heading
+    from jis_gym.robot import description as desc
+
+    model = RobotModel()
+    plan = plan_from_velocity(gait_preset("standard", num_steps=3), (0, 0.1, 0), (0, -0.1, 0))
+    rng = np.random.default_rng(3)
+    q = pin.randomConfiguration(model.model)
+    q[:3] = rng.normal(size=3)
+    R = pin.Quaternion(q[6], *q[3:6]).toRotationMatrix()
+    q_meas = q.copy()
+    quat = pin.Quaternion(pin.rpy.rpyToMatrix(0.0, 0.0, 0.4) @ R)
+    q_meas[3:7] = [quat.x, quat.y, quat.z, quat.w]
+    for t in (0.5, 1.3):  # double support, then single support on the right sole
+        q_new = turn_towards_heading(model, plan, q, q_meas, t, 0.25)
+        R_new = pin.Quaternion(q_new[6], *q_new[3:6]).toRotationMatrix()
+        np.testing.assert_allclose(pin.log3(R_new @ R.T), [0.0, 0.0, 0.1], atol=1e-12)
+        flags = plan.contact_flags([t])[0]
+        names = [n for n, c in zip(desc.SOLE_FRAMES, flags, strict=True) if c]
+
+        before, after = (
+            np.mean([model.frame_placement(qq, n).translation for n in names], axis=0)
+            for qq in (q, q_new)
+        )
+        np.testing.assert_allclose(after, before, atol=1e-12)
+        np.testing.assert_array_equal(q_new[7:], q[7:])

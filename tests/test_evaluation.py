@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -98,13 +97,27 @@ def test_scenario_config_key_and_roundtrip() -> None:
     assert ScenarioConfig(setup="paper").key() != ScenarioConfig().key()
 
 
-def test_scenario_keys_of_committed_campaign_still_resume() -> None:
-    """A setting added since (setup) leaves the identity of older runs alone."""
-    path = Path(__file__).resolve().parents[1] / "docs" / "push-campaign" / "campaign.json"
-    configs = json.loads(path.read_text())["configs"]
-    for entry in configs[:: max(1, len(configs) // 20)]:
-        data = {k: v for k, v in entry.items() if k != "key"}
-        assert ScenarioConfig.from_dict(data).key() == entry["key"]
+#: Three runs of the push campaign of 2026-12-14, before ``setup`` existed, and their keys.
+_OLD_RUNS = [
+    (0.0, 30.0, "03a10753dec6075f"),
+    (180.0, 70.0, "5cbcd05cdb94ca4a"),
+    (330.0, 180.0, "0988a390faa30478"),
+]
+
+
+def test_scenario_keys_of_older_results_still_resume() -> None:
+    """A setting added since (setup) leaves the identity of older runs alone, so their
+    results files still resume."""
+    for angle, force, key in _OLD_RUNS:
+        old = {
+            "gait": "push-recovery", "num_steps": 8, "velocity_mps": 0.2, "controller": "jis",
+            "tracking": "feasibility", "joint_limits": True, "push_force_n": force,
+            "push_angle_deg": angle, "push_time_s": 3.0, "push_duration_s": 0.1,
+            "max_duration_s": None, "settle_after_s": 1.0, "name": "",
+        }  # fmt: skip
+        assert ScenarioConfig.from_dict(old).key() == key
+        assert ScenarioConfig.from_dict(old | {"setup": "servo"}).key() == key
+        assert ScenarioConfig.from_dict(old | {"setup": "paper"}).key() != key
 
 
 # ----------------------------------------------------------------------------- metrics

@@ -115,13 +115,13 @@ def turn_towards_heading(
         desc.SOLE_FRAMES
     )
 
-    def pivot(q: np.ndarray) -> np.ndarray:
-        return np.mean([model.frame_placement(q, n).translation for n in names], axis=0)
-
+    pivot = np.mean([model.frame_placement(q_model, n).translation for n in names], axis=0)
     q_new = q_model.copy()
     quat = pin.Quaternion(turn @ R_model)
     q_new[3:7] = [quat.x, quat.y, quat.z, quat.w]
-    q_new[:3] += pivot(q_model) - pivot(q_new)
+    # The pivot is a mean of points fixed to the body, so turning the body about it moves
+    # the base origin to pivot + turn (base − pivot): no second kinematics pass.
+    q_new[:3] = pivot + turn @ (q_model[:3] - pivot)
     return q_new
 
 
