@@ -109,7 +109,7 @@ def test_paper_loop_walks_on_the_measured_state_in_mujoco() -> None:
 @pytest.mark.slow
 def test_paper_loop_with_both_feet_held_in_double_support_falls() -> None:
     """The same loop with (17) on both soles in double support, as the paper's text has it,
-    falls within the first two steps (README, Deviations 1): a sole that lands late or
+    falls before the third step lands (README, Deviations 1): a sole that lands late or
     tilted is frozen there, and the planned ZMP moves onto a foot that carries no load."""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
     from jis_gym.setups import LOOP_SETUPS
