@@ -71,7 +71,15 @@ def foot_reference(
         The :class:`FootTrajectory` (position, velocity, acceleration, yaw, yaw rate).
     """
     t = np.asarray(t, dtype=float)
-    target = plan.footprint_index(foot, t)  # footprint the foot is on or moving to
+    return _reference(plan, plan.footprint_index(foot, t), t, time_law)
+
+
+def _reference(
+    plan: FootstepPlan, target: NDArray[np.int64], t: NDArray[np.float64], time_law: str | None
+) -> FootTrajectory:
+    """:func:`foot_reference` for footprint indices ``target`` at times ``t`` (same shape,
+    any number of dimensions: the feet can be evaluated in one pass). ``target`` is the
+    footprint the foot is on, or moving to."""
     origin = np.where(target >= 2, target - 2, target)  # footprint it lifted off from
     t_start, t_land = plan.t_start[target], plan.t_land[target]
     swinging = (t >= t_start) & (t < t_land)
@@ -113,8 +121,12 @@ def foot_reference(
 
 
 def feet_reference(plan: FootstepPlan, t: ArrayLike) -> tuple[FootTrajectory, FootTrajectory]:
-    """References of both feet, ``(left, right)``; see :func:`foot_reference`."""
-    return foot_reference(plan, "left", t), foot_reference(plan, "right", t)
+    """References of both feet, ``(left, right)``; see :func:`foot_reference` (both feet
+    in one vectorised pass: this runs every control tick)."""
+    t = np.asarray(t, dtype=float)
+    target = np.stack([plan.footprint_index("left", t), plan.footprint_index("right", t)])
+    both = _reference(plan, target, np.broadcast_to(t, target.shape), None)
+    return tuple(FootTrajectory(*(field[side] for field in both)) for side in (0, 1))
 
 
 def torso_yaw_reference(

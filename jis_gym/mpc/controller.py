@@ -377,8 +377,9 @@ class JisMpc(FootstepPlanHolder):
                 break
             A, lower, upper, _ = self.qp.joint_limit_rows(ts)
             z = A @ result.x
-            violated = np.flatnonzero((z < lower - 1e-7) | (z > upper + 1e-7))
-            violated = np.setdiff1d(violated, limit_rows)
+            outside = (z < lower - 1e-7) | (z > upper + 1e-7)
+            outside[limit_rows] = False  # rows already in the QP
+            violated = np.flatnonzero(outside)
             if violated.size == 0:
                 break
             limit_rows = np.union1d(limit_rows, violated)
