@@ -155,3 +155,19 @@ def test_heading_correction_turns_about_the_soles_in_contact() -> None:
         )
         np.testing.assert_allclose(after, before, atol=1e-12)
         np.testing.assert_array_equal(q_new[7:], q[7:])
+
+
+@pytest.mark.slow
+def test_paper_loop_recovers_from_a_push_from_behind() -> None:
+    """The paper's experiment 4 from behind: 60 N for 0.1 s at t = 3 s, 0.2 m/s. With the
+    measured state fed back (setup="paper") the MPC reacts and the 8-step plan is walked to
+    its end; the servo setup, whose MPC does not see the CoM disturbance, falls (7.2 s)."""
+    from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
+
+    config = ScenarioConfig(
+        gait="push-recovery", num_steps=8, push_force_n=60.0, push_angle_deg=180.0,
+        setup="paper",
+    )  # fmt: skip
+    m = run_scenario(config).metrics
+    assert m["success"], m
+    assert m["steps_completed"] == 8
