@@ -127,10 +127,20 @@ def demo_main(argv: list[str] | None = None) -> int:
     raise AssertionError(f"unhandled command {args.command}")  # argparse rejects others
 
 
+def _add_setup_argument(parser: argparse.ArgumentParser) -> None:
+    """``--setup``: how the loop is closed (:data:`jis_gym.setups.LOOP_SETUPS`)."""
+    from jis_gym.setups import LOOP_SETUPS
+
+    parser.add_argument(
+        "--setup", choices=list(LOOP_SETUPS), default="servo",
+        help="closed loop: position servos with the MPC on its own state (default), or "
+        "'paper', the paper's acceleration-actuated joints with measured-state feedback",
+    )  # fmt: skip
+
+
 def _eval_parser() -> argparse.ArgumentParser:
     from jis_gym.evaluation.campaign import PAPER_PUSH_DIRECTIONS_DEG, PAPER_PUSH_FORCES_N
     from jis_gym.evaluation.controllers import controller_names
-    from jis_gym.setups import LOOP_SETUPS
 
     names = controller_names()
     parser = argparse.ArgumentParser(
@@ -176,11 +186,7 @@ def _eval_parser() -> argparse.ArgumentParser:
     gait.add_argument(
         "--max-duration", type=_positive_float, default=None, help="cap on the simulated time [s]"
     )
-    gait.add_argument(
-        "--setup", choices=list(LOOP_SETUPS), default="servo",
-        help="closed loop: position servos with the MPC on its own state (default), or "
-        "the paper's acceleration-actuated joints with measured-state feedback",
-    )  # fmt: skip
+    _add_setup_argument(gait)
     gait.add_argument("--video", default=None, help="write an MP4 of the run")
     gait.add_argument("--json", default=None, help="write metrics, footsteps and the log (JSON)")
     gait.add_argument("--plot", default=None, help="footsteps/CoM/ZMP plot (PNG)")
@@ -223,8 +229,7 @@ def _eval_parser() -> argparse.ArgumentParser:
     )
     camp.add_argument("--track", choices=["feasibility", "zmp"], default="feasibility")
     camp.add_argument("--no-joint-limits", action="store_true")
-    camp.add_argument("--setup", choices=list(LOOP_SETUPS), default="servo",
-                   help="closed loop (see jis_gym.setups): servo (default) or paper")  # fmt: skip
+    _add_setup_argument(camp)
     camp.add_argument("--retry-errors", action="store_true", help="rerun runs that raised")
     camp.add_argument("--no-progress", action="store_true")
 
@@ -245,8 +250,7 @@ def _eval_parser() -> argparse.ArgumentParser:
     table.add_argument("--steps", type=int, default=None,
                        help="footsteps per run (default: each gait's preset)")  # fmt: skip
     table.add_argument("--retry-errors", action="store_true", help="rerun runs that raised")
-    table.add_argument("--setup", choices=list(LOOP_SETUPS), default="servo",
-                    help="closed loop (see jis_gym.setups): servo (default) or paper")  # fmt: skip
+    _add_setup_argument(table)
     table.add_argument("--no-progress", action="store_true")
 
     rep = sub.add_parser(
@@ -275,8 +279,7 @@ def _eval_parser() -> argparse.ArgumentParser:
     rep.add_argument("--no-videos", action="store_true", help="do not render the MP4s")
     rep.add_argument("--retry-errors", action="store_true", help="rerun runs that raised")
     rep.add_argument("--no-progress", action="store_true")
-    rep.add_argument("--setup", choices=list(LOOP_SETUPS), default="servo",
-                     help="closed loop (see jis_gym.setups): servo (default) or paper")  # fmt: skip
+    _add_setup_argument(rep)
     return parser
 
 

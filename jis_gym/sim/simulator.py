@@ -287,12 +287,15 @@ class Simulator:
         data.qacc[:] = self._qacc  # base acceleration of the last step: the first guess
         data.qacc[self._joint_dof] = joint_acceleration
         mujoco.mj_inverse(model, data)
+        M_bb = None  # the configuration is fixed over the Newton steps, and so is M
         for _ in range(self.NEWTON_STEPS):
             residual = data.qfrc_inverse[:6] - external[:6]
             if np.max(np.abs(residual)) < 1e-9:
                 break
-            mujoco.mj_fullM(model, data, self._mass_matrix)
-            jacobian = self._mass_matrix[:6, :6].copy()
+            if M_bb is None:
+                mujoco.mj_fullM(model, data, self._mass_matrix)
+                M_bb = self._mass_matrix[:6, :6].copy()
+            jacobian = M_bb.copy()
             n = data.nefc
             active = data.efc_state[:n] == mujoco.mjtConstraintState.mjCNSTRSTATE_QUADRATIC
             if np.any(active):
