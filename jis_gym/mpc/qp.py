@@ -109,6 +109,13 @@ DEFAULT_SOLVER: SolverName = "daqp"
 _BIG = 1e30  # finite stand-in for infinite bounds (daqp / osqp use 1e30 internally)
 
 
+def _clip_big(x: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``clip(x, -_BIG, _BIG)`` into ``out`` with the bare ufuncs (np.clip's wrapper costs
+    5-20 us per call at these sizes)."""
+    np.maximum(x, -_BIG, out=out)
+    return np.minimum(out, _BIG, out=out)
+
+
 # --------------------------------------------------------------------------------------
 # BLAS threading
 # --------------------------------------------------------------------------------------
@@ -303,9 +310,7 @@ class QPProblem:
             r = float(np.abs(self.A_eq @ x - self.b_eq).max())
         if self.n_in:
             z = self.A_in @ x
-            r = max(
-                r, float(np.max(self.l - z, initial=0.0)), float(np.max(z - self.u, initial=0.0))
-            )
+            r = max(r, 0.0, float((self.l - z).max()), float((z - self.u).max()))
         return r
 
 
@@ -373,7 +378,7 @@ class QPSolver(abc.ABC):
                 0.0,
                 f"{type(exc).__name__}: {exc}",
             )
-        if x is not None and not np.all(np.isfinite(x)):
+        if x is not None and not np.isfinite(x).all():
             status, msg = QPStatus.NUMERICAL_ERROR, (msg + " non-finite solution").strip()
             x = None
         found = status.is_success and x is not None
@@ -476,7 +481,8 @@ class DaqpSolver(QPSolver):
         self._bl = np.empty(m)
         self._sense = np.zeros(m, dtype=np.int32)
         self._sense[:me] = 5  # equality
-        self._eye = np.eye(n)
+        if self._eye is None or self._eye.shape[0] != n:
+            self._eye = np.eye(n)
 
     def _solve(self, p: QPProblem):
         with blas_threads(self.blas_threads):
@@ -494,12 +500,14 @@ class DaqpSolver(QPSolver):
         A[me:] = p.A_in
         bu[:me] = p.b_eq
         bl[:me] = p.b_eq
-        np.clip(p.u, -_BIG, _BIG, out=bu[me:])
-        np.clip(p.l, -_BIG, _BIG, out=bl[me:])
+        _clip_big(p.u, bu[me:])
+        _clip_big(p.l, bl[me:])
 
         if self.form == "ldp":
-            # H = R^T R (R upper).  dpotrf reads the Fortran-ordered H^T == H.
-            R, info = sla.lapack.dpotrf(p.H.T, lower=0, clean=1, overwrite_a=0)
+            # H = R^T R (R upper).  dpotrf reads the Fortran-ordered H^T == H.  R's strict
+            # lower triangle is left as it is (clean=0, ~45 us less at n = 170): only
+            # triangular routines read R here.
+            R, info = sla.lapack.dpotrf(p.H.T, lower=0, clean=0, overwrite_a=0)
             if info != 0:
                 return QPStatus.NUMERICAL_ERROR, None, 0, 0.0, f"Cholesky of H failed ({info})"
             # M^T = R^{-T} A^T (in place on the Fortran view A.T)  ->  M = A R^{-1}
@@ -512,8 +520,8 @@ class DaqpSolver(QPSolver):
             Hq, fq, Aq = self._eye, np.zeros(n), M
         else:
             Hq, fq, Aq = p.H, p.g, A
-        np.clip(bu, -_BIG, _BIG, out=bu)
-        np.clip(bl, -_BIG, _BIG, out=bl)
+        _clip_big(bu, bu)
+        _clip_big(bl, bl)
 
         if self._model is None or self._structure is None or not self.warm_start:
             model = daqp.Model()
@@ -650,7 +658,8 @@ class OsqpSolver(QPSolver):
         up = np.concatenate([p.b_eq, np.minimum(p.u, _BIG)])
         if self.form == "ldp":
             # H = R^T R; M^T = R^{-T} A^T (in place on the Fortran view A.T): M = A R^{-1}.
-            R, info = sla.lapack.dpotrf(p.H.T, lower=0, clean=1, overwrite_a=0)
+            # R's strict lower triangle is not cleaned (see DaqpSolver).
+            R, info = sla.lapack.dpotrf(p.H.T, lower=0, clean=0, overwrite_a=0)
             if info != 0:
                 return QPStatus.NUMERICAL_ERROR, None, 0, 0.0, f"Cholesky of H failed ({info})"
             A = sla.blas.dtrsm(1.0, R, A.T, side=0, lower=0, trans_a=1, overwrite_b=1).T
@@ -658,8 +667,8 @@ class OsqpSolver(QPSolver):
             Mv = A @ vg
             lo += Mv
             up += Mv
-            np.clip(lo, -_BIG, _BIG, out=lo)
-            np.clip(up, -_BIG, _BIG, out=up)
+            _clip_big(lo, lo)
+            _clip_big(up, up)
             q = np.zeros(n)
         else:
             q = p.g
@@ -677,7 +686,7 @@ class OsqpSolver(QPSolver):
                 y0 = np.zeros(m)
                 if self._y_in_prev is not None and self._y_in_prev.shape[0] == mi:
                     y0[me:] = self._y_in_prev
-                x0 = self._x_prev if self.form == "qp" else R @ self._x_prev + vg
+                x0 = self._x_prev if self.form == "qp" else np.triu(R) @ self._x_prev + vg
                 model.warm_start(x=x0, y=y0)
             self._model = model
         elif self.form == "ldp":
