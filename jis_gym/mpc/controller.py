@@ -336,21 +336,23 @@ class JisMpc(FootstepPlanHolder):
         q, v = self._prediction_start(q_meas, v_meas, t)
 
         # Auxiliary trajectory: the previous solution integrated from the current state.
+        # Sample 0 also gives the task state (full Kinematics); the others are written
+        # straight into hk.
         q_bar, v_bar = q, v
-        kin0 = None
+        kin0 = model.kinematics(q_bar, v_bar)
         for i in range(C):
-            kin = model.kinematics(q_bar, v_bar)
             if i == 0:
-                kin0 = kin
-            hk.com_jacobian[i] = kin.com_jacobian
-            hk.com_drift[i] = kin.com_drift
-            hk.momentum_jacobian[i] = kin.centroidal_matrix[3:]
-            hk.momentum_drift[i] = kin.centroidal_drift[3:]
-            for s, name in enumerate(desc.SOLE_FRAMES):
-                hk.foot_jacobian[i, s] = kin.frames[name].jacobian
-                hk.foot_drift[i, s] = kin.frames[name].drift
-            hk.torso_jacobian[i] = kin.frames[desc.TORSO_FRAME].jacobian[3:]
-            hk.torso_drift[i] = kin.frames[desc.TORSO_FRAME].drift[3:]
+                hk.com_jacobian[0] = kin0.com_jacobian
+                hk.com_drift[0] = kin0.com_drift
+                hk.momentum_jacobian[0] = kin0.centroidal_matrix[3:]
+                hk.momentum_drift[0] = kin0.centroidal_drift[3:]
+                for s, name in enumerate(desc.SOLE_FRAMES):
+                    hk.foot_jacobian[0, s] = kin0.frames[name].jacobian
+                    hk.foot_drift[0, s] = kin0.frames[name].drift
+                hk.torso_jacobian[0] = kin0.frames[desc.TORSO_FRAME].jacobian[3:]
+                hk.torso_drift[0] = kin0.frames[desc.TORSO_FRAME].drift[3:]
+            else:
+                model.horizon_sample(q_bar, v_bar, hk, i)
             a = guess[i]
             q_bar = model.integrate(q_bar, dt * v_bar + 0.5 * dt * dt * a)
             v_bar = v_bar + dt * a

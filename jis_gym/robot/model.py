@@ -76,6 +76,7 @@ class RobotModel:
             raise RuntimeError(f"description joint order {names} differs from ACTUATED_JOINTS")
         self.mass: float = float(sum(inertia.mass for inertia in self.model.inertias))
         self._frame_ids = {name: self.model.getFrameId(name) for name in self.TASK_FRAMES}
+        self._sole_ids = tuple(self._frame_ids[name] for name in desc.SOLE_FRAMES)
         self.gravity = 9.81
         self._zero_v = np.zeros(self.model.nv)
 
@@ -164,6 +165,34 @@ class RobotModel:
             momentum=centroidal_matrix @ v,
             frames=frames,
         )
+
+    def horizon_sample(self, q: np.ndarray, v: np.ndarray, hk, i: int) -> None:
+        """Write the terms the condensed QP needs at ``(q, ν)`` into sample ``i`` of ``hk``.
+
+        ``hk`` is a ``jis_gym.mpc.condensed.HorizonKinematics``: CoM Jacobian and drift,
+        angular-momentum rows of ``A`` and ``Ȧ ν``, sole Jacobians and drifts (left,
+        right), torso angular Jacobian and drift. The same Pinocchio calls as
+        :meth:`kinematics` (identical values), without building its dataclasses: the
+        controller evaluates this C − 1 times per tick along the auxiliary trajectory.
+        """
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, q, v, self._zero_v)
+        pin.computeJointJacobians(model, data)
+        pin.updateFramePlacements(model, data)
+        pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
+        hk.com_drift[i] = data.acom[0]
+        hk.com_jacobian[i] = pin.jacobianCenterOfMass(model, data, False)
+        centroidal_dot = pin.computeCentroidalMapTimeVariation(model, data, q, v)
+        hk.momentum_jacobian[i] = data.Ag[3:]
+        hk.momentum_drift[i] = (centroidal_dot @ v)[3:]
+        for s, fid in enumerate(self._sole_ids):
+            acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
+            hk.foot_drift[i, s, :3] = acc.linear
+            hk.foot_drift[i, s, 3:] = acc.angular
+            hk.foot_jacobian[i, s] = pin.getFrameJacobian(model, data, fid, _LWA)
+        fid = self._frame_ids[desc.TORSO_FRAME]
+        hk.torso_drift[i] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).angular
+        hk.torso_jacobian[i] = pin.getFrameJacobian(model, data, fid, _LWA)[3:]
 
     def _frame_id(self, frame: str) -> int:
         if not self.model.existFrame(frame):
