@@ -177,7 +177,12 @@ class CondensedQP:
         self._add_hessian(H0, self._mask_p, self._J_p[:, 16:], self._w_p[16:])
         self._add_hessian(H0, self._mask_v, self._J_v[:, : self.nj], self._w_v[: self.nj])
         self._H_constant = H0
-        self._mask_cache: dict = {}
+        # Reduced build (:meth:`build_reduced`): per-sample rows X^i of the tasks that are
+        # not joint rows — torso (3), soles (12), CoM z, angular momentum (3), CoM x, y —
+        # and the null-space patterns (with their Hessian masks) by contact pattern.
+        self._X = np.zeros((C, 21, nv))
+        self._sw = (np.sqrt(self._w_p), np.sqrt(self._w_v), np.sqrt(self._w_f))
+        self._pattern_cache: dict = {}
 
     # ------------------------------------------------------------------ cost
     @staticmethod
@@ -280,87 +285,148 @@ class CondensedQP:
         return AZ, A @ w_p
 
     def _build_reduced(self, hk, ts, limit_rows, rank_tol) -> ReducedQP | None:
-        C, nv = self.C, self.nv
-        cons = self._constraints(hk, ts, limit_rows, split=True)
-        A_eq, b_eq, A_in, lower, upper = cons[:5]
-        local = cons[7]
+        """:meth:`build_reduced` from the per-sample products ``[J^i; S] [Z_i | w_p^i]``.
+
+        Every cost and constraint row is a combination ``Σ_i c_i X^i ν̇^i`` of per-sample rows
+        ``X^i`` (task Jacobians, ``S = [0 I]``) with coefficients from ``Ψ``, ``M``, ``Φ_u``
+        (eq. 7-16): projecting ``X^i`` on ``Z_i`` (and applying it to ``w_p^i``) once per
+        sample and then combining gives ``A Z`` and ``A w_p`` without forming any
+        ``C nv``-wide row.
+        """
+        C, nv, nj = self.C, self.nv, self.nj
+        groups = self._contact_groups(hk, ts)
+        local = [grp for grp in groups if grp[0] >= 0]
         if not local:
             return None
-        owner = np.concatenate([np.full(b.size, i) for i, _, b in local])
-        ns = _null_spaces(
-            owner, np.vstack([E for _, E, _ in local]), np.concatenate([b for _, _, b in local]),
-            C, rank_tol,
+        pattern = self._pattern(local)
+        if pattern is None:
+            return None
+        ns = pattern.null_spaces(
+            np.vstack([E for _, E, _ in local]), np.concatenate([b for _, _, b in local]),
+            rank_tol,
         )  # fmt: skip
         if ns is None:
             return None
-        Z, w_p, valid = ns
-        kz = Z.shape[2]
-        n_r = valid.size
-        W_p = w_p.reshape(C, nv)
-        masks = self._reduced_masks(kz, valid)
+        Z, w_p = ns
+        kz = pattern.kz
+        Zw = np.empty((C, nv, kz + 1))
+        Zw[:, :, :kz] = Z
+        Zw[:, :, kz] = w_p.reshape(C, nv)
+        X = self._X
+        X[:, 0:3] = hk.torso_jacobian
+        X[:, 3:15] = hk.foot_jacobian.reshape(C, 12, nv)
+        X[:, 15] = hk.com_jacobian[:, 2]
+        X[:, 16:19] = hk.momentum_jacobian
+        X[:, 19:21] = hk.com_jacobian[:, :2]
+        # G (rows, i, kz + 1): position tasks 0:16, joints 16:16+nj (S Z_i: rows of Z_i),
+        # angular momentum, CoM x, y; last column X^i w_p^i.
+        m_g = 21 + nj
+        G = np.empty((m_g, C, kz + 1))
+        XZ = np.matmul(X, Zw)
+        G[:16] = XZ[:, :16].transpose(1, 0, 2)
+        G[16 : 16 + nj] = Zw[:, 6:].transpose(1, 0, 2)
+        G[16 + nj :] = XZ[:, 16:].transpose(1, 0, 2)
+        Gv = G.reshape(m_g, -1).take(pattern.columns, axis=1)  # (m_g, n_r)
+        Gw = G[:, :, kz]  # (m_g, C)
+
+        # Cost: r = (Ψ ⊗ J)(w_p + Z y) + e, Jacobians J Z, residual e + Ψ (J w_p); the
+        # position group is rows 0:16+nj of G, the velocity group 16:19+nj.
+        e_p, e_v, e_f = self._residuals(hk, ts)
+        sw_p, sw_v, sw_f = self._sw
+        cost = [(self.Psi_p, slice(0, 16 + nj), e_p, sw_p),
+                (self.Psi_v, slice(16, 19 + nj), e_v, sw_v)]  # fmt: skip
+        if self.tracking == "feasibility":
+            cost.append((self.Psi_f, slice(19 + nj, 21 + nj), e_f, sw_f))
         H = None
-        g_pad = np.zeros(C * kz)
-        for k, (_, Psi, J, e, w, _) in enumerate(self._cost_groups(hk, ts)):
-            # r = (Ψ ⊗ J)(w_p + Z y) + e: Jacobians J Z, residual e + Ψ (J w_p).
-            JZ = np.matmul(J, Z)  # (C, m, kz)
-            e = e + Psi @ np.einsum("imn,in->im", J, W_p)
-            sw = np.sqrt(w)
-            JZ *= sw[None, :, None]
-            Jcat = JZ.transpose(1, 0, 2).reshape(J.shape[1], C * kz)
-            if n_r < C * kz:
-                Jcat = Jcat.take(valid, axis=1)
-            K = Jcat.T @ Jcat
-            K *= masks[k]
+        coef = np.zeros((m_g, C))  # gradient: Σ_groups √w Ψᵀ(√w e) per row and sample
+        for (Psi, rows, e, sw), mask in zip(cost, pattern.masks, strict=False):
+            e = e + Psi @ Gw[rows].T
+            A = Gv[rows] * sw[:, None]
+            K = A.T @ A
+            K *= mask
             if H is None:
                 H = K
             else:
                 H += K
-            Pe = Psi.T @ (e * sw)
-            g_pad += np.einsum("imn,im->in", JZ, Pe).reshape(-1)
+            coef[rows] += (Psi.T @ (e * sw)).T * sw[:, None]
+        n_r = H.shape[0]
         H.flat[:: n_r + 1] += self._w_acc  # Z_iᵀ Z_i = I
-        g = g_pad[valid] if n_r < C * kz else g_pad
-        # Constraints: the rows that are not eliminated, projected (A Z, bounds − A w_p).
-        m_r = A_eq.shape[0]
-        AZ, shift = self._project(np.vstack([A_eq, A_in]), Z, w_p, valid)
+        g = np.einsum("rn,rn->n", Gv, coef[:, pattern.sample])
+
+        # Constraints on G's layout: stability (15), the contact rows (17) that are not
+        # eliminated, ZMP (12), joint limits (16); then A Z, A w_p.
+        dense = [grp for grp in groups if grp[0] < 0]
+        m_d = sum(b.size for _, _, b in dense)
+        m_eq = 2 + m_d
+        sel = None
+        if self._limits is not None:
+            sel = np.arange(C * nj) if limit_rows is None else np.asarray(limit_rows, dtype=int)
+        m = m_eq + 2 * C + (0 if sel is None else sel.size)
+        Rw = np.empty((m, C, kz + 1))
+        Gc, Gm = G[19 + nj :], G[16 + nj : 19 + nj]
+        np.multiply(self.maps.Phi_u[None, :, None], Gc, out=Rw[:2])
+        if dense:
+            A_d = np.vstack([A for _, A, _ in dense]).reshape(m_d, C, nv).transpose(1, 0, 2)
+            np.matmul(A_d, Zw, out=Rw[2:m_eq].transpose(1, 0, 2))
+        diag = np.arange(C)
+        for axis, (l_axis, sign) in enumerate(((1, -1.0), (0, 1.0))):
+            Zr = Rw[m_eq + axis * C : m_eq + (axis + 1) * C]
+            np.multiply(self.maps.M[:, :, None], Gc[axis][None], out=Zr)
+            Zr[diag, diag] += (sign / self.mg) * Gm[l_axis]
+        if sel is not None:
+            j, r = np.divmod(sel, nj)
+            np.multiply(self.Psi_p[j][:, :, None], G[16 + r], out=Rw[m_eq + 2 * C :])
+        AZ = Rw.reshape(m, -1).take(pattern.columns, axis=1)
+        shift = Rw[:, :, kz].sum(axis=1)
+
+        x0, xd0 = ts.com[:2], ts.com_velocity[:2]
+        b_eq = np.concatenate([self._stability_rhs(hk, ts)] + [b for _, _, b in dense])
+        zmp_const = self._zmp_consts(hk, x0, xd0)
+        lower = [ts.zmp_min[0] - zmp_const[0], ts.zmp_min[1] - zmp_const[1]]
+        upper = [ts.zmp_max[0] - zmp_const[0], ts.zmp_max[1] - zmp_const[1]]
+        if sel is not None:
+            _, lo_lim, up_lim, _ = self.joint_limit_rows(ts)
+            lower.append(lo_lim[sel])
+            upper.append(up_lim[sel])
+        lower, upper = np.concatenate(lower), np.concatenate(upper)
         if self.tracking != "feasibility":
-            zmp = ((Zr @ _expand_rows(Z, valid, C, nv), r + Zr @ w_p)
-                   for Zr, r in self._zmp_tracking(cons, ts))  # fmt: skip
-            for Zr, r in zmp:
+            # Ablation: ZMP tracks the box centre; its rows are those of (12), projected.
+            for axis in range(2):
+                rows = slice(m_eq + axis * C, m_eq + (axis + 1) * C)
+                Zr, r = AZ[rows], zmp_const[axis] - ts.zmp_centre[axis] + shift[rows]
                 H += self._w_zmp * (Zr.T @ Zr)
                 g += self._w_zmp * (Zr.T @ r)
         data = QPData(
-            H=H, g=g, A_eq=AZ[:m_r], b_eq=b_eq - shift[:m_r], A_in=AZ[m_r:],
-            l=lower - shift[m_r:], u=upper - shift[m_r:],
+            H=H, g=g, A_eq=AZ[:m_eq], b_eq=b_eq - shift[:m_eq], A_in=AZ[m_eq:],
+            l=lower - shift[m_eq:], u=upper - shift[m_eq:],
         )  # fmt: skip
-        return ReducedQP(data, w_p, Z, valid)
+        return ReducedQP(data, w_p, Z, pattern.valid)
 
-    def _reduced_masks(self, kz: int, valid: np.ndarray) -> list[np.ndarray]:
-        """``(ΨᵀΨ) ⊗ 1`` of each cost group for blocks of ``kz`` columns, kept columns only
-        (cached: the contact pattern changes a few times per step)."""
-        key = (kz, valid.tobytes())
-        masks = self._mask_cache.get(key)
-        if masks is None:
-            ones = np.ones((kz, kz))
+    def _pattern(self, local) -> _NullSpacePattern | None:
+        """The :class:`_NullSpacePattern` of the one-sample contact rows ``local``, with the
+        masks ``(ΨᵀΨ) ⊗ 1`` of each cost group on its kept columns (cached: the contact
+        pattern changes a few times per step)."""
+        key = tuple((owner, b.size) for owner, _, b in local)
+        if key in self._pattern_cache:
+            return self._pattern_cache[key]
+        owner = np.concatenate([np.full(b.size, i) for i, _, b in local])
+        pattern = _NullSpacePattern.of(owner, self.C, self.nv)
+        if pattern is not None:
+            ones = np.ones((pattern.kz, pattern.kz))
             P = [self.Psi_p, self.Psi_v] + ([self.Psi_f] if self.tracking == "feasibility" else [])
-            masks = []
-            for Psi in P:
-                M = np.kron(Psi.T @ Psi, ones)
-                masks.append(np.ascontiguousarray(M[np.ix_(valid, valid)]))
-            if len(self._mask_cache) > 64:
-                self._mask_cache.clear()
-            self._mask_cache[key] = masks
-        return masks
+            v = pattern.valid
+            pattern.masks = [np.ascontiguousarray(np.kron(Psi.T @ Psi, ones)[np.ix_(v, v)])
+                             for Psi in P]  # fmt: skip
+        if len(self._pattern_cache) > 64:
+            self._pattern_cache.clear()
+        self._pattern_cache[key] = pattern
+        return pattern
 
-    def _cost_groups(self, hk: HorizonKinematics, ts: TaskState):
-        """The cost terms ``Σ_j ‖Σ_i Ψ_{ji} J^i ν̇^i + e_j‖²_W`` grouped by ``Ψ``: tuples
-        ``(mask, Ψ, J (C, m, nv), e (C, m), w (m,), rows)``; ``rows`` are the task rows whose
-        Hessian is not in the constant part (see ``__init__``)."""
-        C, nv = self.C, self.nv
+    def _residuals(self, hk: HorizonKinematics, ts: TaskState):
+        """Residuals ``e`` (``(C, m)``) at ``w = 0`` of the position, velocity and
+        feasibility groups of :meth:`_cost_groups` (the last one None with ZMP tracking)."""
+        C = self.C
         # Position-level tasks (eq. 8): residual e_j = r^0 + j δ ṙ^0 + (Ψ d)_j − r_d^j.
-        J_p = self._J_p
-        J_p[:, 0:3] = hk.torso_jacobian
-        J_p[:, 3:15] = hk.foot_jacobian.reshape(C, 12, nv)
-        J_p[:, 15] = hk.com_jacobian[:, 2]
         d_p = np.concatenate(
             [hk.torso_drift, hk.foot_drift.reshape(C, 12), hk.com_drift[:, 2:3],
              np.zeros((C, self.nj))], axis=1,
@@ -372,27 +438,42 @@ class CondensedQP:
             [ts.torso_velocity, ts.foot_velocity.reshape(12), [ts.com_velocity[2]],
              ts.joint_velocity]
         )  # fmt: skip
-        r_des = np.concatenate(
-            [ts.torso_reference, ts.foot_reference.reshape(C, 12), np.full((C, 1), ts.com_height),
-             np.broadcast_to(ts.joint_reference, (C, self.nj))], axis=1,
-        )  # fmt: skip
+        r_des = np.empty((C, 16 + self.nj))
+        r_des[:, 0:3] = ts.torso_reference
+        r_des[:, 3:15] = ts.foot_reference.reshape(C, 12)
+        r_des[:, 15] = ts.com_height
+        r_des[:, 16:] = ts.joint_reference
         e_p = r0 + self._ramp[:, None] * rdot0 + self.Psi_p @ d_p - r_des
-        groups = [(self._mask_p, self.Psi_p, J_p, e_p, self._w_p, self._rows_p)]
 
         # Velocity-level tasks: joint velocities and angular momentum (eq. 9).
-        J_v = self._J_v
-        J_v[:, self.nj :] = hk.momentum_jacobian
         d_v = np.concatenate([np.zeros((C, self.nj)), hk.momentum_drift], axis=1)
         v0 = np.concatenate([ts.joint_velocity, ts.angular_momentum])
         e_v = v0 + self.Psi_v @ d_v
-        groups.append((self._mask_v, self.Psi_v, J_v, e_v, self._w_v, self._rows_v))
 
+        e_f = None
         if self.tracking == "feasibility":
             # ‖f^j − f̃^j‖², f^j = α x_c^j + β ẋ_c^j (Section VI).
             a, b = self.maps.alpha, self.maps.beta
             x0, xd0 = ts.com[:2], ts.com_velocity[:2]
             f_free = a * x0 + (a * self._ramp[:, None] + b) * xd0  # (C, 2)
             e_f = f_free + self.Psi_f @ hk.com_drift[:, :2] - ts.f_centre.T
+        return e_p, e_v, e_f
+
+    def _cost_groups(self, hk: HorizonKinematics, ts: TaskState):
+        """The cost terms ``Σ_j ‖Σ_i Ψ_{ji} J^i ν̇^i + e_j‖²_W`` grouped by ``Ψ``: tuples
+        ``(mask, Ψ, J (C, m, nv), e (C, m), w (m,), rows)``; ``rows`` are the task rows whose
+        Hessian is not in the constant part (see ``__init__``)."""
+        C, nv = self.C, self.nv
+        e_p, e_v, e_f = self._residuals(hk, ts)
+        J_p = self._J_p
+        J_p[:, 0:3] = hk.torso_jacobian
+        J_p[:, 3:15] = hk.foot_jacobian.reshape(C, 12, nv)
+        J_p[:, 15] = hk.com_jacobian[:, 2]
+        groups = [(self._mask_p, self.Psi_p, J_p, e_p, self._w_p, self._rows_p)]
+        J_v = self._J_v
+        J_v[:, self.nj :] = hk.momentum_jacobian
+        groups.append((self._mask_v, self.Psi_v, J_v, e_v, self._w_v, self._rows_v))
+        if self.tracking == "feasibility":
             groups.append(
                 (self._mask_f, self.Psi_f, hk.com_jacobian[:, :2], e_f, self._w_f, slice(None))
             )
@@ -402,20 +483,16 @@ class CondensedQP:
         """``(A_eq, b_eq, A_in, l, u, zmp_rows, zmp_const)``: stability (15), contact (17);
         ZMP (12) and joint limits (16). ``split``: ``A_eq`` has the rows that involve more
         than one sample only, and an 8th item lists the others, ``(owner, E, b)``."""
-        C, dt = self.C, self.dt
         Jc_xy = hk.com_jacobian[:, :2]  # (C, 2, nv)
-        dc_xy = hk.com_drift[:, :2]  # (C, 2)
         x0, xd0 = ts.com[:2], ts.com_velocity[:2]
         zmp_rows, zmp_const = self._zmp_rows(hk, x0, xd0)
 
         # Equalities: stability (15) in x and y, contact (17).
         Phi_u = self.maps.Phi_u
         A_stab = np.zeros((2, self.n))
-        b_stab = np.zeros(2)
         for axis in range(2):
             A_stab[axis] = (Phi_u[:, None] * Jc_xy[:, axis]).reshape(-1)
-            phi = x0[axis] + (1.0 / self.maps.eta + C * dt) * xd0[axis]
-            b_stab[axis] = ts.dcm_tail[axis] - phi - Phi_u @ dc_xy[:, axis]
+        b_stab = self._stability_rhs(hk, ts)
         if split:
             groups = self._contact_groups(hk, ts)
             local = [grp for grp in groups if grp[0] >= 0]
@@ -444,6 +521,13 @@ class CondensedQP:
         )  # fmt: skip
         return out + (local,) if split else out
 
+    def _stability_rhs(self, hk: HorizonKinematics, ts: TaskState) -> np.ndarray:
+        """Right-hand side of the stability constraint (15) in x and y: ``Σ_i Φ_u,i ẍ_c^i``
+        must equal ``x̃_u^{k+C}`` minus the free response and the drift terms."""
+        x0, xd0 = ts.com[:2], ts.com_velocity[:2]
+        phi = x0 + (1.0 / self.maps.eta + self.C * self.dt) * xd0
+        return ts.dcm_tail[:2] - phi - self.maps.Phi_u @ hk.com_drift[:, :2]
+
     @staticmethod
     def _zmp_tracking(cons, ts: TaskState):
         """Ablation ``tracking="zmp"``: rows ``Z`` and offsets ``r`` of ``ZMP − box centre``."""
@@ -460,17 +544,25 @@ class CondensedQP:
         C, nv = self.C, self.nv
         M = self.maps.M
         diag = np.arange(C)
-        rows, consts = [], []
+        rows = []
         for axis, (l_axis, sign) in enumerate(((1, -1.0), (0, 1.0))):
             Jc = hk.com_jacobian[:, axis]  # (C, nv)
             Z = M[:, :, None] * Jc[None, :, :]  # (C, C, nv)
             # Angular-momentum term on the diagonal blocks (M_l = ∓ I / (m g)).
             Z[diag, diag] += (sign / self.mg) * hk.momentum_jacobian[:, l_axis]
-            mu = x0[axis] + self._ramp0 * xd0[axis]
-            const = mu + M @ hk.com_drift[:, axis] + sign / self.mg * hk.momentum_drift[:, l_axis]
             rows.append(Z.reshape(C, C * nv))
-            consts.append(const)
-        return rows, consts
+        return rows, self._zmp_consts(hk, x0, xd0)
+
+    def _zmp_consts(self, hk: HorizonKinematics, x0, xd0) -> list[np.ndarray]:
+        """``z_const`` of :meth:`_zmp_rows` for x and y: free response and drift terms."""
+        M = self.maps.M
+        consts = []
+        for axis, (l_axis, sign) in enumerate(((1, -1.0), (0, 1.0))):
+            mu = x0[axis] + self._ramp0 * xd0[axis]
+            consts.append(
+                mu + M @ hk.com_drift[:, axis] + sign / self.mg * hk.momentum_drift[:, l_axis]
+            )
+        return consts
 
     def _contact_rows(self, hk: HorizonKinematics, ts: TaskState):
         """Contact (17) rows ``(A, b)`` of :meth:`_contact_groups`, stacked."""
@@ -633,42 +725,90 @@ def _null_spaces(owner, E, b, nb: int, rank_tol: float):
         ``(Z, w_p, valid)`` (see :class:`ReducedQP`), or None if a block's rows are rank
         deficient (or as many as its variables).
     """
-    block = E.shape[1]
-    order = np.argsort(owner, kind="stable")  # grouped by block, order kept
-    owner, E, b = owner[order], E[order], b[order]
-    counts = np.bincount(owner, minlength=nb)
-    k_max = int(counts.max())
-    if k_max >= block:
-        return None
-    # E_i (k_i × block) zero-padded to k_max rows: one batched QR of the E_iᵀ. The padding
-    # columns of E_iᵀ are zero, their Householder reflectors the identity, so the first k_i
-    # columns of Q_i span the rows of E_i and the others their orthogonal complement.
-    first = np.cumsum(counts) - counts
-    pos = np.arange(owner.size) - first[owner]
-    Ep = np.zeros((nb, block, k_max))
-    Ep[owner, :, pos] = E
-    Q, R = np.linalg.qr(Ep, mode="complete")  # Q (nb, block, block)
-    d = np.abs(R[owner, pos, pos])
-    if d.min() <= rank_tol * max(d.max(), 1.0):
-        return None
-    # E_i = R_iᵀ Q_iᵀ (first k_i columns): w_p = Q₁ R⁻ᵀ b, padded with a unit diagonal
-    # (the padding rows and columns of R_i are exactly zero).
-    ar = np.arange(k_max)
-    Rt = R[:, :k_max, :k_max].transpose(0, 2, 1).copy()
-    Rt[:, ar, ar] += ar[None, :] >= counts[:, None]
-    rhs = np.zeros((nb, k_max, 1))
-    rhs[owner, pos, 0] = b
-    z = np.linalg.solve(Rt, rhs)
-    w_p = np.matmul(Q[:, :, :k_max], z).reshape(-1)
-    # Z_i = Q_i[:, k_i:], padded to kz = block − min k_i columns.
-    kz = block - int(counts.min())
-    Z = np.zeros((nb, block, kz))
-    for k in np.unique(counts):
-        blocks = counts == k
-        Z[blocks, :, : block - k] = Q[blocks, :, k:]
-    keep = np.arange(kz)[None, :] < (block - counts)[:, None]  # (nb, kz)
-    valid = np.flatnonzero(keep.reshape(-1))
-    return Z, w_p, valid
+    pattern = _NullSpacePattern.of(owner, nb, E.shape[1])
+    ns = None if pattern is None else pattern.null_spaces(E, b, rank_tol)
+    return None if ns is None else (*ns, pattern.valid)
+
+
+@dataclass
+class _NullSpacePattern:
+    """Index bookkeeping of :func:`_null_spaces` for one row pattern ``owner`` (kept by
+    :meth:`CondensedQP.build_reduced` while the contact pattern is unchanged).
+
+    ``order`` sorts the rows by block (stable); ``pos`` is each sorted row's place in its
+    block; ``counts`` the rows per block; ``kz = block − min counts``; ``valid`` the kept
+    columns of the padded ``(nb, kz)`` layout, ``columns`` the same on a ``(nb, kz + 1)``
+    layout, ``sample`` the block of each; ``z_take`` / ``z_zero`` gather ``Z`` from ``Q``.
+    """
+
+    nb: int
+    block: int
+    order: np.ndarray
+    owner: np.ndarray
+    pos: np.ndarray
+    counts: np.ndarray
+    k_max: int
+    kz: int
+    pad: np.ndarray
+    valid: np.ndarray
+    columns: np.ndarray
+    sample: np.ndarray
+    z_take: np.ndarray
+    z_zero: np.ndarray
+    masks: list = field(default_factory=list)
+
+    @classmethod
+    def of(cls, owner: np.ndarray, nb: int, block: int) -> _NullSpacePattern | None:
+        order = np.argsort(owner, kind="stable")  # grouped by block, order kept
+        owner = owner[order]
+        counts = np.bincount(owner, minlength=nb)
+        k_max = int(counts.max())
+        if k_max >= block:
+            return None
+        first = np.cumsum(counts) - counts
+        pos = np.arange(owner.size) - first[owner]
+        kz = block - int(counts.min())
+        keep = np.arange(kz)[None, :] < (block - counts)[:, None]  # (nb, kz)
+        valid = np.flatnonzero(keep.reshape(-1))
+        bi, ci = np.divmod(valid, kz)
+        # Z_i = Q_i[:, k_i:], padded to kz columns: Z[i, r, c] = Q[i, r, k_i + c].
+        src = np.minimum(counts[:, None] + np.arange(kz)[None, :], block - 1)  # (nb, kz)
+        z_take = (np.arange(nb)[:, None, None] * block * block
+                  + np.arange(block)[None, :, None] * block + src[:, None, :])  # fmt: skip
+        z_zero = np.flatnonzero(np.broadcast_to(~keep[:, None, :], z_take.shape))
+        pad = (np.arange(k_max)[None, :] >= counts[:, None]).astype(float)
+        return cls(
+            nb=nb, block=block, order=order, owner=owner, pos=pos, counts=counts, k_max=k_max,
+            kz=kz, pad=pad, valid=valid, columns=bi * (kz + 1) + ci, sample=bi,
+            z_take=z_take.reshape(-1), z_zero=z_zero,
+        )  # fmt: skip
+
+    def null_spaces(self, E: np.ndarray, b: np.ndarray, rank_tol: float):
+        """``(Z, w_p)`` for rows ``E`` (``(r, block)``), right-hand sides ``b`` in the order
+        of ``owner``; None if a block's rows are rank deficient."""
+        nb, block, k_max, owner, pos = self.nb, self.block, self.k_max, self.owner, self.pos
+        E, b = E[self.order], b[self.order]
+        # E_i (k_i × block) zero-padded to k_max rows: one batched QR of the E_iᵀ. The padding
+        # columns of E_iᵀ are zero, their Householder reflectors the identity, so the first k_i
+        # columns of Q_i span the rows of E_i and the others their orthogonal complement.
+        Ep = np.zeros((nb, block, k_max))
+        Ep[owner, :, pos] = E
+        Q, R = np.linalg.qr(Ep, mode="complete")  # Q (nb, block, block)
+        d = np.abs(R[owner, pos, pos])
+        if d.min() <= rank_tol * max(d.max(), 1.0):
+            return None
+        # E_i = R_iᵀ Q_iᵀ (first k_i columns): w_p = Q₁ R⁻ᵀ b, padded with a unit diagonal
+        # (the padding rows and columns of R_i are exactly zero).
+        ar = np.arange(k_max)
+        Rt = R[:, :k_max, :k_max].transpose(0, 2, 1).copy()
+        Rt[:, ar, ar] += self.pad
+        rhs = np.zeros((nb, k_max, 1))
+        rhs[owner, pos, 0] = b
+        z = np.linalg.solve(Rt, rhs)
+        w_p = np.matmul(Q[:, :, :k_max], z).reshape(-1)
+        Z = np.ascontiguousarray(Q).reshape(-1).take(self.z_take)
+        Z[self.z_zero] = 0.0
+        return Z.reshape(nb, block, self.kz), w_p
 
 
 def _reduce_block_equalities(data: QPData, block: int, rank_tol: float):
@@ -706,12 +846,3 @@ def _reduce_block_equalities(data: QPData, block: int, rank_tol: float):
         l=data.l - shift[m_r:], u=data.u - shift[m_r:],
     )  # fmt: skip
     return ReducedQP(reduced, w_p, Z, valid)
-
-
-def _expand_rows(Z: np.ndarray, valid: np.ndarray, C: int, nv: int) -> np.ndarray:
-    """The block-diagonal ``Z`` as a dense ``(C nv, n_r)`` matrix (ablation path only)."""
-    kz = Z.shape[2]
-    D = np.zeros((C * nv, C * kz))
-    for i in range(C):
-        D[i * nv : (i + 1) * nv, i * kz : (i + 1) * kz] = Z[i]
-    return D[:, valid]
