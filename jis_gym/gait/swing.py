@@ -34,7 +34,13 @@ from numpy.typing import ArrayLike, NDArray
 from jis_gym.gait.config import Foot
 from jis_gym.gait.footsteps import FootstepPlan, wrap_angle
 
-__all__ = ["FootTrajectory", "feet_reference", "foot_reference", "torso_yaw_reference"]
+__all__ = [
+    "FootTrajectory",
+    "feet_pose_reference",
+    "feet_reference",
+    "foot_reference",
+    "torso_yaw_reference",
+]
 
 
 class FootTrajectory(NamedTuple):
@@ -74,38 +80,54 @@ def foot_reference(
     return _reference(plan, plan.footprint_index(foot, t), t, time_law)
 
 
-def _reference(
-    plan: FootstepPlan, target: NDArray[np.int64], t: NDArray[np.float64], time_law: str | None
-) -> FootTrajectory:
-    """:func:`foot_reference` for footprint indices ``target`` at times ``t`` (same shape,
-    any number of dimensions: the feet can be evaluated in one pass). ``target`` is the
-    footprint the foot is on, or moving to."""
+def _progress(plan: FootstepPlan, target: NDArray[np.int64], t: NDArray[np.float64], law: str):
+    """``(origin, swinging, duration, phase, alpha)`` of :func:`_reference`: the footprint
+    lifted off from, the swing mask, its duration, progress and path parameter."""
     origin = np.where(target >= 2, target - 2, target)  # footprint it lifted off from
     t_start, t_land = plan.t_start[target], plan.t_land[target]
     swinging = (t >= t_start) & (t < t_land)
     duration = np.where(swinging, t_land - t_start, 1.0)
     phase = np.where(swinging, (t - t_start) / duration, 1.0)
     # Time law along the swing path: s(phase) = phase (the paper), or a quintic that
-    # starts and ends at rest. ds, dds are derivatives with respect to phase.
-    law = plan.config.swing_time_law if time_law is None else time_law
+    # starts and ends at rest.
     if law not in ("linear", "quintic"):
         raise ValueError(f"time_law must be 'linear' or 'quintic', got {law!r}")
-    if law == "quintic":
-        alpha = phase**3 * (10.0 - 15.0 * phase + 6.0 * phase**2)
-        ds = 30.0 * phase**2 * (1.0 - phase) ** 2
-        dds = 60.0 * phase * (1.0 - phase) * (1.0 - 2.0 * phase)
-    else:
-        alpha, ds, dds = phase, np.ones_like(phase), np.zeros_like(phase)
-    ds = np.where(swinging, ds, 0.0)
-    dds = np.where(swinging, dds, 0.0)
+    alpha = phase**3 * (10.0 - 15.0 * phase + 6.0 * phase**2) if law == "quintic" else phase
+    return origin, swinging, duration, phase, alpha
 
+
+def _pose(plan: FootstepPlan, origin, target, alpha):
+    """``(position, yaw, delta, yaw_change)`` along the swing path at parameter ``alpha``."""
     p0, p1 = plan.positions[origin], plan.positions[target]
     delta = p1 - p0
     height = plan.config.swing_height_m
-
     # Path in the path parameter α: linear in x, y, parabolic in z (Section VII).
     position = p0 + alpha[..., None] * delta
     position[..., 2] += 4.0 * height * alpha * (1.0 - alpha)
+    yaw_change = wrap_angle(plan.yaws[target] - plan.yaws[origin])
+    yaw = plan.yaws[target] - (1.0 - alpha) * yaw_change
+    return position, yaw, delta, yaw_change
+
+
+def _reference(
+    plan: FootstepPlan, target: NDArray[np.int64], t: NDArray[np.float64], time_law: str | None
+) -> FootTrajectory:
+    """:func:`foot_reference` for footprint indices ``target`` at times ``t`` (same shape,
+    any number of dimensions: the feet can be evaluated in one pass). ``target`` is the
+    footprint the foot is on, or moving to."""
+    law = plan.config.swing_time_law if time_law is None else time_law
+    origin, swinging, duration, phase, alpha = _progress(plan, target, t, law)
+    # ds, dds: derivatives of the time law with respect to phase.
+    if law == "quintic":
+        ds = 30.0 * phase**2 * (1.0 - phase) ** 2
+        dds = 60.0 * phase * (1.0 - phase) * (1.0 - 2.0 * phase)
+    else:
+        ds, dds = np.ones_like(phase), np.zeros_like(phase)
+    ds = np.where(swinging, ds, 0.0)
+    dds = np.where(swinging, dds, 0.0)
+
+    position, yaw, delta, yaw_change = _pose(plan, origin, target, alpha)
+    height = plan.config.swing_height_m
     dp = np.broadcast_to(delta, position.shape).copy()  # ∂p/∂α
     dp[..., 2] += 4.0 * height * (1.0 - 2.0 * alpha)
     ddp = np.zeros_like(position)  # ∂²p/∂α²
@@ -113,11 +135,22 @@ def _reference(
     rate = ds / duration
     velocity = dp * rate[..., None]
     acceleration = ddp * (rate**2)[..., None] + dp * (dds / duration**2)[..., None]
-
-    yaw_change = wrap_angle(plan.yaws[target] - plan.yaws[origin])
-    yaw = plan.yaws[target] - (1.0 - alpha) * yaw_change
     yaw_rate = yaw_change * rate
     return FootTrajectory(position, velocity, acceleration, yaw, yaw_rate)
+
+
+def feet_pose_reference(
+    plan: FootstepPlan, t: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Reference positions ``(2, N, 3)`` and yaws ``(2, N)`` of (left, right): those of
+    :func:`feet_reference` without the derivatives (what the controller reads each tick)."""
+    t = np.asarray(t, dtype=float)
+    target = np.stack([plan.footprint_index("left", t), plan.footprint_index("right", t)])
+    origin, _, _, _, alpha = _progress(
+        plan, target, np.broadcast_to(t, target.shape), plan.config.swing_time_law
+    )
+    position, yaw, _, _ = _pose(plan, origin, target, alpha)
+    return position, yaw
 
 
 def feet_reference(plan: FootstepPlan, t: ArrayLike) -> tuple[FootTrajectory, FootTrajectory]:

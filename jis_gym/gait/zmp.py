@@ -221,6 +221,7 @@ class ZmpPreview:
     preview_steps: int = 20
     _offsets_s: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     _tail_weights: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    _windows: NDArray[np.int64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         """Validate the horizons and precompute the sample offsets and tail weights."""
@@ -239,6 +240,10 @@ class ZmpPreview:
         weights = tail_weights(self.preview_steps - self.control_steps, self.eta, self.delta_t_s)
         weights.setflags(write=False)
         object.__setattr__(self, "_tail_weights", weights)
+        c, h = self.control_steps, self.preview_steps
+        windows = np.arange(c, 2 * c + 1)[:, None] + np.arange(h - c + 1)[None, :]
+        windows.setflags(write=False)
+        object.__setattr__(self, "_windows", windows)
 
     @classmethod
     def from_config(
@@ -266,9 +271,9 @@ class ZmpPreview:
         """Sample bounds, centres and tails for the tick at time ``t_k`` [s]."""
         times = t_k + self._offsets_s
         centre = zmp_reference(plan, times)
-        c, h = self.control_steps, self.preview_steps
-        # Windows of H - C + 1 samples starting at j = C .. 2C: shape (C + 1, 2, H - C + 1).
-        windows = sliding_window_view(centre, h - c + 1, axis=0)[c : 2 * c + 1]
+        # Windows of H - C + 1 samples starting at j = C .. 2C: shape (C + 1, 2, H - C + 1)
+        # (gathered by index: sliding_window_view costs ~40 us per call).
+        windows = centre[self._windows].transpose(0, 2, 1)
         tails = windows @ self._tail_weights
         return ZmpPreviewSample(
             times_s=times,

@@ -215,8 +215,12 @@ class CondensedQP:
         q_free = (ts.joint_position + self._ramp[:, None] * ts.joint_velocity).reshape(-1)
         lower = self._limits_tiled[0] - q_free
         upper = self._limits_tiled[1] - q_free
-        q = q_free if w is None else q_free + self._A_limits @ w
+        q = q_free if w is None else q_free + self.joint_limit_product(w)
         return self._A_limits, lower, upper, q
+
+    def joint_limit_product(self, w: np.ndarray) -> np.ndarray:
+        """``A w`` for the rows ``A`` of :meth:`joint_limit_rows`: ``Σ_i Ψ_{ji} u^i``."""
+        return (self.Psi_p @ np.reshape(w, (self.C, self.nv))[:, 6:]).reshape(-1)
 
     def build(self, hk: HorizonKinematics, ts: TaskState, limit_rows=None) -> QPData:
         """Assemble the QP for the current tick.

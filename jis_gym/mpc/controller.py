@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from jis_gym.gait.footsteps import FootstepPlan, wrap_angle
-from jis_gym.gait.swing import feet_reference
+from jis_gym.gait.swing import feet_pose_reference
 from jis_gym.gait.zmp import ZmpPreview
 from jis_gym.mpc.condensed import CondensedQP, HorizonKinematics, ReducedQP, TaskState
 from jis_gym.mpc.config import MPCConfig
@@ -115,7 +115,7 @@ def turn_towards_heading(
         desc.SOLE_FRAMES
     )
 
-    pivot = np.mean([model.frame_placement(q_model, n).translation for n in names], axis=0)
+    pivot = np.mean(model.frame_positions(q_model, names), axis=0)
     q_new = q_model.copy()
     quat = pin.Quaternion(turn @ R_model)
     q_new[3:7] = [quat.x, quat.y, quat.z, quat.w]
@@ -183,6 +183,7 @@ class JisMpc(FootstepPlanHolder):
         self.kalman = ComKalmanFilter()
         self._hk = HorizonKinematics.allocate(C, nv)
         self._offsets = config.delta_t * np.arange(1, C + 1)
+        self._windows = np.arange(1, C + 1)[:, None] + np.arange(C)[None, :]  # samples j..j+C−1
         self.q_joint_reference = np.asarray(q0[7:], dtype=float).copy()
         self.reset(q0)
 
@@ -314,8 +315,8 @@ class JisMpc(FootstepPlanHolder):
         """Rows of (16) whose joint the previous (shifted) plan brings near a limit."""
         if not self.config.joint_limits:
             return None
-        A, lower, upper, _ = self.qp.joint_limit_rows(ts)
-        z = A @ guess.reshape(-1)
+        _, lower, upper, _ = self.qp.joint_limit_rows(ts)
+        z = self.qp.joint_limit_product(guess)
         near = (z - lower < self.LIMIT_WATCH_RAD) | (upper - z < self.LIMIT_WATCH_RAD)
         return np.flatnonzero(near)
 
@@ -377,8 +378,8 @@ class JisMpc(FootstepPlanHolder):
         for _ in range(3):
             if limit_rows is None or not result.found:
                 break
-            A, lower, upper, _ = self.qp.joint_limit_rows(ts)
-            z = A @ result.x
+            _, lower, upper, _ = self.qp.joint_limit_rows(ts)
+            z = self.qp.joint_limit_product(result.x)
             outside = (z < lower - 1e-7) | (z > upper + 1e-7)
             outside[limit_rows] = False  # rows already in the QP
             violated = np.flatnonzero(outside)
@@ -434,21 +435,21 @@ class JisMpc(FootstepPlanHolder):
         C = self.C
         times = t + self._offsets
         plan = self._plan
-        left, right = feet_reference(plan, np.concatenate([[t], times]))
+        position, yaw = feet_pose_reference(plan, np.concatenate([[t], times]))
         # Torso yaw reference: the mean of the feet yaws (as torso_yaw_reference).
-        torso_yaw = left.yaw + 0.5 * wrap_angle(right.yaw - left.yaw)
+        torso_yaw = yaw[0] + 0.5 * wrap_angle(yaw[1] - yaw[0])
 
         foot_pose = np.zeros((2, 6))
         foot_velocity = np.zeros((2, 6))
         foot_reference = np.zeros((C, 2, 6))
-        for s, (name, ref) in enumerate(zip(desc.SOLE_FRAMES, (left, right), strict=True)):
+        for s, name in enumerate(desc.SOLE_FRAMES):
             fk = kin0.frames[name]
             foot_pose[s, :3] = fk.position
             # Orientation coordinates: rotation vector w.r.t. the reference at t_k.
-            foot_pose[s, 3:] = pin.log3(fk.rotation @ _yaw_rotation(ref.yaw[0]).T)
+            foot_pose[s, 3:] = pin.log3(fk.rotation @ _yaw_rotation(yaw[s, 0]).T)
             foot_velocity[s] = fk.jacobian @ v
-            foot_reference[:, s, :3] = ref.position[1:]
-            foot_reference[:, s, 5] = ref.yaw[1:] - ref.yaw[0]
+            foot_reference[:, s, :3] = position[s, 1:]
+            foot_reference[:, s, 5] = yaw[s, 1:] - yaw[s, 0]
 
         tk = kin0.frames[desc.TORSO_FRAME]
         torso_pose = pin.log3(tk.rotation @ _yaw_rotation(torso_yaw[0]).T)
@@ -464,14 +465,13 @@ class JisMpc(FootstepPlanHolder):
             support = plan.support_flags(times) | plan.support_flags(times - self.config.delta_t)
             contact &= support
         # Touch-down pending: the sole is more than 1 mm above its reference now.
-        airborne = foot_pose[:, 2] - np.array([left.position[0, 2], right.position[0, 2]]) > 1e-3
+        airborne = foot_pose[:, 2] - position[:, 0, 2] > 1e-3
         sample = self.preview(plan, t)
         b = sample.bounds
-        zmp_min = np.stack([b.x_min, b.y_min])  # (2, P)
-        zmp_max = np.stack([b.x_max, b.y_max])
+        zmp_min = np.array([b.x_min, b.y_min])  # (2, P)
+        zmp_max = np.array([b.x_max, b.y_max])
         # f̃^j, j = 1..C: tail x̃_u^{k+j+C} and the bounds over samples j..j+C−1.
-        win_min = np.lib.stride_tricks.sliding_window_view(zmp_min, C, axis=1)[:, 1 : C + 1]
-        win_max = np.lib.stride_tricks.sliding_window_view(zmp_max, C, axis=1)[:, 1 : C + 1]
+        win_min, win_max = zmp_min[:, self._windows], zmp_max[:, self._windows]  # (2, C, C)
         f_centre = self.maps.centre(sample.tails[1:].T, win_min, win_max)  # (2, C)
         self._region_inputs = (sample.tails[0], zmp_min[:, :C], zmp_max[:, :C])
         return TaskState(

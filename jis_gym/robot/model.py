@@ -124,6 +124,11 @@ class RobotModel:
         pin.centerOfMass(self.model, self.data, q, v, False)
         return self.data.com[0].copy(), self.data.vcom[0].copy()
 
+    def frame_positions(self, q: np.ndarray, frames) -> np.ndarray:
+        """World positions ``(len(frames), 3)`` of ``frames`` at ``q`` (one kinematics pass)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return np.array([self.data.oMf[self._frame_id(f)].translation for f in frames])
+
     def frame_placement(self, q: np.ndarray, frame: str) -> pin.SE3:
         """World placement of ``frame`` at ``q``."""
         pin.framesForwardKinematics(self.model, self.data, q)
