@@ -14,6 +14,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg as sla
 
 from jis_gym.mpc.prediction import (
     FeasibilityMaps,
@@ -272,10 +273,37 @@ class CondensedQP:
             return self._build_reduced(hk, ts, limit_rows, rank_tol)
 
     def _rebuild_inequalities(self, reuse: ReducedQP, hk, ts, limit_rows) -> ReducedQP:
+        if reuse.products is not None and self._limits is not None:
+            # Only the joint-limit rows change: rebuild them from the kept products.
+            G, pattern = reuse.products
+            sel = self._limit_selection(limit_rows)
+            R = self._limit_products(G, sel)
+            A_lim = R.reshape(sel.size, -1).take(pattern.columns, axis=1)
+            shift = R[:, :, pattern.kz].sum(axis=1)
+            _, lo_lim, up_lim, _ = self.joint_limit_rows(ts)
+            m_z = 2 * self.C
+            old = reuse.data
+            data = dataclasses.replace(
+                old, A_in=np.vstack([old.A_in[:m_z], A_lim]),
+                l=np.concatenate([old.l[:m_z], lo_lim[sel] - shift]),
+                u=np.concatenate([old.u[:m_z], up_lim[sel] - shift]),
+            )  # fmt: skip
+            return ReducedQP(data, reuse.w_p, reuse.Z, reuse.valid, reuse.products)
         _, _, A_in, lower, upper = self._constraints(hk, ts, limit_rows)[:5]
         AZ, shift = self._project(A_in, reuse.Z, reuse.w_p, reuse.valid)
         data = dataclasses.replace(reuse.data, A_in=AZ, l=lower - shift, u=upper - shift)
         return ReducedQP(data, reuse.w_p, reuse.Z, reuse.valid)
+
+    def _limit_selection(self, limit_rows) -> np.ndarray:
+        """Indices of the joint-limit rows (16) in the QP (all when ``limit_rows`` is None)."""
+        if limit_rows is None:
+            return np.arange(self.C * self.nj)
+        return np.asarray(limit_rows, dtype=int)
+
+    def _limit_products(self, G, sel, out=None) -> np.ndarray:
+        """Joint-limit rows (16) ``(j, r)`` on G's layout: ``Σ_i Ψ_{ji} (S Z_i)_r``."""
+        j, r = np.divmod(sel, self.nj)
+        return np.multiply(self.Psi_p[j][:, :, None], G[16 + r], out=out)
 
     def _project(self, A, Z, w_p, valid):
         """``(A Z, A w_p)`` for rows ``A`` (``m × C nv``), kept columns only."""
@@ -362,9 +390,7 @@ class CondensedQP:
         dense = [grp for grp in groups if grp[0] < 0]
         m_d = sum(b.size for _, _, b in dense)
         m_eq = 2 + m_d
-        sel = None
-        if self._limits is not None:
-            sel = np.arange(C * nj) if limit_rows is None else np.asarray(limit_rows, dtype=int)
+        sel = None if self._limits is None else self._limit_selection(limit_rows)
         m = m_eq + 2 * C + (0 if sel is None else sel.size)
         Rw = np.empty((m, C, kz + 1))
         Gc, Gm = G[19 + nj :], G[16 + nj : 19 + nj]
@@ -378,8 +404,7 @@ class CondensedQP:
             np.multiply(self.maps.M[:, :, None], Gc[axis][None], out=Zr)
             Zr[diag, diag] += (sign / self.mg) * Gm[l_axis]
         if sel is not None:
-            j, r = np.divmod(sel, nj)
-            np.multiply(self.Psi_p[j][:, :, None], G[16 + r], out=Rw[m_eq + 2 * C :])
+            self._limit_products(G, sel, out=Rw[m_eq + 2 * C :])
         AZ = Rw.reshape(m, -1).take(pattern.columns, axis=1)
         shift = Rw[:, :, kz].sum(axis=1)
 
@@ -404,7 +429,7 @@ class CondensedQP:
             H=H, g=g, A_eq=AZ[:m_eq], b_eq=b_eq - shift[:m_eq], A_in=AZ[m_eq:],
             l=lower - shift[m_eq:], u=upper - shift[m_eq:],
         )  # fmt: skip
-        return ReducedQP(data, w_p, Z, pattern.valid)
+        return ReducedQP(data, w_p, Z, pattern.valid, (G, pattern))
 
     def _pattern(self, local) -> _NullSpacePattern | None:
         """The :class:`_NullSpacePattern` of the one-sample contact rows ``local``, with the
@@ -416,11 +441,10 @@ class CondensedQP:
         owner = np.concatenate([np.full(b.size, i) for i, _, b in local])
         pattern = _NullSpacePattern.of(owner, self.C, self.nv)
         if pattern is not None:
-            ones = np.ones((pattern.kz, pattern.kz))
+            # ((ΨᵀΨ) ⊗ 1) on the kept columns: entry (a, b) is (ΨᵀΨ) at their samples.
             P = [self.Psi_p, self.Psi_v] + ([self.Psi_f] if self.tracking == "feasibility" else [])
-            v = pattern.valid
-            pattern.masks = [np.ascontiguousarray(np.kron(Psi.T @ Psi, ones)[np.ix_(v, v)])
-                             for Psi in P]  # fmt: skip
+            ix = np.ix_(pattern.sample, pattern.sample)
+            pattern.masks = [(Psi.T @ Psi)[ix] for Psi in P]
         if len(self._pattern_cache) > 64:
             self._pattern_cache.clear()
         self._pattern_cache[key] = pattern
@@ -671,12 +695,15 @@ class ReducedQP:
     Attributes:
         Z: ``(nb, block, kz)`` the ``Z_i``, zero-padded to ``kz`` columns.
         valid: ``(nb · kz,)`` indices of the padded columns that are variables of ``y``.
+        products: what :meth:`CondensedQP.build_reduced` needs to rebuild the joint-limit
+            rows for ``reuse`` (its per-sample products and null-space pattern), or None.
     """
 
     data: QPData
     w_p: np.ndarray
     Z: np.ndarray
     valid: np.ndarray
+    products: tuple | None = field(default=None, repr=False, compare=False)
 
     def expand(self, y: np.ndarray) -> np.ndarray:
         """``w = w_p + Z y``."""
@@ -742,7 +769,8 @@ class _NullSpacePattern:
     ``order`` sorts the rows by block (stable); ``pos`` is each sorted row's place in its
     block; ``counts`` the rows per block; ``kz = block − min counts``; ``valid`` the kept
     columns of the padded ``(nb, kz)`` layout, ``columns`` the same on a ``(nb, kz + 1)``
-    layout, ``sample`` the block of each; ``z_take`` / ``z_zero`` gather ``Z`` from ``Q``.
+    layout, ``sample`` the block of each; ``z_take`` / ``z_zero`` gather ``Z`` from ``Q``;
+    ``u_index`` places the ``R_i`` in a block-diagonal matrix.
     """
 
     nb: int
@@ -759,6 +787,7 @@ class _NullSpacePattern:
     sample: np.ndarray
     z_take: np.ndarray
     z_zero: np.ndarray
+    u_index: np.ndarray
     masks: list = field(default_factory=list)
 
     @classmethod
@@ -781,10 +810,14 @@ class _NullSpacePattern:
                   + np.arange(block)[None, :, None] * block + src[:, None, :])  # fmt: skip
         z_zero = np.flatnonzero(np.broadcast_to(~keep[:, None, :], z_take.shape))
         pad = (np.arange(k_max)[None, :] >= counts[:, None]).astype(float)
+        # Flat positions of the blocks R_i in the block-diagonal (nb k_max)² matrix.
+        rows = np.arange(nb)[:, None, None] * k_max + np.arange(k_max)[None, :, None]
+        cols = np.arange(nb)[:, None, None] * k_max + np.arange(k_max)[None, None, :]
+        u_index = (rows * nb * k_max + cols).reshape(-1)
         return cls(
             nb=nb, block=block, order=order, owner=owner, pos=pos, counts=counts, k_max=k_max,
             kz=kz, pad=pad, valid=valid, columns=bi * (kz + 1) + ci, sample=bi,
-            z_take=z_take.reshape(-1), z_zero=z_zero,
+            z_take=z_take.reshape(-1), z_zero=z_zero, u_index=u_index,
         )  # fmt: skip
 
     def null_spaces(self, E: np.ndarray, b: np.ndarray, rank_tol: float):
@@ -803,13 +836,17 @@ class _NullSpacePattern:
             return None
         # E_i = R_iᵀ Q_iᵀ (first k_i columns): w_p = Q₁ R⁻ᵀ b, padded with a unit diagonal
         # (the padding rows and columns of R_i are exactly zero).
+        # One triangular solve with the block-diagonal matrix of the R_i (one BLAS call
+        # instead of a batched LU).
         ar = np.arange(k_max)
-        Rt = R[:, :k_max, :k_max].transpose(0, 2, 1).copy()
-        Rt[:, ar, ar] += self.pad
-        rhs = np.zeros((nb, k_max, 1))
-        rhs[owner, pos, 0] = b
-        z = np.linalg.solve(Rt, rhs)
-        w_p = np.matmul(Q[:, :, :k_max], z).reshape(-1)
+        Rp = R[:, :k_max, :k_max].copy()
+        Rp[:, ar, ar] += self.pad
+        U = np.zeros(nb * k_max * nb * k_max)
+        U[self.u_index] = Rp.reshape(-1)
+        rhs = np.zeros((nb, k_max))
+        rhs[owner, pos] = b
+        z = sla.blas.dtrsv(U.reshape(nb * k_max, nb * k_max), rhs.reshape(-1), lower=0, trans=1)
+        w_p = np.matmul(Q[:, :, :k_max], z.reshape(nb, k_max, 1)).reshape(-1)
         Z = np.ascontiguousarray(Q).reshape(-1).take(self.z_take)
         Z[self.z_zero] = 0.0
         return Z.reshape(nb, block, self.kz), w_p
