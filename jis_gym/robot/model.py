@@ -200,6 +200,10 @@ class RobotModel:
         hk.torso_jacobian[i] = pin.getFrameJacobian(model, data, fid, _LWA)[3:]
 
     def _frame_id(self, frame: str) -> int:
+        # Pinocchio's name lookup scans the frames (~20 us): the task frames are cached.
+        fid = self._frame_ids.get(frame)
+        if fid is not None:
+            return fid
         if not self.model.existFrame(frame):
             raise ValueError(f"frame {frame!r} is not in the HRP-4 model")
         return self.model.getFrameId(frame)
