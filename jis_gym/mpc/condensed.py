@@ -5,7 +5,10 @@ Each task is linear in ``w`` through the auxiliary-trajectory Jacobians ``J^i`` 
 ``J̇^i ν̄^i`` (eq. 7-9): a task with prediction matrix ``Ψ`` (``C × C``) has
 ``R = (Ψ ⊗ J) w + e``, so its Hessian block ``(i, l)`` is ``(ΨᵀΨ)_{il} J^iᵀ W J^l``.
 We exploit that structure: one ``m × (C·nv)`` product per group of tasks sharing ``Ψ``,
-then a Hadamard product with the precomputed mask ``(ΨᵀΨ) ⊗ 1``.
+then a Hadamard product with the precomputed mask ``(ΨᵀΨ) ⊗ 1``. The constraint rows have
+the same form (``M``, ``Φ_u``, ``Ψ_p`` combinations of per-sample rows, eq. 12-16), which
+:meth:`CondensedQP.build_reduced` uses to project everything on the contact null spaces
+sample by sample.
 """
 
 from __future__ import annotations
@@ -265,7 +268,8 @@ class CondensedQP:
         be eliminated (or a block's rows are rank deficient); then use :meth:`build`.
 
         ``reuse``: a ReducedQP built from the same ``hk`` and ``ts`` (only ``limit_rows``
-        differ): its cost, equalities and ``Z`` are kept, only the inequalities are rebuilt.
+        differ): its cost, equalities and ``Z`` are kept, only the inequalities are rebuilt
+        (from its per-sample products, only the joint-limit rows).
         """
         with blas_threads(1):
             if reuse is not None:
