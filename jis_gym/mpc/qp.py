@@ -109,6 +109,17 @@ DEFAULT_SOLVER: SolverName = "daqp"
 _BIG = 1e30  # finite stand-in for infinite bounds (daqp / osqp use 1e30 internally)
 
 
+def _cholesky_lower(H: np.ndarray) -> tuple[np.ndarray, int]:
+    """``(L, info)`` with ``H = L L^T`` (LAPACK dpotrf; ``info != 0``: not positive definite).
+
+    dpotrf reads the Fortran view ``H^T`` (no transposing copy; H is symmetric). The lower
+    variant: OpenBLAS's is ~30 % faster than the upper one at n = 170 (90 vs 127 us,
+    1 thread). L's strict upper triangle is left as it is (clean=0): only triangular
+    routines read L.
+    """
+    return sla.lapack.dpotrf(H.T, lower=1, clean=0, overwrite_a=0)
+
+
 def _clip_big(x: np.ndarray, out: np.ndarray) -> np.ndarray:
     """``clip(x, -_BIG, _BIG)`` into ``out`` with the bare ufuncs (np.clip's wrapper costs
     5-20 us per call at these sizes)."""
@@ -504,16 +515,13 @@ class DaqpSolver(QPSolver):
         _clip_big(p.l, bl[me:])
 
         if self.form == "ldp":
-            # H = R^T R (R upper).  dpotrf reads the Fortran-ordered H^T == H.  R's strict
-            # lower triangle is left as it is (clean=0, ~45 us less at n = 170): only
-            # triangular routines read R here.
-            R, info = sla.lapack.dpotrf(p.H.T, lower=0, clean=0, overwrite_a=0)
+            L, info = _cholesky_lower(p.H)  # H = L L^T, R = L^T
             if info != 0:
                 return QPStatus.NUMERICAL_ERROR, None, 0, 0.0, f"Cholesky of H failed ({info})"
-            # M^T = R^{-T} A^T (in place on the Fortran view A.T)  ->  M = A R^{-1}
-            Mt = sla.blas.dtrsm(1.0, R, A.T, side=0, lower=0, trans_a=1, overwrite_b=1)
+            # M^T = R^{-T} A^T = L^{-1} A^T (in place on the Fortran view A.T)  ->  M = A R^{-1}
+            Mt = sla.blas.dtrsm(1.0, L, A.T, side=0, lower=1, trans_a=0, overwrite_b=1)
             M = Mt.T
-            v = sla.blas.dtrsv(R, p.g, lower=0, trans=1)  # R^{-T} g
+            v = sla.blas.dtrsv(L, p.g, lower=1, trans=0)  # R^{-T} g
             Mv = M @ v
             bu += Mv
             bl += Mv
@@ -553,7 +561,7 @@ class DaqpSolver(QPSolver):
             return status, None, info.get("iterations", 0), setup_t, f"daqp exitflag {exitflag}"
         xs = np.asarray(xs, dtype=np.float64)
         if self.form == "ldp":
-            x = sla.blas.dtrsv(R, xs - v, lower=0)  # x = R^{-1}(u - v)
+            x = sla.blas.dtrsv(L, xs - v, lower=1, trans=1)  # x = R^{-1}(u - v)
         else:
             x = xs.copy()
         return status, x, info.get("iterations", 0), setup_t, ""
@@ -657,13 +665,12 @@ class OsqpSolver(QPSolver):
         lo = np.concatenate([p.b_eq, np.maximum(p.l, -_BIG)])
         up = np.concatenate([p.b_eq, np.minimum(p.u, _BIG)])
         if self.form == "ldp":
-            # H = R^T R; M^T = R^{-T} A^T (in place on the Fortran view A.T): M = A R^{-1}.
-            # R's strict lower triangle is not cleaned (see DaqpSolver).
-            R, info = sla.lapack.dpotrf(p.H.T, lower=0, clean=0, overwrite_a=0)
+            # H = R^T R, R = L^T; M^T = L^{-1} A^T (in place on the Fortran view A.T).
+            L, info = _cholesky_lower(p.H)
             if info != 0:
                 return QPStatus.NUMERICAL_ERROR, None, 0, 0.0, f"Cholesky of H failed ({info})"
-            A = sla.blas.dtrsm(1.0, R, A.T, side=0, lower=0, trans_a=1, overwrite_b=1).T
-            vg = sla.blas.dtrsv(R, p.g, lower=0, trans=1)  # R^{-T} g
+            A = sla.blas.dtrsm(1.0, L, A.T, side=0, lower=1, trans_a=0, overwrite_b=1).T
+            vg = sla.blas.dtrsv(L, p.g, lower=1, trans=0)  # R^{-T} g
             Mv = A @ vg
             lo += Mv
             up += Mv
@@ -686,7 +693,7 @@ class OsqpSolver(QPSolver):
                 y0 = np.zeros(m)
                 if self._y_in_prev is not None and self._y_in_prev.shape[0] == mi:
                     y0[me:] = self._y_in_prev
-                x0 = self._x_prev if self.form == "qp" else np.triu(R) @ self._x_prev + vg
+                x0 = self._x_prev if self.form == "qp" else np.tril(L).T @ self._x_prev + vg
                 model.warm_start(x=x0, y=y0)
             self._model = model
         elif self.form == "ldp":
@@ -700,7 +707,7 @@ class OsqpSolver(QPSolver):
             return status, None, res.info.iter, setup_t, f"osqp status {res.info.status}"
         x = np.array(res.x, dtype=np.float64)
         if self.form == "ldp":
-            x = sla.blas.dtrsv(R, x - vg, lower=0)  # x = R^{-1}(v - v_g)
+            x = sla.blas.dtrsv(L, x - vg, lower=1, trans=1)  # x = R^{-1}(v - v_g)
         self._x_prev = x.copy()
         self._y_in_prev = np.array(res.y[me:], dtype=np.float64)
         return status, x, res.info.iter, setup_t, ""
