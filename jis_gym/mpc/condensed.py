@@ -774,7 +774,7 @@ class _NullSpacePattern:
     block; ``counts`` the rows per block; ``kz = block − min counts``; ``valid`` the kept
     columns of the padded ``(nb, kz)`` layout, ``columns`` the same on a ``(nb, kz + 1)``
     layout, ``sample`` the block of each; ``z_take`` / ``z_zero`` gather ``Z`` from ``Q``;
-    ``u_index`` places the ``R_i`` in a block-diagonal matrix.
+    ``u_index`` places the ``R_i`` in a block-diagonal matrix (``u_buffer``).
     """
 
     nb: int
@@ -792,6 +792,7 @@ class _NullSpacePattern:
     z_take: np.ndarray
     z_zero: np.ndarray
     u_index: np.ndarray
+    u_buffer: np.ndarray
     masks: list = field(default_factory=list)
 
     @classmethod
@@ -814,14 +815,16 @@ class _NullSpacePattern:
                   + np.arange(block)[None, :, None] * block + src[:, None, :])  # fmt: skip
         z_zero = np.flatnonzero(np.broadcast_to(~keep[:, None, :], z_take.shape))
         pad = (np.arange(k_max)[None, :] >= counts[:, None]).astype(float)
-        # Flat positions of the blocks R_i in the block-diagonal (nb k_max)² matrix.
+        # Flat positions of the blocks R_i in the transposed (C-ordered) block-diagonal
+        # (nb k_max)² matrix U = diag(R_i).
         rows = np.arange(nb)[:, None, None] * k_max + np.arange(k_max)[None, :, None]
         cols = np.arange(nb)[:, None, None] * k_max + np.arange(k_max)[None, None, :]
-        u_index = (rows * nb * k_max + cols).reshape(-1)
+        u_index = (cols * nb * k_max + rows).reshape(-1)
         return cls(
             nb=nb, block=block, order=order, owner=owner, pos=pos, counts=counts, k_max=k_max,
             kz=kz, pad=pad, valid=valid, columns=bi * (kz + 1) + ci, sample=bi,
             z_take=z_take.reshape(-1), z_zero=z_zero, u_index=u_index,
+            u_buffer=np.zeros((nb * k_max) ** 2),
         )  # fmt: skip
 
     def null_spaces(self, E: np.ndarray, b: np.ndarray, rank_tol: float):
@@ -845,11 +848,12 @@ class _NullSpacePattern:
         ar = np.arange(k_max)
         Rp = R[:, :k_max, :k_max].copy()
         Rp[:, ar, ar] += self.pad
-        U = np.zeros(nb * k_max * nb * k_max)
-        U[self.u_index] = Rp.reshape(-1)
+        N = nb * k_max
+        self.u_buffer[self.u_index] = Rp.reshape(-1)  # off-block entries stay zero
         rhs = np.zeros((nb, k_max))
         rhs[owner, pos] = b
-        z = sla.blas.dtrsv(U.reshape(nb * k_max, nb * k_max), rhs.reshape(-1), lower=0, trans=1)
+        # u_buffer holds Uᵀ in C order: U.T is the Fortran-ordered U (no copy for BLAS).
+        z = sla.blas.dtrsv(self.u_buffer.reshape(N, N).T, rhs.reshape(-1), lower=0, trans=1)
         w_p = np.matmul(Q[:, :, :k_max], z.reshape(nb, k_max, 1)).reshape(-1)
         Z = np.ascontiguousarray(Q).reshape(-1).take(self.z_take)
         Z[self.z_zero] = 0.0
