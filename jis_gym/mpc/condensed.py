@@ -625,17 +625,19 @@ class CondensedQP:
         """
         C, nv, dt = self.C, self.nv, self.dt
         groups = []
+        contact = np.asarray(ts.contact, dtype=bool).tolist()  # Python bools: a cheap loop
+        neg_drift = -hk.foot_drift
         for foot in range(2):
             # A sole above its footprint now must first touch down at j = 1 (position rows);
             # one constant acceleration cannot also zero its velocity there, so the
             # full-sum velocity row moves to j = 2.
             pending = False
             for j in range(1, C + 1):
-                if not ts.contact[j - 1, foot]:
+                if not contact[j - 1][foot]:
                     pending = False
                     continue
                 landing = self.touchdown and j == 1 and ts.airborne[foot]
-                if landing or (self.touchdown and j > 1 and not ts.contact[j - 2, foot]):
+                if landing or (self.touchdown and j > 1 and not contact[j - 2][foot]):
                     A_land, b_land = self._touchdown_rows(hk, ts, foot, j)
                     if j == 1:
                         groups.append((0, A_land[:, :nv], b_land))
@@ -644,10 +646,8 @@ class CondensedQP:
                 if landing:
                     pending = True
                     continue
-                if j > 1 and ts.contact[j - 2, foot] and not pending:
-                    groups.append(
-                        (j - 1, hk.foot_jacobian[j - 1, foot], -hk.foot_drift[j - 1, foot])
-                    )
+                if j > 1 and contact[j - 2][foot] and not pending:
+                    groups.append((j - 1, hk.foot_jacobian[j - 1, foot], neg_drift[j - 1, foot]))
                 else:
                     b = -ts.foot_velocity[foot] - dt * hk.foot_drift[:j, foot].sum(axis=0)
                     if j == 1:
