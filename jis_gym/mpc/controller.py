@@ -338,9 +338,12 @@ class JisMpc(FootstepPlanHolder):
 
         # Auxiliary trajectory: the previous solution integrated from the current state.
         # Sample 0 also gives the task state (full Kinematics); the others are written
-        # straight into hk.
-        q_bar, v_bar = q, v
-        kin0 = model.kinematics(q_bar, v_bar)
+        # straight into hk. ν̄^i = ν + δ Σ_{l<i} a_l (accumulated in order, as sequential
+        # sums) and the configuration steps δ ν̄^i + δ²/2 a_i are formed for all i at once.
+        v_bars = np.cumsum(np.vstack([v, dt * guess[:-1]]), axis=0)  # (C, nv)
+        steps = dt * v_bars + 0.5 * dt * dt * guess
+        q_bar = q
+        kin0 = model.kinematics(q, v)
         for i in range(C):
             if i == 0:
                 hk.com_jacobian[0] = kin0.com_jacobian
@@ -353,10 +356,9 @@ class JisMpc(FootstepPlanHolder):
                 hk.torso_jacobian[0] = kin0.frames[desc.TORSO_FRAME].jacobian[3:]
                 hk.torso_drift[0] = kin0.frames[desc.TORSO_FRAME].drift[3:]
             else:
-                model.horizon_sample(q_bar, v_bar, hk, i)
-            a = guess[i]
-            q_bar = model.integrate(q_bar, dt * v_bar + 0.5 * dt * dt * a)
-            v_bar = v_bar + dt * a
+                model.horizon_sample(q_bar, v_bars[i], hk, i)
+            if i < C - 1:
+                q_bar = model.integrate(q_bar, steps[i])
         t_kin = time.perf_counter()
 
         # CoM through the Kalman filter (double integrator, CoM acceleration input).

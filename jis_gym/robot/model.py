@@ -191,9 +191,7 @@ class RobotModel:
         hk.momentum_jacobian[i] = data.Ag[3:]
         hk.momentum_drift[i] = (centroidal_dot @ v)[3:]
         for s, fid in enumerate(self._sole_ids):
-            acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
-            hk.foot_drift[i, s, :3] = acc.linear
-            hk.foot_drift[i, s, 3:] = acc.angular
+            hk.foot_drift[i, s] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
             hk.foot_jacobian[i, s] = pin.getFrameJacobian(model, data, fid, _LWA)
         fid = self._frame_ids[desc.TORSO_FRAME]
         hk.torso_drift[i] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).angular
