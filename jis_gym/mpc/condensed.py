@@ -338,7 +338,7 @@ class CondensedQP:
         if pattern is None:
             return None
         ns = pattern.null_spaces(
-            np.vstack([E for _, E, _ in local]), np.concatenate([b for _, _, b in local]),
+            np.concatenate([E for _, E, _ in local]), np.concatenate([b for _, _, b in local]),
             rank_tol,
         )  # fmt: skip
         if ns is None:
@@ -400,7 +400,7 @@ class CondensedQP:
         Gc, Gm = G[19 + nj :], G[16 + nj : 19 + nj]
         np.multiply(self.maps.Phi_u[None, :, None], Gc, out=Rw[:2])
         if dense:
-            A_d = np.vstack([A for _, A, _ in dense]).reshape(m_d, C, nv).transpose(1, 0, 2)
+            A_d = np.concatenate([A for _, A, _ in dense]).reshape(m_d, C, nv).transpose(1, 0, 2)
             np.matmul(A_d, Zw, out=Rw[2:m_eq].transpose(1, 0, 2))
         diag = np.arange(C)
         for axis, (l_axis, sign) in enumerate(((1, -1.0), (0, 1.0))):
