@@ -97,7 +97,8 @@ def test_scenario_config_key_and_roundtrip() -> None:
     assert ScenarioConfig(setup="paper").key() != ScenarioConfig().key()
 
 
-#: Three runs of the push campaign of 2026-12-14, before ``setup`` existed, and their keys.
+#: Three runs of the push campaign of 2026-12-14 (left foot first, before ``setup`` existed)
+#: and their keys.
 _OLD_RUNS = [
     (0.0, 30.0, "03a10753dec6075f"),
     (180.0, 70.0, "5cbcd05cdb94ca4a"),
@@ -105,9 +106,12 @@ _OLD_RUNS = [
 ]
 
 
-def test_scenario_keys_of_older_results_still_resume() -> None:
-    """A setting added since (setup) leaves the identity of older runs alone, so their
-    results files still resume."""
+def test_scenario_keys_follow_the_plan(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Settings added since (setup) leave the identity of older runs alone, so their results
+    files still resume; a changed plan does not: the push gait now swings the right foot
+    first, and the runs written with the mirrored plan no longer match."""
+    from jis_gym.gait import config as gait_config
+
     for angle, force, key in _OLD_RUNS:
         old = {
             "gait": "push-recovery", "num_steps": 8, "velocity_mps": 0.2, "controller": "jis",
@@ -115,9 +119,14 @@ def test_scenario_keys_of_older_results_still_resume() -> None:
             "push_angle_deg": angle, "push_time_s": 3.0, "push_duration_s": 0.1,
             "max_duration_s": None, "settle_after_s": 1.0, "name": "",
         }  # fmt: skip
-        assert ScenarioConfig.from_dict(old).key() == key
-        assert ScenarioConfig.from_dict(old | {"setup": "servo"}).key() == key
-        assert ScenarioConfig.from_dict(old | {"setup": "paper"}).key() != key
+        now = ScenarioConfig.from_dict(old).key()
+        assert now != key
+        assert ScenarioConfig.from_dict(old | {"setup": "servo"}).key() == now
+        assert ScenarioConfig.from_dict(old | {"setup": "paper"}).key() != now
+        with monkeypatch.context() as m:  # the plan of those runs: their key again
+            m.setitem(gait_config.GAIT_PRESETS, "push-recovery",
+                      gait_config.GaitConfig(velocity_mps=0.2))  # fmt: skip
+            assert ScenarioConfig.from_dict(old).key() == key
 
 
 # ----------------------------------------------------------------------------- metrics

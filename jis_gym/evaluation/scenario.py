@@ -192,6 +192,11 @@ class ScenarioConfig:
         # so that results files written before them still resume.
         if d["setup"] == "servo":
             d.pop("setup")
+        # Likewise the first support foot of the resolved gait: the push gait's changed to
+        # the left one, and results written with the mirrored plan must not resume.
+        first_support = self.gait_config().first_support
+        if first_support != "right":
+            d["first_support"] = first_support
         for k, v in d.items():  # 30 and 30.0 are the same setting
             if isinstance(v, int) and not isinstance(v, bool) and k != "num_steps":
                 d[k] = float(v)

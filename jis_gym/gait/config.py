@@ -168,8 +168,10 @@ GAIT_PRESETS: dict[str, GaitConfig] = {
     "long-step": GaitConfig(velocity_mps=0.5, com_height_m=0.76),
     # VII-B.2: 0.3 m/s, steps of 0.6 s (0.4 s single + 0.2 s double support).
     "short-step": GaitConfig(velocity_mps=0.3, single_support_s=0.4, double_support_s=0.2),
-    # VII-C: 0.2 m/s, same timing as the standard gait (pushes at t = 3 s).
-    "push-recovery": GaitConfig(velocity_mps=0.2),
+    # VII-C: 0.2 m/s, same timing as the standard gait (pushes at t = 3 s). The right foot
+    # swings first, so that at t = 3 s "the robot is initiating a swing with the right foot"
+    # (Fig. 5), as in the reference implementation: the phase decides which side is weak.
+    "push-recovery": GaitConfig(velocity_mps=0.2, first_support="left"),
 }
 
 

@@ -1,0 +1,74 @@
+"""Largest lateral push a fixed footstep plan can absorb, by the LIP's DCM (no stepping).
+
+The paper's push (Section VII-C) comes at t = 3 s, as the right foot starts its swing
+(Fig. 5). A push from the left then drives the CoM towards the swinging foot, away from the
+stance foot. With the footsteps and their timing fixed, the ZMP can at best sit on the stance
+box's inner edge ``z`` until touch-down ``T`` later, and the DCM ``ξ = y + ẏ/η`` then runs off
+as ``ξ(T) = z + (ξ₀ − z) e^{ηT}``; the landing foot can only stop it if ``ξ(T)`` lies within
+its box. A push of ``F`` for ``Δt`` changes ``ẏ`` by ``F Δt / m``, so the largest force
+any ZMP-based controller can absorb without moving a footstep is
+
+    F_max = m / Δt · (ẏ₀ + η (y₀ − z) + η (z − b) e^{−ηT}),
+
+``b`` the far edge of the landing box (this ignores the angular-momentum term, which can add
+a little). This script measures ``(y₀, ẏ₀)`` on the unpushed gait in MuJoCo and prints
+``F_max``; it is an upper bound for the pushes from the left in the campaign.
+
+    python evaluation/push_capture_bound.py [--setup paper]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
+from jis_gym.gait.config import GRAVITY_MPS2
+from jis_gym.robot.model import RobotModel
+
+
+def lateral_capture_bound(
+    *, y0: float, vy0: float, stance_inner_edge: float, landing_far_edge: float,
+    time_to_landing_s: float, com_height_m: float, mass_kg: float, push_duration_s: float,
+) -> float:  # fmt: skip
+    """``F_max`` [N] of the module docstring, for a push towards ``landing_far_edge``.
+
+    Coordinates along the push (``y`` towards the landing foot is negative here: the stance
+    edge ``z`` is above the landing edge ``b``); returns 0 when even no push is caught.
+    """
+    eta = math.sqrt(GRAVITY_MPS2 / com_height_m)
+    z, b = stance_inner_edge, landing_far_edge
+    dv = vy0 + eta * (y0 - z) + eta * (z - b) * math.exp(-eta * time_to_landing_s)
+    return max(0.0, mass_kg * dv / push_duration_s)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--setup", choices=("servo", "paper"), default="paper")
+    args = parser.parse_args()
+
+    config = ScenarioConfig(gait="push-recovery", num_steps=8, setup=args.setup, max_duration_s=3.3)
+    result = run_scenario(config)
+    log, t = result.log, result.log.time
+    k = int(np.searchsorted(t, config.push_time_s - 1e-9))
+    y0 = float(log.com[k, 1])
+    vy0 = float((log.com[k + 1, 1] - log.com[k - 1, 1]) / (t[k + 1] - t[k - 1]))
+    gait = config.gait_config()
+    plan_y = log.sole_positions[k, :, 1]  # left, right sole frames
+    half = 0.5 * gait.zmp_box_m[1]
+    bound = lateral_capture_bound(
+        y0=y0, vy0=vy0, stance_inner_edge=float(plan_y[0]) - half,
+        landing_far_edge=float(plan_y[1]) - half, time_to_landing_s=gait.single_support_s,
+        com_height_m=gait.com_height_m, mass_kg=RobotModel().mass,
+        push_duration_s=config.push_duration_s,
+    )  # fmt: skip
+    print(f"setup {args.setup}: at t = {t[k]:.2f} s the CoM is at y = {y0:+.4f} m moving at "
+          f"{vy0:+.3f} m/s; left (stance) sole y = {plan_y[0]:+.3f}, right y = {plan_y[1]:+.3f}")
+    print(f"largest push from the left a fixed plan can absorb (LIP, ZMP box {2 * half:.2f} m): "
+          f"{bound:.1f} N")
+
+
+if __name__ == "__main__":
+    main()
