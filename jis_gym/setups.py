@@ -16,10 +16,15 @@ Two setups, chosen by name wherever a loop is closed (``ScenarioConfig.setup``,
     realise the commanded accelerations exactly (``WorldConfig.actuation="acceleration"``),
     the MPC started every tick from the full measured state (``feedback="measured"``, CoM
     through the Kalman filter), and, in double support, the contact constraint (17) on the
-    support foot only (``double_support_contact="support"``). Physics at 5 ms: DART steps at
-    10 ms there; with 1-2 ms steps MuJoCo resolves the touch-down impacts of the rigid,
-    acceleration-locked legs into a rocking between the feet that the MPC, which has no
-    contact-force model, cannot follow (README, Deviations 1).
+    support foot only (``double_support_contact="support"``), and the contact condition (2) in
+    position form where a support phase begins (``touchdown_constraint=True``: the new
+    support sole on its footprint, flat, at its first contact sample). Physics at 5 ms: DART
+    steps at 10 ms there; with 1-2 ms steps MuJoCo resolves the touch-down impacts of the
+    rigid, acceleration-locked legs into a rocking between the feet that the MPC, which has
+    no contact-force model, cannot follow (README, Deviations 1). Without the touch-down rows
+    the short-step gait's swing sole, which reaches the floor 0.13-0.20 s after its planned
+    touch-down, starts its single support still 1-2 mm up and rolled by 0.9°, and (17) then
+    holds it on its edge for the whole single support (README, Deviations 1).
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ class LoopSetup:
         world: the simulated world (actuation, physics step).
         feedback: ``MPCConfig.feedback``, the state each prediction starts from.
         double_support_contact: ``MPCConfig.double_support_contact``.
+        touchdown_constraint: ``MPCConfig.touchdown_constraint``.
         summary: one line for logs and reports.
     """
 
@@ -48,10 +54,14 @@ class LoopSetup:
     feedback: str
     double_support_contact: str
     summary: str
+    touchdown_constraint: bool = False
 
     def mpc_config(self, **fields: Any) -> MPCConfig:
         """An :class:`MPCConfig` with this setup's loop settings; ``fields`` override them."""
-        loop = {"feedback": self.feedback, "double_support_contact": self.double_support_contact}
+        loop = {
+            "feedback": self.feedback, "double_support_contact": self.double_support_contact,
+            "touchdown_constraint": self.touchdown_constraint,
+        }  # fmt: skip
         return MPCConfig(**(loop | fields))
 
 
@@ -66,6 +76,7 @@ LOOP_SETUPS: dict[str, LoopSetup] = {
         world=WorldConfig(actuation="acceleration", physics_dt_s=0.005),
         feedback="measured",
         double_support_contact="support",
+        touchdown_constraint=True,
         summary="acceleration-actuated joints (as the paper's DART), 5-ms physics, "
         "MPC from the measured state",
     ),

@@ -108,14 +108,15 @@ def test_paper_loop_walks_on_the_measured_state_in_mujoco() -> None:
 
 @pytest.mark.slow
 def test_paper_loop_with_both_feet_held_in_double_support_falls() -> None:
-    """The same loop with (17) on both soles in double support, as the paper's text has it,
-    falls before the third step lands (README, Deviations 1): a sole that lands late or
-    tilted is frozen there, and the planned ZMP moves onto a foot that carries no load."""
+    """The same loop with (17) on both soles in double support, as the paper's text has it, and
+    without the touch-down rows, falls before the third step lands (README, Deviations 1): a
+    sole that lands late or tilted is frozen there, and the planned ZMP moves onto a foot
+    that carries no load."""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
     from jis_gym.setups import LOOP_SETUPS
 
     paper = LOOP_SETUPS["paper"]
-    both = dataclasses.replace(paper, double_support_contact="both")
+    both = dataclasses.replace(paper, double_support_contact="both", touchdown_constraint=False)
     LOOP_SETUPS["paper-both"] = both
     try:
         result = run_scenario(ScenarioConfig(gait="standard", num_steps=4, setup="paper-both"))
@@ -123,6 +124,31 @@ def test_paper_loop_with_both_feet_held_in_double_support_falls() -> None:
         del LOOP_SETUPS["paper-both"]
     assert not result.metrics["success"]
     assert result.metrics["fell_at_s"] < 4.0
+
+
+@pytest.mark.slow
+def test_paper_loop_walks_the_short_step_gait_with_the_touchdown_rows() -> None:
+    """The short-step gait (0.4-s swings, 0.2-s double supports) in the paper's loop: with the
+    touch-down rows (the contact condition (2) at a support phase's first sample) it walks
+    its 6-step plan; without them the sole that lands late starts its single support
+    tilted, (17) holds it on its edge, and the robot falls (README, Deviations 1)."""
+    from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
+    from jis_gym.setups import LOOP_SETUPS
+
+    walk = run_scenario(ScenarioConfig(gait="short-step", num_steps=6, setup="paper")).metrics
+    assert walk["success"], walk
+    assert walk["qp_failures"] == 0
+    assert walk["torso_pitch_max_deg"] < 30.0
+    LOOP_SETUPS["paper-no-touchdown"] = dataclasses.replace(
+        LOOP_SETUPS["paper"], touchdown_constraint=False
+    )
+    try:
+        fall = run_scenario(
+            ScenarioConfig(gait="short-step", num_steps=6, setup="paper-no-touchdown")
+        ).metrics
+    finally:
+        del LOOP_SETUPS["paper-no-touchdown"]
+    assert not fall["success"]
 
 
 def test_heading_correction_turns_about_the_soles_in_contact() -> None:

@@ -483,6 +483,7 @@ def test_paper_setup_closes_the_loop_on_the_measured_state() -> None:
     assert base.sim.config.actuation == "acceleration"
     assert base.mpc_config.feedback == "measured"
     assert base.mpc_config.double_support_contact == "support"
+    assert base.mpc_config.touchdown_constraint
     env.reset(seed=0)
     for _ in range(10):  # 1 s: the ZMP moves onto the first support foot
         _, reward, terminated, truncated, info = env.step(env.action_space.sample())

@@ -93,6 +93,7 @@ def test_scenario_config_key_and_roundtrip() -> None:
     assert ScenarioConfig(tracking="zmp", joint_limits=False).mpc_config().joint_limits is False
     paper = ScenarioConfig(setup="paper").mpc_config()
     assert paper.feedback == "measured" and paper.double_support_contact == "support"
+    assert paper.touchdown_constraint and not ScenarioConfig().mpc_config().touchdown_constraint
     assert ScenarioConfig().mpc_config().feedback == "internal"
     assert ScenarioConfig(setup="paper").key() != ScenarioConfig().key()
 

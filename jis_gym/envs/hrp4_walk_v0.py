@@ -575,6 +575,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         fields.setdefault("com_height", self.gait_config.com_height_m)
         fields.setdefault("feedback", self.setup.feedback)
         fields.setdefault("double_support_contact", self.setup.double_support_contact)
+        fields.setdefault("touchdown_constraint", self.setup.touchdown_constraint)
         if isinstance(fields.get("weights"), Mapping):
             _check_fields(MPCWeights, fields["weights"], "controller weights")
             fields["weights"] = MPCWeights(**fields["weights"])

@@ -129,7 +129,9 @@ class MPCConfig:
         servo_lead_s: send the servos the reference this far ahead [s] (0: off).
         touchdown_constraint: also fix the height, roll and pitch of a sole at its first
             contact sample (the position form (2) of the contact constraint; not in the
-            paper, off by default).
+            paper's (17), off by default; the ``paper`` loop setup turns it on: there a sole
+            that lands late is otherwise held by (17) wherever the next support phase finds
+            it, 1-2 mm up and rolled by 0.9° in the short-step gait).
         double_support_contact: the soles (17) holds still in double support. ``"both"``
             (default), as the paper states it. ``"support"``, as the paper's reference
             implementation does it: only the foot that carried the preceding single support
