@@ -164,6 +164,15 @@ def _eval_parser() -> argparse.ArgumentParser:
         "--no-joint-limits", action="store_true", help="drop the joint-limit constraints (ablation)"
     )
     gait.add_argument("--steps", type=int, default=None, help="number of footsteps")
+    gait.add_argument(
+        "--swing-time-law", choices=["linear", "quintic"], default=None,
+        help="swing time law: linear (the paper, the default) or quintic (lands at rest)",
+    )  # fmt: skip
+    gait.add_argument(
+        "--touchdown", choices=["on", "off"], default=None,
+        help="the touch-down rows (contact condition (2) at a support phase's first sample); "
+        "default: the setup's (on in 'paper', off in 'servo')",
+    )  # fmt: skip
     gait.add_argument("--speed", type=_finite_float, default=None, help="forward speed [m/s]")
     gait.add_argument(
         "--push-force",
@@ -302,7 +311,8 @@ def _eval_gait(args: argparse.Namespace) -> int:
             joint_limits=not args.no_joint_limits, push_force_n=args.push_force,
             push_angle_deg=args.push_angle, push_time_s=args.push_time,
             push_duration_s=args.push_duration, max_duration_s=args.max_duration,
-            setup=args.setup,
+            setup=args.setup, swing_time_law=args.swing_time_law,
+            touchdown=None if args.touchdown is None else args.touchdown == "on",
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)

@@ -68,6 +68,8 @@ def hold_controller():
         ({"joint_limits": "yes"}, "joint_limits"),
         ({"velocity_mps": 3.0}, "velocity_mps"),
         ({"setup": "dart"}, "setup"),
+        ({"swing_time_law": "cubic"}, "swing_time_law"),
+        ({"touchdown": "on"}, "touchdown"),
     ],
 )
 def test_scenario_config_rejects_bad_input(kwargs, field) -> None:
@@ -96,6 +98,13 @@ def test_scenario_config_key_and_roundtrip() -> None:
     assert paper.touchdown_constraint and not ScenarioConfig().mpc_config().touchdown_constraint
     assert ScenarioConfig().mpc_config().feedback == "internal"
     assert ScenarioConfig(setup="paper").key() != ScenarioConfig().key()
+    # Overrides of the gait's swing time law and of the setup's touch-down rows.
+    q = ScenarioConfig(gait="short-step", swing_time_law="quintic", touchdown=False, setup="paper")
+    assert q.gait_config().swing_time_law == "quintic"
+    assert q.mpc_config().touchdown_constraint is False
+    assert ScenarioConfig(touchdown=True).mpc_config().touchdown_constraint is True
+    assert q.key() != ScenarioConfig(gait="short-step", setup="paper").key()
+    assert "quintic-swing" in q.label and "touchdown-off" in q.label
 
 
 #: Three runs of the push campaign of 2026-12-14, before ``setup`` existed, and their keys.
@@ -118,6 +127,8 @@ def test_scenario_keys_of_older_results_still_resume() -> None:
         }  # fmt: skip
         assert ScenarioConfig.from_dict(old).key() == key
         assert ScenarioConfig.from_dict(old | {"setup": "servo"}).key() == key
+        defaults = {"swing_time_law": None, "touchdown": None}
+        assert ScenarioConfig.from_dict(old | defaults).key() == key
         assert ScenarioConfig.from_dict(old | {"setup": "paper"}).key() != key
 
 

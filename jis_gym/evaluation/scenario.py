@@ -60,6 +60,10 @@ class ScenarioConfig:
         push_time_s: push start [s]; push_duration_s: its duration [s].
         setup: how the loop is closed, ``"servo"`` (default) or ``"paper"``
             (:data:`jis_gym.setups.LOOP_SETUPS`).
+        swing_time_law: ``GaitConfig.swing_time_law`` override, ``"linear"`` (the paper) or
+            ``"quintic"``; None keeps the preset's (linear).
+        touchdown: ``MPCConfig.touchdown_constraint`` override (the contact condition (2)
+            at a support phase's first sample); None keeps the setup's (on in ``"paper"``).
         max_duration_s: cap on the simulated time [s]; None: plan end + settle_after_s.
         settle_after_s: simulated time after the plan's end [s].
         name: label; derived from the settings when empty.
@@ -76,6 +80,8 @@ class ScenarioConfig:
     push_time_s: float = 3.0
     push_duration_s: float = 0.1
     setup: str = "servo"
+    swing_time_law: str | None = None
+    touchdown: bool | None = None
     max_duration_s: float | None = None
     settle_after_s: float = 1.0
     name: str = ""
@@ -116,6 +122,12 @@ class ScenarioConfig:
         from jis_gym.setups import loop_setup
 
         loop_setup(self.setup)
+        if self.swing_time_law not in (None, "linear", "quintic"):
+            raise ValueError(
+                f"swing_time_law must be 'linear', 'quintic' or None, got {self.swing_time_law!r}"
+            )
+        if self.touchdown is not None and not isinstance(self.touchdown, bool):
+            raise ValueError(f"touchdown must be a bool or None, got {self.touchdown!r}")
         if self.max_duration_s is not None and not (
             _is_number(self.max_duration_s) and self.max_duration_s > 0
         ):
@@ -140,6 +152,10 @@ class ScenarioConfig:
             parts.append(f"push{self.push_force_n:g}N@{self.push_angle_deg:g}deg")
         if self.setup != "servo":
             parts.append(f"{self.setup}-setup")
+        if self.swing_time_law is not None:
+            parts.append(f"{self.swing_time_law}-swing")
+        if self.touchdown is not None:
+            parts.append(f"touchdown-{'on' if self.touchdown else 'off'}")
         return "/".join(parts)
 
     def gait_config(self):
@@ -150,6 +166,8 @@ class ScenarioConfig:
             overrides["num_steps"] = self.num_steps
         if self.velocity_mps is not None:
             overrides["velocity_mps"] = float(self.velocity_mps)
+        if self.swing_time_law is not None:
+            overrides["swing_time_law"] = self.swing_time_law
         try:
             return gait_preset(self.gait, **overrides)
         except ValueError as exc:
@@ -158,9 +176,10 @@ class ScenarioConfig:
     def mpc_config(self):
         from jis_gym.setups import loop_setup
 
+        extra = {} if self.touchdown is None else {"touchdown_constraint": self.touchdown}
         return loop_setup(self.setup).mpc_config(
             tracking=self.tracking, joint_limits=self.joint_limits,
-            com_height=self.gait_config().com_height_m,
+            com_height=self.gait_config().com_height_m, **extra,
         )  # fmt: skip
 
     def push(self):
@@ -192,6 +211,9 @@ class ScenarioConfig:
         # so that results files written before them still resume.
         if d["setup"] == "servo":
             d.pop("setup")
+        for name in ("swing_time_law", "touchdown"):
+            if d[name] is None:
+                d.pop(name)
         for k, v in d.items():  # 30 and 30.0 are the same setting
             if isinstance(v, int) and not isinstance(v, bool) and k != "num_steps":
                 d[k] = float(v)
