@@ -307,6 +307,13 @@ class JisMpc(FootstepPlanHolder):
             result = dataclasses.replace(result, x=reduced.expand(result.x))
         return result
 
+    #: A sole whose origin is this far above its footprint has not touched down yet [m]
+    #: (``MPCConfig.touchdown_constraint``). A loaded sole (> 100 N) rests up to 1.3 mm above
+    #: it in the paper setup (rolled on an edge on the soft contact): with 1 mm such soles
+    #: were pressed flat within 0.1 s at every step, and the standard gait's torso leaned
+    #: back (mean pitch −14° instead of +1°).
+    AIRBORNE_M = 2e-3
+
     #: Joint-limit rows are included when the previous plan comes this close [rad].
     LIMIT_WATCH_RAD = 0.15
 
@@ -461,8 +468,9 @@ class JisMpc(FootstepPlanHolder):
         if self.config.double_support_contact == "support":
             support = plan.support_flags(times) | plan.support_flags(times - self.config.delta_t)
             contact &= support
-        # Touch-down pending: the sole is more than 1 mm above its reference now.
-        airborne = foot_pose[:, 2] - np.array([left.position[0, 2], right.position[0, 2]]) > 1e-3
+        # Touch-down pending: the sole is more than AIRBORNE_M above its reference now.
+        heights = np.array([left.position[0, 2], right.position[0, 2]])
+        airborne = foot_pose[:, 2] - heights > self.AIRBORNE_M
         sample = self.preview(plan, t)
         b = sample.bounds
         zmp_min = np.stack([b.x_min, b.y_min])  # (2, P)
