@@ -68,6 +68,8 @@ def hold_controller():
         ({"joint_limits": "yes"}, "joint_limits"),
         ({"velocity_mps": 3.0}, "velocity_mps"),
         ({"setup": "dart"}, "setup"),
+        ({"swing_time_law": "cubic"}, "swing_time_law"),
+        ({"touchdown": "on"}, "touchdown"),
     ],
 )
 def test_scenario_config_rejects_bad_input(kwargs, field) -> None:
@@ -93,8 +95,20 @@ def test_scenario_config_key_and_roundtrip() -> None:
     assert ScenarioConfig(tracking="zmp", joint_limits=False).mpc_config().joint_limits is False
     paper = ScenarioConfig(setup="paper").mpc_config()
     assert paper.feedback == "measured" and paper.double_support_contact == "support"
+    assert paper.touchdown_constraint and not ScenarioConfig().mpc_config().touchdown_constraint
     assert ScenarioConfig().mpc_config().feedback == "internal"
     assert ScenarioConfig(setup="paper").key() != ScenarioConfig().key()
+    # The paper setup's touch-down rows (on since they were added) are in its key.
+    paper_key = ScenarioConfig(setup="paper").key()
+    assert paper_key == ScenarioConfig(setup="paper", touchdown=True).key()
+    assert paper_key != ScenarioConfig(setup="paper", touchdown=False).key()
+    # Overrides of the gait's swing time law and of the setup's touch-down rows.
+    q = ScenarioConfig(gait="short-step", swing_time_law="quintic", touchdown=False, setup="paper")
+    assert q.gait_config().swing_time_law == "quintic"
+    assert q.mpc_config().touchdown_constraint is False
+    assert ScenarioConfig(touchdown=True).mpc_config().touchdown_constraint is True
+    assert q.key() != ScenarioConfig(gait="short-step", setup="paper").key()
+    assert "quintic-swing" in q.label and "touchdown-off" in q.label
 
 
 #: Three runs of the push campaign of 2026-12-14 (left foot first, before ``setup`` existed)
@@ -122,6 +136,8 @@ def test_scenario_keys_follow_the_plan(monkeypatch: pytest.MonkeyPatch) -> None:
         now = ScenarioConfig.from_dict(old).key()
         assert now != key
         assert ScenarioConfig.from_dict(old | {"setup": "servo"}).key() == now
+        defaults = {"swing_time_law": None, "touchdown": None}
+        assert ScenarioConfig.from_dict(old | defaults).key() == now
         assert ScenarioConfig.from_dict(old | {"setup": "paper"}).key() != now
         with monkeypatch.context() as m:  # the plan of those runs: their key again
             m.setitem(gait_config.GAIT_PRESETS, "push-recovery",
