@@ -64,10 +64,14 @@ def main() -> None:
         com_height_m=gait.com_height_m, mass_kg=RobotModel().mass,
         push_duration_s=config.push_duration_s,
     )  # fmt: skip
-    print(f"setup {args.setup}: at t = {t[k]:.2f} s the CoM is at y = {y0:+.4f} m moving at "
-          f"{vy0:+.3f} m/s; left (stance) sole y = {plan_y[0]:+.3f}, right y = {plan_y[1]:+.3f}")
-    print(f"largest push from the left a fixed plan can absorb (LIP, ZMP box {2 * half:.2f} m): "
-          f"{bound:.1f} N")
+    print(
+        f"setup {args.setup}: at t = {t[k]:.2f} s the CoM is at y = {y0:+.4f} m moving at "
+        f"{vy0:+.3f} m/s; left (stance) sole y = {plan_y[0]:+.3f}, right y = {plan_y[1]:+.3f}"
+    )
+    print(
+        f"largest push from the left a fixed plan can absorb (LIP, ZMP box {2 * half:.2f} m): "
+        f"{bound:.1f} N"
+    )
 
 
 if __name__ == "__main__":
