@@ -12,6 +12,7 @@ from jis_gym.gait.footsteps import plan_from_velocity
 from jis_gym.gait.zmp import zmp_bounds
 from jis_gym.mpc.config import MPCConfig
 from jis_gym.mpc.controller import JisMpc
+from jis_gym.robot import description as desc
 from jis_gym.robot.model import RobotModel
 from jis_gym.sim.simulator import Simulator
 
@@ -55,6 +56,52 @@ def test_walks_on_its_own_prediction_model(start) -> None:
     assert kin.com[0] > 0.6  # the CoM has travelled with the plan (2 strides at 0.3 m/s)
     assert abs(kin.com[2] - 0.77) < 0.05
     assert ctrl.qp_failures == 0
+
+
+def _long_step_on_the_model(start, until_s: float, **config) -> tuple[JisMpc, float | None, float]:
+    """The long-step gait (1-m swings) on the MPC's own prediction model, from the measured
+    start, in the paper setup's contact set. Returns the controller, the time of the first QP
+    failure (None) and the smallest knee angle reached before it."""
+    sim, meas, _ = start
+    gait = gait_preset("long-step", num_steps=6)
+    plan = plan_from_velocity(gait, _sole_xy_yaw(meas, 0), _sole_xy_yaw(meas, 1))
+    model = RobotModel()
+    cfg = MPCConfig(feedback="measured", double_support_contact="support",
+                    com_height=gait.com_height_m, **config)  # fmt: skip
+    ctrl = JisMpc(model, plan, cfg, meas.q)
+    knees = [7 + desc.ACTUATED_JOINTS.index(n) for n in ("L_KNEE_P", "R_KNEE_P")]
+    q, v, h = meas.q.copy(), meas.v.copy(), ctrl.control_dt
+    knee_min = np.inf
+    for k in range(int(round(until_s / h))):
+        out = ctrl.step(q, v, k * h)
+        if not out.qp_ok:
+            return ctrl, k * h, knee_min
+        a = ctrl.solution[0]
+        q = model.integrate(q, h * v + 0.5 * h * h * a)
+        v = v + h * a
+        knee_min = min(knee_min, float(q[knees].min()))
+    return ctrl, None, knee_min
+
+
+@pytest.mark.slow
+def test_long_step_on_the_model_needs_the_contact_sampled_as_written(start) -> None:
+    """The long-step gait with the paper's weights on the prediction model: with (17) sampled
+    at t_{k+j} (as written, and as the reference implementation does) the first 1-m swing is
+    planned with moderate accelerations and every QP is solved; holding the rear sole over the
+    whole interval of its lift-off (contact_sampling="interval") makes it catch up with the
+    linear swing reference within one sample, and the QP fails at the 2-s lift-off. Without
+    the joint limits (16) the stance knee is driven through its singularity (q = 0) and the
+    QP fails, the paper's ablation."""
+    ctrl, failed_at, _ = _long_step_on_the_model(start, 3.0, contact_sampling="sample")
+    assert failed_at is None
+    assert np.abs(ctrl.solution[:, 6:]).max() < 60.0  # rad/s², over the whole horizon
+    _, failed_at, _ = _long_step_on_the_model(start, 2.5, contact_sampling="interval")
+    assert failed_at is not None and 2.0 <= failed_at < 2.3
+    _, failed_at, knee_min = _long_step_on_the_model(
+        start, 2.5, contact_sampling="sample", joint_limits=False
+    )
+    assert failed_at is not None and failed_at < 2.3
+    assert knee_min < 0.0  # past straight, below the knee's lower limit 0.012 rad
 
 
 def test_holds_the_initial_double_support_in_mujoco(start) -> None:
@@ -171,3 +218,8 @@ def test_paper_loop_recovers_from_a_push_from_behind() -> None:
     m = run_scenario(config).metrics
     assert m["success"], m
     assert m["steps_completed"] == 8
+
+
+def test_contact_sampling_is_validated() -> None:
+    with pytest.raises(ValueError, match="contact_sampling"):
+        MPCConfig(contact_sampling="both-ends")

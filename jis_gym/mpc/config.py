@@ -15,6 +15,8 @@ SOLVERS: tuple[str, ...] = ("daqp", "osqp", "proxsuite")
 FEEDBACK_MODES: tuple[str, ...] = ("measured", "hybrid", "internal")
 #: Which soles the contact constraint (17) holds in double support (see :class:`MPCConfig`).
 DOUBLE_SUPPORT_CONTACTS: tuple[str, ...] = ("both", "support")
+#: When the contact constraint (17) holds a sole at sample ``j`` (see :class:`MPCConfig`).
+CONTACT_SAMPLINGS: tuple[str, ...] = ("interval", "sample")
 
 
 def _joint_regulation_weights() -> tuple[float, ...]:
@@ -40,17 +42,15 @@ class MPCWeights:
     """Cost weights of Section V (diagonal entries), defaults from Section VII.
 
     Attributes:
-        acceleration: ``W_v̇`` on every generalized acceleration. It is also what keeps the
-            plans inside the range where the linearisation about the auxiliary trajectory
-            holds. With the paper's 1e-4, the long-step gait (1-m swings, legs near full
-            extension at touch-down and lift-off) fails on the MPC's own prediction model:
-            the planned accelerations, mostly of the leg joints, grow from about 50 rad/s²
-            at 1.5 s to several hundred by 2.0 s, the feet's drift terms ``J̇ ν̄`` reach
-            hundreds of m/s², and the QP is infeasible from 2.04 s. With 7e-4 or more (or
-            1e-3 on the 12 leg joints only) the 6-step long-step plan is walked on the model
-            with the joint limits; without them the knee hyperextends (to −1.2 rad) and the
-            model diverges at 4.2 s, as in the paper's ablation. The default stays at the
-            paper's value.
+        acceleration: ``W_v̇`` on every generalized acceleration (the paper's 1e-4). With
+            ``MPCConfig.contact_sampling="interval"`` the long-step gait (1-m swings) fails
+            on the MPC's own prediction model at the first 1-m lift-off (2.0 s): the rear
+            sole is held until ``t_k + δ_t`` and must then catch up with the linear swing
+            reference, which starts at 1.43 m/s, within one sample (up to 54 m/s²); the
+            planned leg accelerations reach hundreds of rad/s², the auxiliary trajectory
+            integrated from them is far off, and the QP turns infeasible. With
+            ``contact_sampling="sample"`` (as (17) is written) the same weights walk the
+            whole plan on the model, planned accelerations below 30 rad/s².
         feasibility: ``W_f`` on ``f − f̃`` (x, y).
         angular_momentum: ``W_l`` on ``l`` (x, y, z).
         torso_orientation: ``W_ϑt``.
@@ -137,6 +137,14 @@ class MPCConfig:
             landed is held on its footprint by its pose task alone, so that a sole that
             touches down late or tilted is still brought onto its footprint instead of being
             frozen where it is.
+        contact_sampling: when (17) holds a sole still at ``t_{k+j}``. ``"interval"``
+            (default): where the plan has it in contact at ``t_{k+j}`` or ``t_{k+j−1}``, so a
+            sole never starts lifting before its lift-off time (README, Deviations 3).
+            ``"sample"``: where the plan has it in contact at ``t_{k+j}``, as (17) is written
+            and as the paper's reference implementation samples it; a sole is then free to
+            start its swing up to ``δ_t`` before its lift-off. With a linear swing law the
+            swing reference starts at full speed (1.43 m/s in the long-step gait), which the
+            ``"interval"`` rule makes a sole catch up on within one sample from rest.
     """
 
     delta_t: float = 0.1
@@ -157,6 +165,7 @@ class MPCConfig:
     touchdown_constraint: bool = False
     heading_feedback_s: float = 2.0
     double_support_contact: str = "both"
+    contact_sampling: str = "interval"
 
     def __post_init__(self) -> None:
         if not 0.01 <= self.delta_t <= 0.5:
@@ -175,6 +184,11 @@ class MPCConfig:
             raise ValueError(
                 f"double_support_contact must be one of {DOUBLE_SUPPORT_CONTACTS}, got "
                 f"{self.double_support_contact!r}"
+            )
+        if self.contact_sampling not in CONTACT_SAMPLINGS:
+            raise ValueError(
+                f"contact_sampling must be one of {CONTACT_SAMPLINGS}, got "
+                f"{self.contact_sampling!r}"
             )
         for name in ("com_feedback_gain", "com_velocity_feedback_gain"):
             if not 0.0 <= getattr(self, name) <= 1.0:

@@ -453,13 +453,18 @@ class JisMpc(FootstepPlanHolder):
         torso_reference = np.zeros((C, 3))
         torso_reference[:, 2] = torso_yaw[1:] - torso_yaw[0]
 
-        # A sole is held still over every sampling interval it is in contact at either end
-        # of: ṗ^j = 0 where the plan has contact at t_{k+j} or t_{k+j−1}. Sampling at t_{k+j}
-        # alone would let a sole start lifting up to δ_t before its lift-off time, while the
-        # ZMP box of sample j−1 still relies on it.
-        contact = plan.contact_flags(times) | plan.contact_flags(times - self.config.delta_t)
+        # "interval": a sole is held still over every sampling interval it is in contact at
+        # either end of, ṗ^j = 0 where the plan has contact at t_{k+j} or t_{k+j−1}, so that
+        # it never starts lifting while the ZMP box of sample j−1 still relies on it.
+        # "sample": ṗ^j = 0 where it has contact at t_{k+j}, as (17) is written.
+        interval = self.config.contact_sampling == "interval"
+        contact = plan.contact_flags(times)
+        if interval:
+            contact = contact | plan.contact_flags(times - self.config.delta_t)
         if self.config.double_support_contact == "support":
-            support = plan.support_flags(times) | plan.support_flags(times - self.config.delta_t)
+            support = plan.support_flags(times)
+            if interval:
+                support = support | plan.support_flags(times - self.config.delta_t)
             contact &= support
         # Touch-down pending: the sole is more than 1 mm above its reference now.
         airborne = foot_pose[:, 2] - np.array([left.position[0, 2], right.position[0, 2]]) > 1e-3
