@@ -163,6 +163,13 @@ def _eval_parser() -> argparse.ArgumentParser:
     gait.add_argument(
         "--no-joint-limits", action="store_true", help="drop the joint-limit constraints (ablation)"
     )
+    gait.add_argument(
+        "--contact-sampling",
+        choices=["interval", "sample"],
+        default="interval",
+        help="contact constraint (17) at t_{k+j} held over the interval (default) or sampled"
+        " as written (MPCConfig.contact_sampling)",
+    )
     gait.add_argument("--steps", type=int, default=None, help="number of footsteps")
     gait.add_argument("--speed", type=_finite_float, default=None, help="forward speed [m/s]")
     gait.add_argument(
@@ -302,7 +309,7 @@ def _eval_gait(args: argparse.Namespace) -> int:
             joint_limits=not args.no_joint_limits, push_force_n=args.push_force,
             push_angle_deg=args.push_angle, push_time_s=args.push_time,
             push_duration_s=args.push_duration, max_duration_s=args.max_duration,
-            setup=args.setup,
+            setup=args.setup, contact_sampling=args.contact_sampling,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -319,7 +326,8 @@ def _eval_gait(args: argparse.Namespace) -> int:
         "SUCCESS" if m["success"] else f"FELL at t = {m['fell_at_s']:.2f} s ({m['fall_reason']})"
     )
     print(f"jis-eval gait {args.gait}: controller {config.controller}, tracking {config.tracking}, "
-          f"joint limits {'on' if config.joint_limits else 'off'}")  # fmt: skip
+          f"joint limits {'on' if config.joint_limits else 'off'}, contact sampling "
+          f"{config.contact_sampling}")  # fmt: skip
     if m["success"] and not m.get("completed_plan", True):
         status += (
             f" (no fall within the capped {m['duration_s']:.2f} s;"

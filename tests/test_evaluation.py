@@ -95,6 +95,11 @@ def test_scenario_config_key_and_roundtrip() -> None:
     assert paper.feedback == "measured" and paper.double_support_contact == "support"
     assert ScenarioConfig().mpc_config().feedback == "internal"
     assert ScenarioConfig(setup="paper").key() != ScenarioConfig().key()
+    sampled = ScenarioConfig(contact_sampling="sample")
+    assert sampled.mpc_config().contact_sampling == "sample"
+    assert sampled.key() != ScenarioConfig().key() and "contact-sample" in sampled.label
+    with pytest.raises(ValueError, match="contact_sampling"):
+        ScenarioConfig(contact_sampling="both")
 
 
 #: Three runs of the push campaign of 2026-12-14, before ``setup`` existed, and their keys.
@@ -118,6 +123,7 @@ def test_scenario_keys_of_older_results_still_resume() -> None:
         assert ScenarioConfig.from_dict(old).key() == key
         assert ScenarioConfig.from_dict(old | {"setup": "servo"}).key() == key
         assert ScenarioConfig.from_dict(old | {"setup": "paper"}).key() != key
+        assert ScenarioConfig.from_dict(old | {"contact_sampling": "interval"}).key() == key
 
 
 # ----------------------------------------------------------------------------- metrics

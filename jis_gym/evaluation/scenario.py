@@ -60,6 +60,8 @@ class ScenarioConfig:
         push_time_s: push start [s]; push_duration_s: its duration [s].
         setup: how the loop is closed, ``"servo"`` (default) or ``"paper"``
             (:data:`jis_gym.setups.LOOP_SETUPS`).
+        contact_sampling: ``MPCConfig.contact_sampling``, ``"interval"`` (default) or
+            ``"sample"`` (the contact constraint (17) as written).
         max_duration_s: cap on the simulated time [s]; None: plan end + settle_after_s.
         settle_after_s: simulated time after the plan's end [s].
         name: label; derived from the settings when empty.
@@ -76,6 +78,7 @@ class ScenarioConfig:
     push_time_s: float = 3.0
     push_duration_s: float = 0.1
     setup: str = "servo"
+    contact_sampling: str = "interval"
     max_duration_s: float | None = None
     settle_after_s: float = 1.0
     name: str = ""
@@ -116,6 +119,13 @@ class ScenarioConfig:
         from jis_gym.setups import loop_setup
 
         loop_setup(self.setup)
+        from jis_gym.mpc.config import CONTACT_SAMPLINGS
+
+        if self.contact_sampling not in CONTACT_SAMPLINGS:
+            raise ValueError(
+                f"contact_sampling must be one of {CONTACT_SAMPLINGS}, got "
+                f"{self.contact_sampling!r}"
+            )
         if self.max_duration_s is not None and not (
             _is_number(self.max_duration_s) and self.max_duration_s > 0
         ):
@@ -140,6 +150,8 @@ class ScenarioConfig:
             parts.append(f"push{self.push_force_n:g}N@{self.push_angle_deg:g}deg")
         if self.setup != "servo":
             parts.append(f"{self.setup}-setup")
+        if self.contact_sampling != "interval":
+            parts.append(f"contact-{self.contact_sampling}")
         return "/".join(parts)
 
     def gait_config(self):
@@ -160,7 +172,7 @@ class ScenarioConfig:
 
         return loop_setup(self.setup).mpc_config(
             tracking=self.tracking, joint_limits=self.joint_limits,
-            com_height=self.gait_config().com_height_m,
+            com_height=self.gait_config().com_height_m, contact_sampling=self.contact_sampling,
         )  # fmt: skip
 
     def push(self):
@@ -192,6 +204,8 @@ class ScenarioConfig:
         # so that results files written before them still resume.
         if d["setup"] == "servo":
             d.pop("setup")
+        if d["contact_sampling"] == "interval":
+            d.pop("contact_sampling")
         for k, v in d.items():  # 30 and 30.0 are the same setting
             if isinstance(v, int) and not isinstance(v, bool) and k != "num_steps":
                 d[k] = float(v)
