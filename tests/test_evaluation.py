@@ -109,6 +109,11 @@ def test_scenario_config_key_and_roundtrip() -> None:
     assert ScenarioConfig(touchdown=True).mpc_config().touchdown_constraint is True
     assert q.key() != ScenarioConfig(gait="short-step", setup="paper").key()
     assert "quintic-swing" in q.label and "touchdown-off" in q.label
+    sampled = ScenarioConfig(contact_sampling="sample")
+    assert sampled.mpc_config().contact_sampling == "sample"
+    assert sampled.key() != ScenarioConfig().key() and "contact-sample" in sampled.label
+    with pytest.raises(ValueError, match="contact_sampling"):
+        ScenarioConfig(contact_sampling="both")
 
 
 #: Three runs of the push campaign of 2026-12-14 (left foot first, before ``setup`` existed)
@@ -143,6 +148,7 @@ def test_scenario_keys_follow_the_plan(monkeypatch: pytest.MonkeyPatch) -> None:
             m.setitem(gait_config.GAIT_PRESETS, "push-recovery",
                       gait_config.GaitConfig(velocity_mps=0.2))  # fmt: skip
             assert ScenarioConfig.from_dict(old).key() == key
+        assert ScenarioConfig.from_dict(old | {"contact_sampling": "interval"}).key() == now
 
 
 # ----------------------------------------------------------------------------- metrics

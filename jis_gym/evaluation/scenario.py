@@ -64,6 +64,8 @@ class ScenarioConfig:
             ``"quintic"``; None keeps the preset's (linear).
         touchdown: ``MPCConfig.touchdown_constraint`` override (the contact condition (2)
             at a support phase's first sample); None keeps the setup's (on in ``"paper"``).
+        contact_sampling: ``MPCConfig.contact_sampling``, ``"interval"`` (default) or
+            ``"sample"`` (the contact constraint (17) as written).
         max_duration_s: cap on the simulated time [s]; None: plan end + settle_after_s.
         settle_after_s: simulated time after the plan's end [s].
         name: label; derived from the settings when empty.
@@ -82,6 +84,7 @@ class ScenarioConfig:
     setup: str = "servo"
     swing_time_law: str | None = None
     touchdown: bool | None = None
+    contact_sampling: str = "interval"
     max_duration_s: float | None = None
     settle_after_s: float = 1.0
     name: str = ""
@@ -128,6 +131,13 @@ class ScenarioConfig:
             )
         if self.touchdown is not None and not isinstance(self.touchdown, bool):
             raise ValueError(f"touchdown must be a bool or None, got {self.touchdown!r}")
+        from jis_gym.mpc.config import CONTACT_SAMPLINGS
+
+        if self.contact_sampling not in CONTACT_SAMPLINGS:
+            raise ValueError(
+                f"contact_sampling must be one of {CONTACT_SAMPLINGS}, got "
+                f"{self.contact_sampling!r}"
+            )
         if self.max_duration_s is not None and not (
             _is_number(self.max_duration_s) and self.max_duration_s > 0
         ):
@@ -156,6 +166,8 @@ class ScenarioConfig:
             parts.append(f"{self.swing_time_law}-swing")
         if self.touchdown is not None:
             parts.append(f"touchdown-{'on' if self.touchdown else 'off'}")
+        if self.contact_sampling != "interval":
+            parts.append(f"contact-{self.contact_sampling}")
         return "/".join(parts)
 
     def gait_config(self):
@@ -179,7 +191,8 @@ class ScenarioConfig:
         extra = {} if self.touchdown is None else {"touchdown_constraint": self.touchdown}
         return loop_setup(self.setup).mpc_config(
             tracking=self.tracking, joint_limits=self.joint_limits,
-            com_height=self.gait_config().com_height_m, **extra,
+            com_height=self.gait_config().com_height_m, contact_sampling=self.contact_sampling,
+            **extra,
         )  # fmt: skip
 
     def push(self):
@@ -211,6 +224,8 @@ class ScenarioConfig:
         # so that results files written before them still resume.
         if d["setup"] == "servo":
             d.pop("setup")
+        if d["contact_sampling"] == "interval":
+            d.pop("contact_sampling")
         for name in ("swing_time_law", "touchdown"):
             if d[name] is None:
                 d.pop(name)
