@@ -68,6 +68,8 @@ def hold_controller():
         ({"joint_limits": "yes"}, "joint_limits"),
         ({"velocity_mps": 3.0}, "velocity_mps"),
         ({"setup": "dart"}, "setup"),
+        ({"swing_time_law": "cubic"}, "swing_time_law"),
+        ({"touchdown": "on"}, "touchdown"),
     ],
 )
 def test_scenario_config_rejects_bad_input(kwargs, field) -> None:
@@ -93,11 +95,29 @@ def test_scenario_config_key_and_roundtrip() -> None:
     assert ScenarioConfig(tracking="zmp", joint_limits=False).mpc_config().joint_limits is False
     paper = ScenarioConfig(setup="paper").mpc_config()
     assert paper.feedback == "measured" and paper.double_support_contact == "support"
+    assert paper.touchdown_constraint and not ScenarioConfig().mpc_config().touchdown_constraint
     assert ScenarioConfig().mpc_config().feedback == "internal"
     assert ScenarioConfig(setup="paper").key() != ScenarioConfig().key()
+    # The paper setup's touch-down rows (on since they were added) are in its key.
+    paper_key = ScenarioConfig(setup="paper").key()
+    assert paper_key == ScenarioConfig(setup="paper", touchdown=True).key()
+    assert paper_key != ScenarioConfig(setup="paper", touchdown=False).key()
+    # Overrides of the gait's swing time law and of the setup's touch-down rows.
+    q = ScenarioConfig(gait="short-step", swing_time_law="quintic", touchdown=False, setup="paper")
+    assert q.gait_config().swing_time_law == "quintic"
+    assert q.mpc_config().touchdown_constraint is False
+    assert ScenarioConfig(touchdown=True).mpc_config().touchdown_constraint is True
+    assert q.key() != ScenarioConfig(gait="short-step", setup="paper").key()
+    assert "quintic-swing" in q.label and "touchdown-off" in q.label
+    sampled = ScenarioConfig(contact_sampling="sample")
+    assert sampled.mpc_config().contact_sampling == "sample"
+    assert sampled.key() != ScenarioConfig().key() and "contact-sample" in sampled.label
+    with pytest.raises(ValueError, match="contact_sampling"):
+        ScenarioConfig(contact_sampling="both")
 
 
-#: Three runs of the push campaign of 2026-12-14, before ``setup`` existed, and their keys.
+#: Three runs of the push campaign of 2026-12-14 (left foot first, before ``setup`` existed)
+#: and their keys.
 _OLD_RUNS = [
     (0.0, 30.0, "03a10753dec6075f"),
     (180.0, 70.0, "5cbcd05cdb94ca4a"),
@@ -105,9 +125,12 @@ _OLD_RUNS = [
 ]
 
 
-def test_scenario_keys_of_older_results_still_resume() -> None:
-    """A setting added since (setup) leaves the identity of older runs alone, so their
-    results files still resume."""
+def test_scenario_keys_follow_the_plan(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Settings added since (setup) leave the identity of older runs alone, so their results
+    files still resume; a changed plan does not: the push gait now swings the right foot
+    first, and the runs written with the mirrored plan no longer match."""
+    from jis_gym.gait import config as gait_config
+
     for angle, force, key in _OLD_RUNS:
         old = {
             "gait": "push-recovery", "num_steps": 8, "velocity_mps": 0.2, "controller": "jis",
@@ -115,9 +138,17 @@ def test_scenario_keys_of_older_results_still_resume() -> None:
             "push_angle_deg": angle, "push_time_s": 3.0, "push_duration_s": 0.1,
             "max_duration_s": None, "settle_after_s": 1.0, "name": "",
         }  # fmt: skip
-        assert ScenarioConfig.from_dict(old).key() == key
-        assert ScenarioConfig.from_dict(old | {"setup": "servo"}).key() == key
-        assert ScenarioConfig.from_dict(old | {"setup": "paper"}).key() != key
+        now = ScenarioConfig.from_dict(old).key()
+        assert now != key
+        assert ScenarioConfig.from_dict(old | {"setup": "servo"}).key() == now
+        defaults = {"swing_time_law": None, "touchdown": None}
+        assert ScenarioConfig.from_dict(old | defaults).key() == now
+        assert ScenarioConfig.from_dict(old | {"setup": "paper"}).key() != now
+        with monkeypatch.context() as m:  # the plan of those runs: their key again
+            m.setitem(gait_config.GAIT_PRESETS, "push-recovery",
+                      gait_config.GaitConfig(velocity_mps=0.2))  # fmt: skip
+            assert ScenarioConfig.from_dict(old).key() == key
+        assert ScenarioConfig.from_dict(old | {"contact_sampling": "interval"}).key() == now
 
 
 # ----------------------------------------------------------------------------- metrics

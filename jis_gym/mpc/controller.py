@@ -308,6 +308,13 @@ class JisMpc(FootstepPlanHolder):
             result = dataclasses.replace(result, x=reduced.expand(result.x))
         return result
 
+    #: A sole whose origin is this far above its footprint has not touched down yet [m]
+    #: (``MPCConfig.touchdown_constraint``). A loaded sole (> 100 N) rests up to 1.3 mm above
+    #: it in the paper setup (rolled on an edge on the soft contact): with 1 mm such soles
+    #: were pressed flat within 0.1 s at every step, and the standard gait's torso leaned
+    #: back (mean pitch −14° instead of +1°).
+    AIRBORNE_M = 2e-3
+
     #: Joint-limit rows are included when the previous plan comes this close [rad].
     LIMIT_WATCH_RAD = 0.15
 
@@ -458,16 +465,21 @@ class JisMpc(FootstepPlanHolder):
         torso_reference = np.zeros((C, 3))
         torso_reference[:, 2] = torso_yaw[1:] - torso_yaw[0]
 
-        # A sole is held still over every sampling interval it is in contact at either end
-        # of: ṗ^j = 0 where the plan has contact at t_{k+j} or t_{k+j−1}. Sampling at t_{k+j}
-        # alone would let a sole start lifting up to δ_t before its lift-off time, while the
-        # ZMP box of sample j−1 still relies on it.
-        contact = plan.contact_flags(times) | plan.contact_flags(times - self.config.delta_t)
+        # "interval": a sole is held still over every sampling interval it is in contact at
+        # either end of, ṗ^j = 0 where the plan has contact at t_{k+j} or t_{k+j−1}, so that
+        # it never starts lifting while the ZMP box of sample j−1 still relies on it.
+        # "sample": ṗ^j = 0 where it has contact at t_{k+j}, as (17) is written.
+        interval = self.config.contact_sampling == "interval"
+        contact = plan.contact_flags(times)
+        if interval:
+            contact = contact | plan.contact_flags(times - self.config.delta_t)
         if self.config.double_support_contact == "support":
-            support = plan.support_flags(times) | plan.support_flags(times - self.config.delta_t)
+            support = plan.support_flags(times)
+            if interval:
+                support = support | plan.support_flags(times - self.config.delta_t)
             contact &= support
-        # Touch-down pending: the sole is more than 1 mm above its reference now.
-        airborne = foot_pose[:, 2] - position[:, 0, 2] > 1e-3
+        # Touch-down pending: the sole is more than AIRBORNE_M above its reference now.
+        airborne = foot_pose[:, 2] - position[:, 0, 2] > self.AIRBORNE_M
         sample = self.preview(plan, t)
         b = sample.bounds
         zmp_min = np.array([b.x_min, b.y_min])  # (2, P)
