@@ -365,7 +365,8 @@ class FootstepPlan:
         t = np.asarray(t, dtype=float)
         index = self.phase_index(t)
         elapsed = t - self._phases.start_s[index]
-        fraction = np.clip(elapsed / self._phases.duration_s[index], 0.0, 1.0)
+        # clip to [0, 1] with the bare ufuncs (np.clip's wrapper: this runs every tick)
+        fraction = np.minimum(np.maximum(elapsed / self._phases.duration_s[index], 0.0), 1.0)
         return index, fraction
 
     def is_double_support(self, t: ArrayLike) -> NDArray[np.bool_]:

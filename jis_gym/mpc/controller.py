@@ -115,7 +115,8 @@ def turn_towards_heading(
         desc.SOLE_FRAMES
     )
 
-    pivot = np.mean(model.frame_positions(q_model, names), axis=0)
+    positions = model.frame_positions(q_model, names)
+    pivot = positions.sum(axis=0) / len(names)  # their mean (np.mean's wrapper is slower)
     q_new = q_model.copy()
     quat = pin.Quaternion(turn @ R_model)
     q_new[3:7] = [quat.x, quat.y, quat.z, quat.w]
@@ -347,7 +348,7 @@ class JisMpc(FootstepPlanHolder):
         # Sample 0 also gives the task state (full Kinematics); the others are written
         # straight into hk. ν̄^i = ν + δ Σ_{l<i} a_l (accumulated in order, as sequential
         # sums) and the configuration steps δ ν̄^i + δ²/2 a_i are formed for all i at once.
-        v_bars = np.cumsum(np.vstack([v, dt * guess[:-1]]), axis=0)  # (C, nv)
+        v_bars = np.add.accumulate(np.concatenate([v[None], dt * guess[:-1]]), axis=0)
         steps = dt * v_bars + 0.5 * dt * dt * guess
         q_bar = q
         kin0 = model.kinematics(q, v)
