@@ -145,10 +145,8 @@ def feet_pose_reference(
     """Reference positions ``(2, N, 3)`` and yaws ``(2, N)`` of (left, right): those of
     :func:`feet_reference` without the derivatives (what the controller reads each tick)."""
     t = np.asarray(t, dtype=float)
-    target = np.stack([plan.footprint_index("left", t), plan.footprint_index("right", t)])
-    origin, _, _, _, alpha = _progress(
-        plan, target, np.broadcast_to(t, target.shape), plan.config.swing_time_law
-    )
+    target = np.array([plan.footprint_index("left", t), plan.footprint_index("right", t)])
+    origin, _, _, _, alpha = _progress(plan, target, t, plan.config.swing_time_law)  # t broadcasts
     position, yaw, _, _ = _pose(plan, origin, target, alpha)
     return position, yaw
 

@@ -8,7 +8,6 @@ first optimal acceleration, and integrate it into the servo position and velocit
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -23,7 +22,7 @@ from jis_gym.mpc.condensed import CondensedQP, HorizonKinematics, ReducedQP, Tas
 from jis_gym.mpc.config import MPCConfig
 from jis_gym.mpc.kalman import ComKalmanFilter
 from jis_gym.mpc.prediction import FeasibilityMaps
-from jis_gym.mpc.qp import QPProblem, make_solver
+from jis_gym.mpc.qp import QPProblem, QPResult, make_solver
 from jis_gym.robot import description as desc
 from jis_gym.robot.model import RobotModel
 
@@ -306,7 +305,8 @@ class JisMpc(FootstepPlanHolder):
         )  # fmt: skip
         result = self.solver.solve(problem)
         if reduced is not None and result.x is not None:
-            result = dataclasses.replace(result, x=reduced.expand(result.x))
+            # (a plain copy of the fields: dataclasses.replace costs ~10 us per call)
+            result = QPResult(**(vars(result) | {"x": reduced.expand(result.x)}))
         return result
 
     #: A sole whose origin is this far above its footprint has not touched down yet [m]

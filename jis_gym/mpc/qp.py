@@ -180,9 +180,13 @@ def blas_threads(n: int | None):
         return
     handles = _blas_handles()
     old = [get() for get, _ in handles]
+    n = int(n)
+    if all(k == n for k in old):  # nested use (build, then solver): nothing to change
+        yield
+        return
     try:
         for _, put in handles:
-            put(int(n))
+            put(n)
         yield
     finally:
         for (_, put), k in zip(handles, old, strict=True):
