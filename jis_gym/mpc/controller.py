@@ -22,7 +22,7 @@ from jis_gym.mpc.condensed import CondensedQP, HorizonKinematics, ReducedQP, Tas
 from jis_gym.mpc.config import MPCConfig
 from jis_gym.mpc.kalman import ComKalmanFilter
 from jis_gym.mpc.prediction import FeasibilityMaps
-from jis_gym.mpc.qp import QPProblem, QPResult, make_solver
+from jis_gym.mpc.qp import QPProblem, QPResult, blas_threads, make_solver
 from jis_gym.robot import description as desc
 from jis_gym.robot.model import RobotModel
 
@@ -379,25 +379,28 @@ class JisMpc(FootstepPlanHolder):
         com, com_vel = self._com_for_prediction(com_filtered, com_vel_filtered, kin0)
 
         ts = self._task_state(kin0, q, v, t, com, com_vel)
-        limit_rows = self._near_limit_rows(ts, guess)
-        qp_data = self._build(hk, ts, limit_rows)
-        t_build = time.perf_counter()
-        result = self._solve(qp_data)
-        # Constraint generation for (16): add any omitted joint-limit row the solution
-        # violates and solve again, so the limits hold as if all rows were present.
-        for _ in range(3):
-            if limit_rows is None or not result.found:
-                break
-            _, lower, upper, _ = self.qp.joint_limit_rows(ts)
-            z = self.qp.joint_limit_product(result.x)
-            outside = (z < lower - 1e-7) | (z > upper + 1e-7)
-            outside[limit_rows] = False  # rows already in the QP
-            violated = np.flatnonzero(outside)
-            if violated.size == 0:
-                break
-            limit_rows = np.union1d(limit_rows, violated)
-            qp_data = self._build(hk, ts, limit_rows, previous=qp_data)
+        # One BLAS thread for the build and the solves (see blas_threads); entered once
+        # here, the builder's and the solver's own blas_threads(1) are then no-ops.
+        with blas_threads(1):
+            limit_rows = self._near_limit_rows(ts, guess)
+            qp_data = self._build(hk, ts, limit_rows)
+            t_build = time.perf_counter()
             result = self._solve(qp_data)
+            # Constraint generation for (16): add any omitted joint-limit row the solution
+            # violates and solve again, so the limits hold as if all rows were present.
+            for _ in range(3):
+                if limit_rows is None or not result.found:
+                    break
+                _, lower, upper, _ = self.qp.joint_limit_rows(ts)
+                z = self.qp.joint_limit_product(result.x)
+                outside = (z < lower - 1e-7) | (z > upper + 1e-7)
+                outside[limit_rows] = False  # rows already in the QP
+                violated = np.flatnonzero(outside)
+                if violated.size == 0:
+                    break
+                limit_rows = np.union1d(limit_rows, violated)
+                qp_data = self._build(hk, ts, limit_rows, previous=qp_data)
+                result = self._solve(qp_data)
         t_solve = time.perf_counter()
 
         if result.found:
