@@ -750,26 +750,6 @@ def _block_null_spaces(A_eq: np.ndarray, b_eq: np.ndarray, block: int, rank_tol:
     return None if ns is None else (local, *ns)
 
 
-try:  # numpy's batched QR kernels, the ones np.linalg.qr calls
-    from numpy.linalg import _umath_linalg
-
-    _QR_KERNELS = (_umath_linalg.qr_r_raw, _umath_linalg.qr_complete)
-except (ImportError, AttributeError):  # pragma: no cover - other numpy versions
-    _QR_KERNELS = None
-
-
-def _qr_complete(a: np.ndarray):
-    """``(Q, R)`` of ``np.linalg.qr(a, mode="complete")`` for a stack ``a`` (float64, more
-    rows than columns), overwriting ``a``. With numpy's kernels called directly (the same
-    values): its wrapper's copies, error-state contexts and ``triu`` cost ~70 us per tick in
-    the closed loop. ``R`` is then ``a``, whose strict lower triangles hold the Householder
-    vectors: read only its diagonals and upper triangles."""
-    if _QR_KERNELS is None:
-        return np.linalg.qr(a, mode="complete")
-    tau = _QR_KERNELS[0](a, signature="d->d")
-    return _QR_KERNELS[1](a, tau, signature="dd->d"), a
-
-
 def _null_spaces(owner, E, b, nb: int, rank_tol: float):
     """Null spaces of block-local equality rows ``E_r ν̇^{owner_r} = b_r``.
 
@@ -857,9 +837,9 @@ class _NullSpacePattern:
         # columns of Q_i span the rows of E_i and the others their orthogonal complement.
         Ep = np.zeros((nb, block, k_max))
         Ep[owner, :, pos] = E
-        Q, R = _qr_complete(Ep)  # Q (nb, block, block); R in the upper triangles
+        Q, R = np.linalg.qr(Ep, mode="complete")  # Q (nb, block, block)
         d = np.abs(R[owner, pos, pos])
-        if not np.isfinite(d).all() or d.min() <= rank_tol * max(d.max(), 1.0):
+        if d.min() <= rank_tol * max(d.max(), 1.0):
             return None
         # E_i = R_iᵀ Q_iᵀ (first k_i columns): w_p = Q₁ R⁻ᵀ b, padded with a unit diagonal
         # (the padding rows and columns of R_i are exactly zero).
