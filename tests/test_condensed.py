@@ -454,3 +454,43 @@ def test_build_reduced_reuse_rebuilds_only_the_inequalities():
             err_msg=name,
         )  # fmt: skip
     assert again.data.A_in.shape[0] == 2 * C + rows.size
+
+
+def test_a_tilted_sole_is_landed_again_without_sliding():
+    """``TaskState.tilted`` (MPCConfig.relanding_tilt_rad): a held sole rolled on an edge gets
+    the touch-down rows at j = 1 (height, roll, pitch on the footprint) and keeps x, y and yaw
+    of (17) there; from j = 2 on (17) holds in full. A sole that is only airborne may still
+    move horizontally over its landing sample."""
+    hk, ts = _synthetic(5)
+    qp = CondensedQP(
+        control_steps=C, delta_t=DT, nv=NV, maps=FeasibilityMaps.build(C, DT, ETA), mass=MASS,
+        gravity=GRAVITY, weights=MPCWeights(), joint_lower=None, joint_upper=None,
+        tracking="feasibility", touchdown=True,
+    )  # fmt: skip
+    assert ts.contact[:, 0].all()  # the left sole is held over the whole horizon
+
+    def left_sole_at_1_and_2(tilted: bool):
+        ts.airborne = np.array([True, False])
+        ts.tilted = np.array([tilted, False])
+        w = _solve_dense(qp.build(hk, ts)).reshape(C, NV)
+        a0 = hk.foot_jacobian[0, 0] @ w[0] + hk.foot_drift[0, 0]
+        v1 = ts.foot_velocity[0] + DT * a0
+        r1 = ts.foot_pose[0] + DT * ts.foot_velocity[0] + 0.5 * DT**2 * a0
+        v2 = v1 + DT * (hk.foot_jacobian[1, 0] @ w[1] + hk.foot_drift[1, 0])
+        return r1, v1, v2
+
+    r1, v1, v2 = left_sole_at_1_and_2(tilted=True)
+    np.testing.assert_allclose(r1[[2, 3, 4]], ts.foot_reference[0, 0, [2, 3, 4]], atol=1e-9)
+    np.testing.assert_allclose(v1[[0, 1, 5]], 0.0, atol=1e-9)
+    np.testing.assert_allclose(v2, 0.0, atol=1e-9)
+    _, v1, v2 = left_sole_at_1_and_2(tilted=False)
+    assert np.abs(v1[[0, 1, 5]]).max() > 1e-3
+    np.testing.assert_allclose(v2, 0.0, atol=1e-9)
+
+
+def test_relanding_tilt_is_validated():
+    assert MPCConfig().relanding_tilt_rad == 0.0
+    with pytest.raises(ValueError, match="relanding_tilt_rad"):
+        MPCConfig(relanding_tilt_rad=-0.01)
+    with pytest.raises(ValueError, match="relanding_tilt_rad"):
+        MPCConfig(relanding_tilt_rad=0.5)

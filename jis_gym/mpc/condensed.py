@@ -69,6 +69,9 @@ class TaskState:
         com_height: desired ``z_c,d``.
         contact: ``(C, 2)`` bool, left/right in contact at ``j = 1..C``.
         airborne: ``(2,)`` bool, the sole is above its footprint now (touch-down pending).
+        tilted: ``(2,)`` bool, the sole is in contact but rolled or pitched on an edge now:
+            it is landed again (touch-down rows at ``j = 1``) while (17) keeps its
+            horizontal position and yaw (``MPCConfig.relanding_tilt_rad``).
         zmp_min, zmp_max: ``(2, C)`` moving-box bounds (x, y) at ``i = 0..C−1`` (eq. 12).
         zmp_centre: ``(2, C)`` box centres at ``i = 0..C−1`` (ablation ``tracking="zmp"``).
         dcm_tail: ``(2,)`` ``x̃_u^{k+C}, ỹ_u^{k+C}`` (eq. 15).
@@ -95,6 +98,7 @@ class TaskState:
     dcm_tail: np.ndarray
     f_centre: np.ndarray
     airborne: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=bool))
+    tilted: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=bool))
 
 
 @dataclass(frozen=True)
@@ -518,6 +522,12 @@ class CondensedQP:
                     else:
                         groups.append((-1, A_land, b_land))
                 if landing:
+                    if ts.tilted[foot]:
+                        # A loaded sole on its edge is seated again by the rows above; it
+                        # must not slide or turn meanwhile: x, y and yaw of (17) at j = 1.
+                        rows = self._SLIDE
+                        b = -ts.foot_velocity[foot, rows] - dt * hk.foot_drift[0, foot, rows]
+                        groups.append((0, dt * hk.foot_jacobian[0, foot][rows], b))
                     pending = True
                     continue
                 if j > 1 and ts.contact[j - 2, foot] and not pending:
@@ -536,6 +546,9 @@ class CondensedQP:
                         groups.append((-1, A, b))
                 pending = False
         return groups
+
+    #: Velocity coordinates of (17) kept at j = 1 while a tilted sole is seated again.
+    _SLIDE = np.array([0, 1, 5])
 
     #: Pose coordinates fixed at touch-down: height, roll and pitch of the sole.
     _TOUCHDOWN = np.array([2, 3, 4])

@@ -147,6 +147,13 @@ class MPCConfig:
             start its swing up to ``δ_t`` before its lift-off. With a linear swing law the
             swing reference starts at full speed (1.43 m/s in the long-step gait), which the
             ``"interval"`` rule makes a sole catch up on within one sample from rest.
+        relanding_tilt_rad: with ``touchdown_constraint``, a sole that (17) holds while it
+            is rolled or pitched by more than this [rad] w.r.t. its footprint is landed again:
+            the touch-down rows (height, roll, pitch on the footprint) at ``j = 1`` and, of
+            (17), only its horizontal velocity and yaw rate there (full (17) from ``j = 2``).
+            (17) zeroes a sole's velocity only, so a sole that the measured ZMP has rolled
+            onto an edge stays there and the ZMP cannot leave that edge (the long-step
+            gait's stance soles in the ``paper`` setup, 0.8°). 0 turns it off (the paper).
     """
 
     delta_t: float = 0.1
@@ -168,6 +175,7 @@ class MPCConfig:
     heading_feedback_s: float = 2.0
     double_support_contact: str = "both"
     contact_sampling: str = "interval"
+    relanding_tilt_rad: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0.01 <= self.delta_t <= 0.5:
@@ -191,6 +199,10 @@ class MPCConfig:
             raise ValueError(
                 f"contact_sampling must be one of {CONTACT_SAMPLINGS}, got "
                 f"{self.contact_sampling!r}"
+            )
+        if not 0.0 <= self.relanding_tilt_rad <= 0.2:
+            raise ValueError(
+                f"relanding_tilt_rad must be in [0, 0.2] rad, got {self.relanding_tilt_rad}"
             )
         for name in ("com_feedback_gain", "com_velocity_feedback_gain"):
             if not 0.0 <= getattr(self, name) <= 1.0:

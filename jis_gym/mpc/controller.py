@@ -476,6 +476,12 @@ class JisMpc(FootstepPlanHolder):
         # Touch-down pending: the sole is more than AIRBORNE_M above its reference now.
         heights = np.array([left.position[0, 2], right.position[0, 2]])
         airborne = foot_pose[:, 2] - heights > self.AIRBORNE_M
+        # A sole held by (17) while rolled or pitched on an edge stays there (17 only zeroes
+        # its velocity): land it again, keeping its horizontal position and yaw.
+        limit = self.config.relanding_tilt_rad
+        tilt = np.abs(foot_pose[:, 3:5]).max(axis=1)
+        tilted = (limit > 0.0) & (tilt > limit) & contact[0] & ~airborne
+        airborne = airborne | tilted
         sample = self.preview(plan, t)
         b = sample.bounds
         zmp_min = np.stack([b.x_min, b.y_min])  # (2, P)
@@ -491,7 +497,8 @@ class JisMpc(FootstepPlanHolder):
             torso_pose=torso_pose, torso_velocity=tk.jacobian[3:] @ v,
             torso_reference=torso_reference, joint_position=q[7:], joint_velocity=v[6:],
             joint_reference=self.q_joint_reference, com_height=self.config.com_height,
-            contact=contact, airborne=airborne, zmp_min=zmp_min[:, :C], zmp_max=zmp_max[:, :C],
+            contact=contact, airborne=airborne, tilted=tilted, zmp_min=zmp_min[:, :C],
+            zmp_max=zmp_max[:, :C],
             zmp_centre=sample.centre[:C].T, dcm_tail=sample.tails[0], f_centre=f_centre,
         )  # fmt: skip
 
