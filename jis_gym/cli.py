@@ -166,10 +166,15 @@ def _eval_parser() -> argparse.ArgumentParser:
     gait.add_argument(
         "--contact-sampling",
         choices=["interval", "sample"],
-        default="interval",
-        help="contact constraint (17) at t_{k+j} held over the interval (default) or sampled"
-        " as written (MPCConfig.contact_sampling)",
+        default=None,
+        help="contact constraint (17) at t_{k+j} held over the interval or sampled as written"
+        " (MPCConfig.contact_sampling); default: the setup's ('sample' in 'paper')",
     )
+    gait.add_argument(
+        "--relanding-tilt", type=_nonnegative_float, default=None, metavar="RAD",
+        help="land a held sole again when it is rolled or pitched by more than RAD "
+        "(MPCConfig.relanding_tilt_rad; 0: off); default: the setup's",
+    )  # fmt: skip
     gait.add_argument("--steps", type=int, default=None, help="number of footsteps")
     gait.add_argument(
         "--swing-time-law", choices=["linear", "quintic"], default=None,
@@ -320,7 +325,7 @@ def _eval_gait(args: argparse.Namespace) -> int:
             push_duration_s=args.push_duration, max_duration_s=args.max_duration,
             setup=args.setup, swing_time_law=args.swing_time_law,
             touchdown=None if args.touchdown is None else args.touchdown == "on",
-            contact_sampling=args.contact_sampling,
+            contact_sampling=args.contact_sampling, relanding_tilt_rad=args.relanding_tilt,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -338,7 +343,7 @@ def _eval_gait(args: argparse.Namespace) -> int:
     )
     print(f"jis-eval gait {args.gait}: controller {config.controller}, tracking {config.tracking}, "
           f"joint limits {'on' if config.joint_limits else 'off'}, contact sampling "
-          f"{config.contact_sampling}")  # fmt: skip
+          f"{config.mpc_config().contact_sampling}")  # fmt: skip
     if m["success"] and not m.get("completed_plan", True):
         status += (
             f" (no fall within the capped {m['duration_s']:.2f} s;"

@@ -24,7 +24,12 @@ Two setups, chosen by name wherever a loop is closed (``ScenarioConfig.setup``,
     no contact-force model, cannot follow (README, Deviations 1). Without the touch-down rows
     the short-step gait's swing sole, which reaches the floor 0.13-0.20 s after its planned
     touch-down, starts its single support still 1-2 mm up and rolled by 0.9°, and (17) then
-    holds it on its edge for the whole single support (README, Deviations 1).
+    holds it on its edge for the whole single support (README, Deviations 1). The contact
+    constraint (17) is sampled as written (``contact_sampling="sample"``), and a held sole
+    that the measured ZMP has rolled or pitched onto an edge by more than 0.007 rad is landed
+    again (``relanding_tilt_rad``): (17) alone keeps it on that edge, where the ZMP cannot
+    leave it. Together they make the long-step gait walk 5 of its 6 steps (5.65 s) instead of
+    falling in the first (2.70 s); with ``"sample"`` alone the standard gait falls at 3.3 s.
 """
 
 from __future__ import annotations
@@ -47,6 +52,8 @@ class LoopSetup:
         feedback: ``MPCConfig.feedback``, the state each prediction starts from.
         double_support_contact: ``MPCConfig.double_support_contact``.
         touchdown_constraint: ``MPCConfig.touchdown_constraint``.
+        contact_sampling: ``MPCConfig.contact_sampling``.
+        relanding_tilt_rad: ``MPCConfig.relanding_tilt_rad``.
         summary: one line for logs and reports.
     """
 
@@ -55,12 +62,16 @@ class LoopSetup:
     double_support_contact: str
     summary: str
     touchdown_constraint: bool = False
+    contact_sampling: str = "interval"
+    relanding_tilt_rad: float = 0.0
 
     def mpc_config(self, **fields: Any) -> MPCConfig:
         """An :class:`MPCConfig` with this setup's loop settings; ``fields`` override them."""
         loop = {
             "feedback": self.feedback, "double_support_contact": self.double_support_contact,
             "touchdown_constraint": self.touchdown_constraint,
+            "contact_sampling": self.contact_sampling,
+            "relanding_tilt_rad": self.relanding_tilt_rad,
         }  # fmt: skip
         return MPCConfig(**(loop | fields))
 
@@ -77,6 +88,8 @@ LOOP_SETUPS: dict[str, LoopSetup] = {
         feedback="measured",
         double_support_contact="support",
         touchdown_constraint=True,
+        contact_sampling="sample",
+        relanding_tilt_rad=0.007,
         summary="acceleration-actuated joints (as the paper's DART), 5-ms physics, "
         "MPC from the measured state",
     ),

@@ -158,12 +158,16 @@ def test_paper_loop_with_both_feet_held_in_double_support_falls() -> None:
     """The same loop with (17) on both soles in double support, as the paper's text has it, and
     without the touch-down rows, falls before the third step lands (README, Deviations 1): a
     sole that lands late or tilted is frozen there, and the planned ZMP moves onto a foot
-    that carries no load."""
+    that carries no load. (Measured with (17) held over the sampling interval; sampled as
+    written, the same loop walks these 4 steps and falls at 6.9 s in the 15-step gait.)"""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
     from jis_gym.setups import LOOP_SETUPS
 
     paper = LOOP_SETUPS["paper"]
-    both = dataclasses.replace(paper, double_support_contact="both", touchdown_constraint=False)
+    both = dataclasses.replace(
+        paper, double_support_contact="both", touchdown_constraint=False,
+        contact_sampling="interval", relanding_tilt_rad=0.0,
+    )  # fmt: skip
     LOOP_SETUPS["paper-both"] = both
     try:
         result = run_scenario(ScenarioConfig(gait="standard", num_steps=4, setup="paper-both"))
@@ -178,7 +182,9 @@ def test_paper_loop_walks_the_short_step_gait_with_the_touchdown_rows() -> None:
     """The short-step gait (0.4-s swings, 0.2-s double supports) in the paper's loop: with the
     touch-down rows (the contact condition (2) at a support phase's first sample) it walks
     its 6-step plan; without them the sole that lands late starts its single support
-    tilted, (17) holds it on its edge, and the robot falls (README, Deviations 1)."""
+    tilted, (17) holds it on its edge, and the robot falls (README, Deviations 1). (Measured
+    with (17) held over the sampling interval; sampled as written, the setup's default, these
+    6 steps are walked without the touch-down rows too.)"""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
     from jis_gym.setups import LOOP_SETUPS
 
@@ -187,8 +193,9 @@ def test_paper_loop_walks_the_short_step_gait_with_the_touchdown_rows() -> None:
     assert walk["qp_failures"] == 0
     assert walk["torso_pitch_max_deg"] < 30.0
     LOOP_SETUPS["paper-no-touchdown"] = dataclasses.replace(
-        LOOP_SETUPS["paper"], touchdown_constraint=False
-    )
+        LOOP_SETUPS["paper"], touchdown_constraint=False, contact_sampling="interval",
+        relanding_tilt_rad=0.0,
+    )  # fmt: skip
     try:
         fall = run_scenario(
             ScenarioConfig(gait="short-step", num_steps=6, setup="paper-no-touchdown")
@@ -196,6 +203,22 @@ def test_paper_loop_walks_the_short_step_gait_with_the_touchdown_rows() -> None:
     finally:
         del LOOP_SETUPS["paper-no-touchdown"]
     assert not fall["success"]
+
+
+@pytest.mark.slow
+def test_paper_loop_walks_long_steps_with_tilted_soles_landed_again() -> None:
+    """The long-step gait (1-m swings) in the paper's loop: with (17) sampled as written and
+    a held sole that the measured ZMP has rolled onto an edge landed again
+    (MPCConfig.relanding_tilt_rad, the setup's default), it is still walking at 4 s (third
+    swing); with the edge left to (17) it falls in the second swing (README, Deviations 1)."""
+    from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
+
+    base = {"gait": "long-step", "num_steps": 6, "setup": "paper", "max_duration_s": 4.0}
+    walk = run_scenario(ScenarioConfig(**base)).metrics
+    assert walk["success"], walk
+    assert walk["qp_failures"] == 0
+    fall = run_scenario(ScenarioConfig(**base, relanding_tilt_rad=0.0)).metrics
+    assert not fall["success"] and fall["fell_at_s"] < 3.0
 
 
 def test_heading_correction_turns_about_the_soles_in_contact() -> None:

@@ -70,6 +70,8 @@ def hold_controller():
         ({"setup": "dart"}, "setup"),
         ({"swing_time_law": "cubic"}, "swing_time_law"),
         ({"touchdown": "on"}, "touchdown"),
+        ({"contact_sampling": "both"}, "contact_sampling"),
+        ({"relanding_tilt_rad": 0.5}, "relanding_tilt_rad"),
     ],
 )
 def test_scenario_config_rejects_bad_input(kwargs, field) -> None:
@@ -114,6 +116,15 @@ def test_scenario_config_key_and_roundtrip() -> None:
     assert sampled.key() != ScenarioConfig().key() and "contact-sample" in sampled.label
     with pytest.raises(ValueError, match="contact_sampling"):
         ScenarioConfig(contact_sampling="both")
+    # The paper setup samples (17) as written and lands tilted soles again; servo does not.
+    assert paper.contact_sampling == "sample" and paper.relanding_tilt_rad == pytest.approx(0.007)
+    servo = ScenarioConfig().mpc_config()
+    assert servo.contact_sampling == "interval" and servo.relanding_tilt_rad == 0.0
+    held = ScenarioConfig(setup="paper", contact_sampling="interval", relanding_tilt_rad=0.0)
+    assert held.mpc_config().contact_sampling == "interval"
+    assert held.mpc_config().relanding_tilt_rad == 0.0
+    assert held.key() != paper_key and "reland0rad" in held.label
+    assert ScenarioConfig(setup="paper", contact_sampling="sample").key() == paper_key
 
 
 #: Three runs of the push campaign of 2026-12-14 (left foot first, before ``setup`` existed)
@@ -141,7 +152,8 @@ def test_scenario_keys_follow_the_plan(monkeypatch: pytest.MonkeyPatch) -> None:
         now = ScenarioConfig.from_dict(old).key()
         assert now != key
         assert ScenarioConfig.from_dict(old | {"setup": "servo"}).key() == now
-        defaults = {"swing_time_law": None, "touchdown": None}
+        defaults = {"swing_time_law": None, "touchdown": None, "contact_sampling": None,
+                    "relanding_tilt_rad": None}  # fmt: skip
         assert ScenarioConfig.from_dict(old | defaults).key() == now
         assert ScenarioConfig.from_dict(old | {"setup": "paper"}).key() != now
         with monkeypatch.context() as m:  # the plan of those runs: their key again
@@ -149,6 +161,7 @@ def test_scenario_keys_follow_the_plan(monkeypatch: pytest.MonkeyPatch) -> None:
                       gait_config.GaitConfig(velocity_mps=0.2))  # fmt: skip
             assert ScenarioConfig.from_dict(old).key() == key
         assert ScenarioConfig.from_dict(old | {"contact_sampling": "interval"}).key() == now
+        assert ScenarioConfig.from_dict(old | {"relanding_tilt_rad": 0.0}).key() == now
 
 
 # ----------------------------------------------------------------------------- metrics

@@ -576,6 +576,8 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         fields.setdefault("feedback", self.setup.feedback)
         fields.setdefault("double_support_contact", self.setup.double_support_contact)
         fields.setdefault("touchdown_constraint", self.setup.touchdown_constraint)
+        fields.setdefault("contact_sampling", self.setup.contact_sampling)
+        fields.setdefault("relanding_tilt_rad", self.setup.relanding_tilt_rad)
         if isinstance(fields.get("weights"), Mapping):
             _check_fields(MPCWeights, fields["weights"], "controller weights")
             fields["weights"] = MPCWeights(**fields["weights"])

@@ -64,8 +64,11 @@ class ScenarioConfig:
             ``"quintic"``; None keeps the preset's (linear).
         touchdown: ``MPCConfig.touchdown_constraint`` override (the contact condition (2)
             at a support phase's first sample); None keeps the setup's (on in ``"paper"``).
-        contact_sampling: ``MPCConfig.contact_sampling``, ``"interval"`` (default) or
-            ``"sample"`` (the contact constraint (17) as written).
+        contact_sampling: ``MPCConfig.contact_sampling`` override, ``"interval"`` or
+            ``"sample"`` (the contact constraint (17) as written); None keeps the setup's
+            (``"sample"`` in ``"paper"``, ``"interval"`` in ``"servo"``).
+        relanding_tilt_rad: ``MPCConfig.relanding_tilt_rad`` override [rad] in [0, 0.2]
+            (0: off); None keeps the setup's.
         max_duration_s: cap on the simulated time [s]; None: plan end + settle_after_s.
         settle_after_s: simulated time after the plan's end [s].
         name: label; derived from the settings when empty.
@@ -84,7 +87,8 @@ class ScenarioConfig:
     setup: str = "servo"
     swing_time_law: str | None = None
     touchdown: bool | None = None
-    contact_sampling: str = "interval"
+    contact_sampling: str | None = None
+    relanding_tilt_rad: float | None = None
     max_duration_s: float | None = None
     settle_after_s: float = 1.0
     name: str = ""
@@ -133,10 +137,17 @@ class ScenarioConfig:
             raise ValueError(f"touchdown must be a bool or None, got {self.touchdown!r}")
         from jis_gym.mpc.config import CONTACT_SAMPLINGS
 
-        if self.contact_sampling not in CONTACT_SAMPLINGS:
+        if self.contact_sampling is not None and self.contact_sampling not in CONTACT_SAMPLINGS:
             raise ValueError(
                 f"contact_sampling must be one of {CONTACT_SAMPLINGS}, got "
                 f"{self.contact_sampling!r}"
+            )
+        if self.relanding_tilt_rad is not None and not (
+            _is_number(self.relanding_tilt_rad) and 0.0 <= self.relanding_tilt_rad <= 0.2
+        ):
+            raise ValueError(
+                f"relanding_tilt_rad must be in [0, 0.2] rad or None, got "
+                f"{self.relanding_tilt_rad!r}"
             )
         if self.max_duration_s is not None and not (
             _is_number(self.max_duration_s) and self.max_duration_s > 0
@@ -166,8 +177,10 @@ class ScenarioConfig:
             parts.append(f"{self.swing_time_law}-swing")
         if self.touchdown is not None:
             parts.append(f"touchdown-{'on' if self.touchdown else 'off'}")
-        if self.contact_sampling != "interval":
+        if self.contact_sampling is not None:
             parts.append(f"contact-{self.contact_sampling}")
+        if self.relanding_tilt_rad is not None:
+            parts.append(f"reland{self.relanding_tilt_rad:g}rad")
         return "/".join(parts)
 
     def gait_config(self):
@@ -189,10 +202,13 @@ class ScenarioConfig:
         from jis_gym.setups import loop_setup
 
         extra = {} if self.touchdown is None else {"touchdown_constraint": self.touchdown}
+        if self.relanding_tilt_rad is not None:
+            extra["relanding_tilt_rad"] = float(self.relanding_tilt_rad)
+        if self.contact_sampling is not None:
+            extra["contact_sampling"] = self.contact_sampling
         return loop_setup(self.setup).mpc_config(
             tracking=self.tracking, joint_limits=self.joint_limits,
-            com_height=self.gait_config().com_height_m, contact_sampling=self.contact_sampling,
-            **extra,
+            com_height=self.gait_config().com_height_m, **extra,
         )  # fmt: skip
 
     def push(self):
@@ -224,11 +240,18 @@ class ScenarioConfig:
         # so that results files written before them still resume.
         if d["setup"] == "servo":
             d.pop("setup")
-        if d["contact_sampling"] == "interval":
-            d.pop("contact_sampling")
         for name in ("swing_time_law", "touchdown"):
             if d[name] is None:
                 d.pop(name)
+        # What the contact sampling and the re-landing rows resolve to (setup or override)
+        # is the identity; "interval" and 0 are what older results were run with.
+        d.pop("contact_sampling")
+        d.pop("relanding_tilt_rad")
+        mpc = self.mpc_config()
+        if mpc.contact_sampling != "interval":
+            d["contact_sampling"] = mpc.contact_sampling
+        if mpc.relanding_tilt_rad > 0.0:
+            d["relanding_tilt_rad"] = mpc.relanding_tilt_rad
         # What the defaults resolve to is part of the identity too, once it differs from what
         # older results were run with: the push gait's first support foot (now the left one)
         # and the touch-down rows (now on in the paper setup). Results written with the
