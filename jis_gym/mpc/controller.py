@@ -350,23 +350,20 @@ class JisMpc(FootstepPlanHolder):
         # sums) and the configuration steps δ ν̄^i + δ²/2 a_i are formed for all i at once.
         v_bars = np.add.accumulate(np.concatenate([v[None], dt * guess[:-1]]), axis=0)
         steps = dt * v_bars + 0.5 * dt * dt * guess
-        q_bar = q
         kin0 = model.kinematics(q, v)
-        for i in range(C):
-            if i == 0:
-                hk.com_jacobian[0] = kin0.com_jacobian
-                hk.com_drift[0] = kin0.com_drift
-                hk.momentum_jacobian[0] = kin0.centroidal_matrix[3:]
-                hk.momentum_drift[0] = kin0.centroidal_drift[3:]
-                for s, name in enumerate(desc.SOLE_FRAMES):
-                    hk.foot_jacobian[0, s] = kin0.frames[name].jacobian
-                    hk.foot_drift[0, s] = kin0.frames[name].drift
-                hk.torso_jacobian[0] = kin0.frames[desc.TORSO_FRAME].jacobian[3:]
-                hk.torso_drift[0] = kin0.frames[desc.TORSO_FRAME].drift[3:]
-            else:
-                model.horizon_sample(q_bar, v_bars[i], hk, i)
-            if i < C - 1:
-                q_bar = model.integrate(q_bar, steps[i])
+        hk.com_jacobian[0] = kin0.com_jacobian
+        hk.com_drift[0] = kin0.com_drift
+        hk.momentum_jacobian[0] = kin0.centroidal_matrix[3:]
+        hk.momentum_drift[0] = kin0.centroidal_drift[3:]
+        for s, name in enumerate(desc.SOLE_FRAMES):
+            hk.foot_jacobian[0, s] = kin0.frames[name].jacobian
+            hk.foot_drift[0, s] = kin0.frames[name].drift
+        hk.torso_jacobian[0] = kin0.frames[desc.TORSO_FRAME].jacobian[3:]
+        hk.torso_drift[0] = kin0.frames[desc.TORSO_FRAME].drift[3:]
+        q_bar = q
+        for i in range(1, C):
+            q_bar = model.integrate(q_bar, steps[i - 1])
+            model.horizon_sample(q_bar, v_bars[i], hk, i)
         t_kin = time.perf_counter()
 
         # CoM through the Kalman filter (double integrator, CoM acceleration input).
