@@ -22,6 +22,7 @@ from jis_gym.gait import (
     zmp_reference,
 )
 from jis_gym.gait.footsteps import FootstepPlan, wrap_angle
+from jis_gym.gait.swing import feet_pose_reference, feet_reference
 
 #: Our HRP-4's initial soles, (x, y, yaw).
 LEFT_SOLE = (0.0, 0.10, 0.0)
@@ -468,3 +469,17 @@ def test_unknown_swing_time_law_is_refused() -> None:
     """A time law other than linear or quintic raises naming the field."""
     with pytest.raises(ValueError, match="swing_time_law"):
         GaitConfig(swing_time_law="cubic")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("law", ["linear", "quintic"])
+def test_feet_pose_reference_matches_feet_reference(turning_plan: FootstepPlan, law: str) -> None:
+    """The controller's positions-and-yaws shortcut agrees with the full references."""
+    plan = FootstepPlan(
+        footsteps=turning_plan.footsteps,
+        config=dataclasses.replace(turning_plan.config, swing_time_law=law),
+    )
+    t = np.linspace(plan.start_time - 0.5, plan.end_time + 0.5, 701)
+    position, yaw = feet_pose_reference(plan, t)
+    for side, ref in enumerate(feet_reference(plan, t)):
+        np.testing.assert_allclose(position[side], ref.position, atol=1e-14)
+        np.testing.assert_allclose(yaw[side], ref.yaw, atol=1e-14)

@@ -267,3 +267,27 @@ def test_com_state_matches_kinematics(robot: RobotModel, random_states) -> None:
         kin = robot.kinematics(q, v)
         np.testing.assert_allclose(com, kin.com, atol=1e-12)
         np.testing.assert_allclose(com_velocity, kin.com_velocity, atol=1e-12)
+
+
+def test_horizon_sample_matches_kinematics(robot: RobotModel, random_states) -> None:
+    """The controller's per-sample shortcut writes what the full kinematics pass gives."""
+    from jis_gym.mpc.condensed import HorizonKinematics
+
+    hk = HorizonKinematics.allocate(2, robot.model.nv)
+    for q, v in random_states[:20]:
+        robot.horizon_sample(q, v, hk, 1)
+        kin = robot.kinematics(q, v)
+        expected = {
+            "com_jacobian": kin.com_jacobian, "com_drift": kin.com_drift,
+            "momentum_jacobian": kin.centroidal_matrix[3:],
+            "momentum_drift": kin.centroidal_drift[3:],
+            "foot_jacobian": [kin.frames[n].jacobian for n in desc.SOLE_FRAMES],
+            "foot_drift": [kin.frames[n].drift for n in desc.SOLE_FRAMES],
+            "torso_jacobian": kin.frames[desc.TORSO_FRAME].jacobian[3:],
+            "torso_drift": kin.frames[desc.TORSO_FRAME].drift[3:],
+        }  # fmt: skip
+        for name, value in expected.items():
+            np.testing.assert_allclose(getattr(hk, name)[1], value, atol=1e-12, err_msg=name)
+        positions = robot.frame_positions(q, desc.SOLE_FRAMES)
+        for position, name in zip(positions, desc.SOLE_FRAMES, strict=True):
+            np.testing.assert_allclose(position, kin.frames[name].position, atol=1e-12)
