@@ -40,6 +40,13 @@ FALL_TILT_DEG = 45.0
 TRACKING_MODES = ("feasibility", "zmp")
 
 
+#: What the resolved settings of :meth:`ScenarioConfig.key` were in the first results files.
+_RESOLVED_AS_FIRST_RUN: dict[str, Any] = {
+    "first_support": "right", "swing_time_law": "linear", "touchdown": False,
+    "contact_sampling": "interval", "relanding_tilt_rad": 0.0,
+}  # fmt: skip
+
+
 def _is_number(x: Any) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
@@ -240,27 +247,22 @@ class ScenarioConfig:
         # so that results files written before them still resume.
         if d["setup"] == "servo":
             d.pop("setup")
-        for name in ("swing_time_law", "touchdown"):
-            if d[name] is None:
-                d.pop(name)
-        # What the contact sampling and the re-landing rows resolve to (setup or override)
-        # is the identity; "interval" and 0 are what older results were run with.
-        d.pop("contact_sampling")
-        d.pop("relanding_tilt_rad")
-        mpc = self.mpc_config()
-        if mpc.contact_sampling != "interval":
-            d["contact_sampling"] = mpc.contact_sampling
-        if mpc.relanding_tilt_rad > 0.0:
-            d["relanding_tilt_rad"] = mpc.relanding_tilt_rad
-        # What the defaults resolve to is part of the identity too, once it differs from what
-        # older results were run with: the push gait's first support foot (now the left one)
-        # and the touch-down rows (now on in the paper setup). Results written with the
-        # mirrored plan or without the rows must not resume.
-        first_support = self.gait_config().first_support
-        if first_support != "right":
-            d["first_support"] = first_support
-        if "touchdown" not in d and self.mpc_config().touchdown_constraint:
-            d["touchdown"] = True
+        # Overrides count through what they resolve to, not as given: what the gait and the
+        # loop settings resolve to (preset, setup or override) is part of the identity where
+        # it differs from what the first results were run with. Those results still resume;
+        # results of a default that has changed since (the push gait's first support foot,
+        # the paper setup's touch-down rows, contact sampling and re-landing) do not.
+        for name in _RESOLVED_AS_FIRST_RUN:
+            d.pop(name, None)
+        gait, mpc = self.gait_config(), self.mpc_config()
+        resolved = {
+            "first_support": gait.first_support, "swing_time_law": gait.swing_time_law,
+            "touchdown": mpc.touchdown_constraint, "contact_sampling": mpc.contact_sampling,
+            "relanding_tilt_rad": mpc.relanding_tilt_rad,
+        }  # fmt: skip
+        for name, value in resolved.items():
+            if value != _RESOLVED_AS_FIRST_RUN[name]:
+                d[name] = value
         for k, v in d.items():  # 30 and 30.0 are the same setting
             if isinstance(v, int) and not isinstance(v, bool) and k != "num_steps":
                 d[k] = float(v)
