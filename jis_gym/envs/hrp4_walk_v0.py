@@ -573,15 +573,10 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         _check_fields(MPCConfig, controller, "controller")
         fields = dict(controller)
         fields.setdefault("com_height", self.gait_config.com_height_m)
-        fields.setdefault("feedback", self.setup.feedback)
-        fields.setdefault("double_support_contact", self.setup.double_support_contact)
-        fields.setdefault("touchdown_constraint", self.setup.touchdown_constraint)
-        fields.setdefault("contact_sampling", self.setup.contact_sampling)
-        fields.setdefault("relanding_tilt_rad", self.setup.relanding_tilt_rad)
         if isinstance(fields.get("weights"), Mapping):
             _check_fields(MPCWeights, fields["weights"], "controller weights")
             fields["weights"] = MPCWeights(**fields["weights"])
-        return MPCConfig(**fields)
+        return self.setup.mpc_config(**fields)  # the setup's loop settings, unless given
 
     # ------------------------------------------------------------------ gym API
     def reset(
