@@ -50,6 +50,10 @@ def main(argv: list[str] | None = None) -> int:
         help="solve the full QP (JisMpc.reduce_equalities = False), for comparison",
     )  # fmt: skip
     parser.add_argument("--setup", default="servo", choices=list(LOOP_SETUPS))
+    parser.add_argument(
+        "--zmp-height", default=None, choices=["constant", "auxiliary"],
+        help="MPCConfig.zmp_height (default: the setup's)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     if args.ticks <= args.warmup:
         parser.error("--ticks must exceed --warmup")
@@ -66,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     config = setup.mpc_config(com_height=gait.com_height_m)
     if args.solver is not None:
         config = dataclasses.replace(config, solver=args.solver)
+    if args.zmp_height is not None:
+        config = dataclasses.replace(config, zmp_height=args.zmp_height)
     mpc = JisMpc(RobotModel(), plan, config, m.q, sim.dt)
     mpc.reduce_equalities = not args.full_qp
 
@@ -98,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"bench_mpc: JIS-MPC closed loop, gait {args.gait!r}, {n} ticks timed "
           f"(after {args.warmup} warm-up), control period {sim.dt * 1e3:.0f} ms, solver "
           f"{config.solver}, {'full' if args.full_qp else 'reduced'} QP, setup "
-          f"{args.setup!r}")  # fmt: skip
+          f"{args.setup!r}, ZMP height {config.zmp_height!r}")  # fmt: skip
     print(f"machine: {describe()}")
     if fell is not None:
         print(f"note: the robot fell at t = {fell[0]:.2f} s ({fell[1]}); stats cover the ticks "

@@ -175,6 +175,11 @@ def _eval_parser() -> argparse.ArgumentParser:
         help="land a held sole again when it is rolled or pitched by more than RAD "
         "(MPCConfig.relanding_tilt_rad; 0: off); default: the setup's",
     )  # fmt: skip
+    gait.add_argument(
+        "--zmp-height", choices=["constant", "auxiliary"], default=None,
+        help="CoM height in the ZMP rows (12): constant z_c (eq. 10, the paper) or the "
+        "auxiliary trajectory's (eq. 6; MPCConfig.zmp_height); default: the setup's",
+    )  # fmt: skip
     gait.add_argument("--steps", type=int, default=None, help="number of footsteps")
     gait.add_argument(
         "--swing-time-law", choices=["linear", "quintic"], default=None,
@@ -326,6 +331,7 @@ def _eval_gait(args: argparse.Namespace) -> int:
             setup=args.setup, swing_time_law=args.swing_time_law,
             touchdown=None if args.touchdown is None else args.touchdown == "on",
             contact_sampling=args.contact_sampling, relanding_tilt_rad=args.relanding_tilt,
+            zmp_height=args.zmp_height,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -343,7 +349,8 @@ def _eval_gait(args: argparse.Namespace) -> int:
     )
     print(f"jis-eval gait {args.gait}: controller {config.controller}, tracking {config.tracking}, "
           f"joint limits {'on' if config.joint_limits else 'off'}, contact sampling "
-          f"{config.mpc_config().contact_sampling}")  # fmt: skip
+          f"{config.mpc_config().contact_sampling}, ZMP height "
+          f"{config.mpc_config().zmp_height}")  # fmt: skip
     if m["success"] and not m.get("completed_plan", True):
         status += (
             f" (no fall within the capped {m['duration_s']:.2f} s;"

@@ -54,6 +54,7 @@ class LoopSetup:
         touchdown_constraint: ``MPCConfig.touchdown_constraint``.
         contact_sampling: ``MPCConfig.contact_sampling``.
         relanding_tilt_rad: ``MPCConfig.relanding_tilt_rad``.
+        zmp_height: ``MPCConfig.zmp_height``.
         summary: one line for logs and reports.
     """
 
@@ -64,6 +65,7 @@ class LoopSetup:
     touchdown_constraint: bool = False
     contact_sampling: str = "interval"
     relanding_tilt_rad: float = 0.0
+    zmp_height: str = "constant"
 
     def mpc_config(self, **fields: Any) -> MPCConfig:
         """An :class:`MPCConfig` with this setup's loop settings; ``fields`` override them."""
@@ -71,7 +73,7 @@ class LoopSetup:
             "feedback": self.feedback, "double_support_contact": self.double_support_contact,
             "touchdown_constraint": self.touchdown_constraint,
             "contact_sampling": self.contact_sampling,
-            "relanding_tilt_rad": self.relanding_tilt_rad,
+            "relanding_tilt_rad": self.relanding_tilt_rad, "zmp_height": self.zmp_height,
         }  # fmt: skip
         return MPCConfig(**(loop | fields))
 

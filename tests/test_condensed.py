@@ -277,6 +277,67 @@ def test_zmp_rows_reproduce_eq_10_11():
     assert np.abs(ex.ldot[..., 0] / MG).max() > 1e-4
 
 
+def _varying_height(hk: HorizonKinematics, seed: int) -> None:
+    """An auxiliary CoM height that moves as the long-step plan's does (0.73-0.80 m)."""
+    rng = np.random.default_rng(seed)
+    hk.com_height = rng.uniform(0.73, 0.80, C)
+    hk.com_height_acceleration = rng.uniform(-1.5, 1.5, C)
+
+
+def _qp_height(zmp_height: str, tracking: str = "feasibility") -> CondensedQP:
+    return CondensedQP(
+        control_steps=C, delta_t=DT, nv=NV, maps=FeasibilityMaps.build(C, DT, ETA), mass=MASS,
+        gravity=GRAVITY, weights=MPCWeights(), joint_lower=LOWER, joint_upper=UPPER,
+        tracking=tracking, zmp_height=zmp_height,
+    )  # fmt: skip
+
+
+def test_auxiliary_zmp_rows_reproduce_eq_6():
+    hk, ts = _synthetic(13)
+    _varying_height(hk, 13)
+    data = _qp_height("auxiliary").build(hk, ts)
+    w = np.random.default_rng(13).normal(size=(5, C, NV))
+    ex = _Explicit(hk, ts, w)
+    x_c, acc, ld = ex.com[..., :C, :], ex.com_acc, ex.ldot
+    load = GRAVITY + hk.com_height_acceleration
+    # Eq. (6) with z_c, z̈_c taken from the auxiliary trajectory at each sample.
+    x_z = x_c[..., 0] - hk.com_height / load * acc[..., 0] - ld[..., 1] / (MASS * load)
+    y_z = x_c[..., 1] - hk.com_height / load * acc[..., 1] + ld[..., 0] / (MASS * load)
+    z = np.einsum("rn,kn->kr", data.A_in[: 2 * C], w.reshape(5, -1))
+    np.testing.assert_allclose(z[:, :C] + ts.zmp_min[0] - data.l[:C], x_z, atol=1e-12)
+    np.testing.assert_allclose(z[:, C:] + ts.zmp_min[1] - data.l[C : 2 * C], y_z, atol=1e-12)
+    # The height matters: eq. (10) differs by far more than the tolerance here.
+    x_10, _ = ex.zmp()
+    assert np.abs(x_10 - x_z).max() > 1e-3
+
+
+@pytest.mark.parametrize("tracking", ["feasibility", "zmp"])
+def test_auxiliary_zmp_with_constant_height_is_eq_10(tracking):
+    hk, ts = _synthetic(14)
+    hk.com_height = np.full(C, GRAVITY / ETA**2)  # z̄_i = z_c
+    hk.com_height_acceleration = np.zeros(C)  # z̄̈_i = 0
+    const = _qp_height("constant", tracking).build(hk, ts)
+    const = type(const)(**{k: np.array(v) for k, v in vars(const).items()})
+    aux = _qp_height("auxiliary", tracking).build(hk, ts)
+    for name in ("H", "g", "A_eq", "b_eq", "A_in", "l", "u"):
+        a, b = getattr(aux, name), getattr(const, name)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()),
+                                   err_msg=name)  # fmt: skip
+    red_c = _qp_height("constant", tracking).build_reduced(hk, ts).data
+    red_a = _qp_height("auxiliary", tracking).build_reduced(hk, ts).data
+    for name in ("H", "g", "A_in", "l", "u"):
+        a, b = getattr(red_a, name), getattr(red_c, name)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()),
+                                   err_msg=name)  # fmt: skip
+
+
+def test_zmp_height_is_validated():
+    with pytest.raises(ValueError, match="zmp_height"):
+        MPCConfig(zmp_height="measured")
+    with pytest.raises(ValueError, match="zmp_height"):
+        _qp_height("varying")
+
+
 def test_stability_row_reproduces_dcm():
     hk, ts = _synthetic(13)
     data = _qp().build(hk, ts)
@@ -384,18 +445,22 @@ def _solve_dense(data):
 
 
 @pytest.mark.parametrize(
-    ("tracking", "touchdown"), [("feasibility", False), ("zmp", False), ("feasibility", True)]
-)
-def test_build_reduced_is_the_same_qp(tracking, touchdown):
+    ("tracking", "touchdown", "zmp_height"),
+    [("feasibility", False, "constant"), ("zmp", False, "constant"),
+     ("feasibility", True, "constant"), ("feasibility", False, "auxiliary"),
+     ("zmp", True, "auxiliary")],
+)  # fmt: skip
+def test_build_reduced_is_the_same_qp(tracking, touchdown, zmp_height):
     from jis_gym.mpc.condensed import reduce_block_equalities
 
     hk, ts = _synthetic(21)
+    _varying_height(hk, 21)
     ts.airborne = np.array([False, touchdown])
     ts.contact[0, 1] = True  # with touchdown: the right sole lands at j = 1
     qp = CondensedQP(
         control_steps=C, delta_t=DT, nv=NV, maps=FeasibilityMaps.build(C, DT, ETA), mass=MASS,
         gravity=GRAVITY, weights=MPCWeights(), joint_lower=LOWER, joint_upper=UPPER,
-        tracking=tracking, touchdown=touchdown,
+        tracking=tracking, touchdown=touchdown, zmp_height=zmp_height,
     )  # fmt: skip
     full = qp.build(hk, ts)
     full = type(full)(**{k: np.array(v) for k, v in vars(full).items()})

@@ -125,6 +125,14 @@ def test_scenario_config_key_and_roundtrip() -> None:
     assert held.mpc_config().relanding_tilt_rad == 0.0
     assert held.key() != paper_key and "reland0rad" in held.label
     assert ScenarioConfig(setup="paper", contact_sampling="sample").key() == paper_key
+    # The ZMP height model: constant z_c (eq. 10) keeps the old keys; eq. (6) is a new run.
+    assert paper.zmp_height == "constant"
+    assert ScenarioConfig(setup="paper", zmp_height="constant").key() == paper_key
+    aux = ScenarioConfig(setup="paper", zmp_height="auxiliary")
+    assert aux.mpc_config().zmp_height == "auxiliary"
+    assert aux.key() != paper_key and "zmp-height-auxiliary" in aux.label
+    with pytest.raises(ValueError, match="zmp_height"):
+        ScenarioConfig(zmp_height="measured")
 
 
 #: Three runs of the push campaign of 2026-12-14 (left foot first, before ``setup`` existed)

@@ -43,7 +43,7 @@ TRACKING_MODES = ("feasibility", "zmp")
 #: What the resolved settings of :meth:`ScenarioConfig.key` were in the first results files.
 _RESOLVED_AS_FIRST_RUN: dict[str, Any] = {
     "first_support": "right", "swing_time_law": "linear", "touchdown": False,
-    "contact_sampling": "interval", "relanding_tilt_rad": 0.0,
+    "contact_sampling": "interval", "relanding_tilt_rad": 0.0, "zmp_height": "constant",
 }  # fmt: skip
 
 
@@ -76,6 +76,8 @@ class ScenarioConfig:
             (``"sample"`` in ``"paper"``, ``"interval"`` in ``"servo"``).
         relanding_tilt_rad: ``MPCConfig.relanding_tilt_rad`` override [rad] in [0, 0.2]
             (0: off); None keeps the setup's.
+        zmp_height: ``MPCConfig.zmp_height`` override, ``"constant"`` (eq. 10) or
+            ``"auxiliary"`` (eq. 6 about the auxiliary trajectory); None keeps the setup's.
         max_duration_s: cap on the simulated time [s]; None: plan end + settle_after_s.
         settle_after_s: simulated time after the plan's end [s].
         name: label; derived from the settings when empty.
@@ -96,6 +98,7 @@ class ScenarioConfig:
     touchdown: bool | None = None
     contact_sampling: str | None = None
     relanding_tilt_rad: float | None = None
+    zmp_height: str | None = None
     max_duration_s: float | None = None
     settle_after_s: float = 1.0
     name: str = ""
@@ -156,6 +159,12 @@ class ScenarioConfig:
                 f"relanding_tilt_rad must be in [0, 0.2] rad or None, got "
                 f"{self.relanding_tilt_rad!r}"
             )
+        from jis_gym.mpc.config import ZMP_HEIGHTS
+
+        if self.zmp_height is not None and self.zmp_height not in ZMP_HEIGHTS:
+            raise ValueError(
+                f"zmp_height must be one of {ZMP_HEIGHTS} or None, got {self.zmp_height!r}"
+            )
         if self.max_duration_s is not None and not (
             _is_number(self.max_duration_s) and self.max_duration_s > 0
         ):
@@ -188,6 +197,8 @@ class ScenarioConfig:
             parts.append(f"contact-{self.contact_sampling}")
         if self.relanding_tilt_rad is not None:
             parts.append(f"reland{self.relanding_tilt_rad:g}rad")
+        if self.zmp_height is not None:
+            parts.append(f"zmp-height-{self.zmp_height}")
         return "/".join(parts)
 
     def gait_config(self):
@@ -213,6 +224,8 @@ class ScenarioConfig:
             extra["relanding_tilt_rad"] = float(self.relanding_tilt_rad)
         if self.contact_sampling is not None:
             extra["contact_sampling"] = self.contact_sampling
+        if self.zmp_height is not None:
+            extra["zmp_height"] = self.zmp_height
         return loop_setup(self.setup).mpc_config(
             tracking=self.tracking, joint_limits=self.joint_limits,
             com_height=self.gait_config().com_height_m, **extra,
@@ -258,7 +271,7 @@ class ScenarioConfig:
         resolved = {
             "first_support": gait.first_support, "swing_time_law": gait.swing_time_law,
             "touchdown": mpc.touchdown_constraint, "contact_sampling": mpc.contact_sampling,
-            "relanding_tilt_rad": mpc.relanding_tilt_rad,
+            "relanding_tilt_rad": mpc.relanding_tilt_rad, "zmp_height": mpc.zmp_height,
         }  # fmt: skip
         for name, value in resolved.items():
             if value != _RESOLVED_AS_FIRST_RUN[name]:

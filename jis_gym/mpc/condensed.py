@@ -36,6 +36,9 @@ class HorizonKinematics:
         momentum_jacobian: ``(C, 3, nv)`` ``A_l``; momentum_drift: ``(C, 3)`` ``Ȧ_l ν̄``.
         foot_jacobian: ``(C, 2, 6, nv)`` left, right; foot_drift: ``(C, 2, 6)``.
         torso_jacobian: ``(C, 3, nv)`` angular rows; torso_drift: ``(C, 3)``.
+        com_height: ``(C,)`` CoM height ``z̄_i``; com_height_acceleration: ``(C,)`` its
+            acceleration ``z̄̈_i = J_c,z^i ν̄̇^i + (J̇_c ν̄)_z^i`` (the ZMP rows with
+            ``MPCConfig.zmp_height="auxiliary"``; unused with ``"constant"``).
     """
 
     com_jacobian: np.ndarray
@@ -46,6 +49,8 @@ class HorizonKinematics:
     foot_drift: np.ndarray
     torso_jacobian: np.ndarray
     torso_drift: np.ndarray
+    com_height: np.ndarray | None = None
+    com_height_acceleration: np.ndarray | None = None
 
     @classmethod
     def allocate(cls, control_steps: int, nv: int) -> HorizonKinematics:
@@ -53,6 +58,7 @@ class HorizonKinematics:
         return cls(
             np.zeros((C, 3, nv)), np.zeros((C, 3)), np.zeros((C, 3, nv)), np.zeros((C, 3)),
             np.zeros((C, 2, 6, nv)), np.zeros((C, 2, 6)), np.zeros((C, 3, nv)), np.zeros((C, 3)),
+            np.zeros(C), np.zeros(C),
         )  # fmt: skip
 
 
@@ -126,18 +132,24 @@ class CondensedQP:
         maps: feasibility maps for ``(C, δ_t, η)``; mass: robot mass [kg]; gravity [m/s²];
         weights: the ``MPCWeights`` dataclass; joint_lower, joint_upper: limits (16) or
         None to drop them; tracking: ``"feasibility"`` or ``"zmp"``; touchdown: add the
-        position rows of :meth:`_touchdown_rows` (not in the paper; off by default).
+        position rows of :meth:`_touchdown_rows` (not in the paper; off by default);
+        zmp_height: ``"constant"`` (eq. 10) or ``"auxiliary"`` (eq. 6 about the auxiliary
+        trajectory), see :meth:`zmp_coefficients`.
     """
 
     def __init__(
         self, *, control_steps, delta_t, nv, maps: FeasibilityMaps, mass, gravity, weights,
-        joint_lower, joint_upper, tracking, touchdown=False,
+        joint_lower, joint_upper, tracking, touchdown=False, zmp_height="constant",
     ) -> None:  # fmt: skip
         C, self.C, self.nv, self.dt = control_steps, control_steps, nv, delta_t
         self.n = C * nv
         self.nj = nv - 6
         self.maps = maps
         self.mg = mass * gravity
+        self.mass, self.gravity = mass, gravity
+        if zmp_height not in ("constant", "auxiliary"):
+            raise ValueError(f"zmp_height must be 'constant' or 'auxiliary', got {zmp_height!r}")
+        self.zmp_height = zmp_height
         self.tracking = tracking
         self.touchdown = touchdown
         self.Psi_p = position_matrix(C, delta_t)
@@ -407,10 +419,12 @@ class CondensedQP:
             A_d = np.concatenate([A for _, A, _ in dense]).reshape(m_d, C, nv).transpose(1, 0, 2)
             np.matmul(A_d, Zw, out=Rw[2:m_eq].transpose(1, 0, 2))
         diag = np.arange(C)
+        M, inv_mg = self.zmp_coefficients(hk)
+        inv_mg_col = np.reshape(inv_mg, (-1, 1))
         for axis, (l_axis, sign) in enumerate(((1, -1.0), (0, 1.0))):
             Zr = Rw[m_eq + axis * C : m_eq + (axis + 1) * C]
-            np.multiply(self.maps.M[:, :, None], Gc[axis][None], out=Zr)
-            Zr[diag, diag] += (sign / self.mg) * Gm[l_axis]
+            np.multiply(M[:, :, None], Gc[axis][None], out=Zr)
+            Zr[diag, diag] += sign * inv_mg_col * Gm[l_axis]
         if sel is not None:
             self._limit_products(G, sel, out=Rw[m_eq + 2 * C :])
         AZ = Rw.reshape(m, -1).take(pattern.columns, axis=1)
@@ -418,7 +432,7 @@ class CondensedQP:
 
         x0, xd0 = ts.com[:2], ts.com_velocity[:2]
         b_eq = np.concatenate([self._stability_rhs(hk, ts)] + [b for _, _, b in dense])
-        zmp_const = self._zmp_consts(hk, x0, xd0)
+        zmp_const = self._zmp_consts(hk, x0, xd0, (M, inv_mg))
         lower = [ts.zmp_min[0] - zmp_const[0], ts.zmp_min[1] - zmp_const[1]]
         upper = [ts.zmp_max[0] - zmp_const[0], ts.zmp_max[1] - zmp_const[1]]
         if sel is not None:
@@ -571,32 +585,57 @@ class CondensedQP:
         return [(zmp_rows[axis], zmp_const[axis] - ts.zmp_centre[axis]) for axis in range(2)]
 
     # ------------------------------------------------------------ constraints
+    #: Lower bound on ``(g + z̄̈_i) / g`` in the auxiliary ZMP rows: an auxiliary trajectory
+    #: falling faster than 0.9 g (a failed plan) must not flip or blow up their coefficients.
+    MIN_VERTICAL_LOAD = 0.1
+
+    def zmp_coefficients(self, hk: HorizonKinematics):
+        """``(M, 1 / (m (g + z̄̈)))`` of the ZMP rows: ``X_z = M Ẍ_c + M_l L̇ + μ``.
+
+        ``"constant"``: ``M`` of eq. (11) (diagonal ``−1/η²``) and the scalar ``1/(m g)``
+        of eq. (10). ``"auxiliary"``: eq. (6) linearised about the auxiliary trajectory,
+        diagonal ``−z̄_i / (g + z̄̈_i)`` and ``1 / (m (g + z̄̈_i))`` per sample (``(C,)``);
+        with ``z̄_i = z_c`` and ``z̄̈_i = 0`` it is (10) exactly.
+        """
+        if self.zmp_height == "constant":
+            return self.maps.M, 1.0 / self.mg
+        load = np.maximum(
+            self.gravity + hk.com_height_acceleration, self.MIN_VERTICAL_LOAD * self.gravity
+        )
+        M = self.maps.M.copy()
+        diag = np.arange(self.C)
+        M[diag, diag] = -hk.com_height / load
+        return M, 1.0 / (self.mass * load)
+
     def _zmp_rows(self, hk: HorizonKinematics, x0, xd0):
         """ZMP (10-11) along x and y: ``X_z = Z w + z_const`` over ``i = 0..C−1``.
 
         ``x_z^i = x_c^i − ẍ_c^i / η² − l̇_y^i / (m g)``,
-        ``y_z^i = y_c^i − ÿ_c^i / η² + l̇_x^i / (m g)``.
+        ``y_z^i = y_c^i − ÿ_c^i / η² + l̇_x^i / (m g)``; with ``zmp_height="auxiliary"``
+        ``1/η²`` is ``z̄_i / (g + z̄̈_i)`` and ``m g`` is ``m (g + z̄̈_i)`` (eq. 6).
         """
         C, nv = self.C, self.nv
-        M = self.maps.M
+        coefficients = self.zmp_coefficients(hk)
+        M, inv_mg = coefficients
+        inv_mg_col = np.reshape(inv_mg, (-1, 1))
         diag = np.arange(C)
         rows = []
         for axis, (l_axis, sign) in enumerate(((1, -1.0), (0, 1.0))):
             Jc = hk.com_jacobian[:, axis]  # (C, nv)
             Z = M[:, :, None] * Jc[None, :, :]  # (C, C, nv)
             # Angular-momentum term on the diagonal blocks (M_l = ∓ I / (m g)).
-            Z[diag, diag] += (sign / self.mg) * hk.momentum_jacobian[:, l_axis]
+            Z[diag, diag] += sign * inv_mg_col * hk.momentum_jacobian[:, l_axis]
             rows.append(Z.reshape(C, C * nv))
-        return rows, self._zmp_consts(hk, x0, xd0)
+        return rows, self._zmp_consts(hk, x0, xd0, coefficients)
 
-    def _zmp_consts(self, hk: HorizonKinematics, x0, xd0) -> list[np.ndarray]:
+    def _zmp_consts(self, hk: HorizonKinematics, x0, xd0, coefficients=None) -> list[np.ndarray]:
         """``z_const`` of :meth:`_zmp_rows` for x and y: free response and drift terms."""
-        M = self.maps.M
+        M, inv_mg = self.zmp_coefficients(hk) if coefficients is None else coefficients
         consts = []
         for axis, (l_axis, sign) in enumerate(((1, -1.0), (0, 1.0))):
             mu = x0[axis] + self._ramp0 * xd0[axis]
             consts.append(
-                mu + M @ hk.com_drift[:, axis] + sign / self.mg * hk.momentum_drift[:, l_axis]
+                mu + M @ hk.com_drift[:, axis] + sign * inv_mg * hk.momentum_drift[:, l_axis]
             )
         return consts
 

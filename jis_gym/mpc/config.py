@@ -17,6 +17,8 @@ FEEDBACK_MODES: tuple[str, ...] = ("measured", "hybrid", "internal")
 DOUBLE_SUPPORT_CONTACTS: tuple[str, ...] = ("both", "support")
 #: When the contact constraint (17) holds a sole at sample ``j`` (see :class:`MPCConfig`).
 CONTACT_SAMPLINGS: tuple[str, ...] = ("interval", "sample")
+#: The CoM height in the ZMP rows (12) (see :class:`MPCConfig`).
+ZMP_HEIGHTS: tuple[str, ...] = ("constant", "auxiliary")
 
 
 def _joint_regulation_weights() -> tuple[float, ...]:
@@ -154,6 +156,15 @@ class MPCConfig:
             (17) zeroes a sole's velocity only, so a sole that the measured ZMP has rolled
             onto an edge stays there and the ZMP cannot leave that edge (the long-step
             gait's stance soles in the ``paper`` setup, 0.8°). 0 turns it off (the paper).
+        zmp_height: the CoM height in the ZMP rows (12) (and the ZMP-centre tracking of the
+            ablation). ``"constant"`` (default, the paper): eq. (10), ``z_c`` constant,
+            ``x_z = x_c − ẍ_c / η² − l̇_y / (m g)``. ``"auxiliary"`` (not in the paper): eq. (6)
+            linearised about the auxiliary trajectory as every other task is,
+            ``x_z^i = x_c^i − z̄_i ẍ_c^i / (g + z̄̈_i) − l̇_y^i / (m (g + z̄̈_i))`` with the
+            auxiliary CoM height ``z̄_i`` and vertical acceleration ``z̄̈_i``; exact (6) when
+            the plan keeps its height, and (10) when ``z̄_i = z_c``, ``z̄̈_i = 0``. The
+            stability constraint (15) and the feasibility region (18) keep the constant
+            ``η``: they are the LIP's, and define Prop. 1.
     """
 
     delta_t: float = 0.1
@@ -176,6 +187,7 @@ class MPCConfig:
     double_support_contact: str = "both"
     contact_sampling: str = "interval"
     relanding_tilt_rad: float = 0.0
+    zmp_height: str = "constant"
 
     def __post_init__(self) -> None:
         if not 0.01 <= self.delta_t <= 0.5:
@@ -199,6 +211,10 @@ class MPCConfig:
             raise ValueError(
                 f"contact_sampling must be one of {CONTACT_SAMPLINGS}, got "
                 f"{self.contact_sampling!r}"
+            )
+        if self.zmp_height not in ZMP_HEIGHTS:
+            raise ValueError(
+                f"zmp_height must be one of {ZMP_HEIGHTS}, got {self.zmp_height!r}"
             )
         if not 0.0 <= self.relanding_tilt_rad <= 0.2:
             raise ValueError(

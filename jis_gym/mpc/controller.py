@@ -172,7 +172,7 @@ class JisMpc(FootstepPlanHolder):
             gravity=config.gravity, weights=config.weights,
             joint_lower=lower if config.joint_limits else None,
             joint_upper=upper if config.joint_limits else None, tracking=config.tracking,
-            touchdown=config.touchdown_constraint,
+            touchdown=config.touchdown_constraint, zmp_height=config.zmp_height,
         )  # fmt: skip
         self._servo_lower, self._servo_upper = model.joint_lower, model.joint_upper
         self.preview = ZmpPreview(
@@ -364,6 +364,12 @@ class JisMpc(FootstepPlanHolder):
         for i in range(1, C):
             q_bar = model.integrate(q_bar, steps[i - 1])
             model.horizon_sample(q_bar, v_bars[i], hk, i)
+        if cfg.zmp_height == "auxiliary":
+            # z̄_i (sample 0: the current state) and z̄̈_i = J_c,z^i ν̄̇^i + (J̇_c ν̄)_z^i.
+            hk.com_height[0] = kin0.com[2]
+            hk.com_height_acceleration[:] = (
+                np.einsum("in,in->i", hk.com_jacobian[:, 2], guess) + hk.com_drift[:, 2]
+            )
         t_kin = time.perf_counter()
 
         # CoM through the Kalman filter (double integrator, CoM acceleration input).
@@ -528,10 +534,11 @@ class JisMpc(FootstepPlanHolder):
             com[i + 1] = com[i] + dt * vel + 0.5 * dt * dt * acc[i]
             vel = vel + dt * acc[i]
         ldot = np.einsum("ijn,in->ij", hk.momentum_jacobian, w) + hk.momentum_drift
-        eta2 = self.config.eta**2
-        mg = self.model.mass * self.config.gravity
+        # The QP's ZMP model: 1/η² and 1/(m g), or eq. (6) about the auxiliary trajectory.
+        M, inv_mg = self.qp.zmp_coefficients(hk)
+        h = -np.diag(M)
         zmp = np.stack(
-            [com[:C, 0] - acc[:, 0] / eta2 - ldot[:, 1] / mg,
-             com[:C, 1] - acc[:, 1] / eta2 + ldot[:, 0] / mg], axis=1,
+            [com[:C, 0] - h * acc[:, 0] - inv_mg * ldot[:, 1],
+             com[:C, 1] - h * acc[:, 1] + inv_mg * ldot[:, 0]], axis=1,
         )  # fmt: skip
         return com, zmp

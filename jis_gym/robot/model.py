@@ -186,6 +186,8 @@ class RobotModel:
         pin.updateFramePlacements(model, data)
         pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
         hk.com_drift[i] = data.acom[0]
+        if hk.com_height is not None:
+            hk.com_height[i] = data.com[0][2]
         hk.com_jacobian[i] = pin.jacobianCenterOfMass(model, data, False)
         centroidal_dot = pin.computeCentroidalMapTimeVariation(model, data, q, v)
         hk.momentum_jacobian[i] = data.Ag[3:]
