@@ -213,9 +213,7 @@ class MPCConfig:
                 f"{self.contact_sampling!r}"
             )
         if self.zmp_height not in ZMP_HEIGHTS:
-            raise ValueError(
-                f"zmp_height must be one of {ZMP_HEIGHTS}, got {self.zmp_height!r}"
-            )
+            raise ValueError(f"zmp_height must be one of {ZMP_HEIGHTS}, got {self.zmp_height!r}")
         if not 0.0 <= self.relanding_tilt_rad <= 0.2:
             raise ValueError(
                 f"relanding_tilt_rad must be in [0, 0.2] rad, got {self.relanding_tilt_rad}"

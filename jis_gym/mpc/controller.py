@@ -364,9 +364,9 @@ class JisMpc(FootstepPlanHolder):
         for i in range(1, C):
             q_bar = model.integrate(q_bar, steps[i - 1])
             model.horizon_sample(q_bar, v_bars[i], hk, i)
+        hk.com_height[0] = kin0.com[2]  # z̄_0: the current state (z̄_i, i ≥ 1: horizon_sample)
         if cfg.zmp_height == "auxiliary":
-            # z̄_i (sample 0: the current state) and z̄̈_i = J_c,z^i ν̄̇^i + (J̇_c ν̄)_z^i.
-            hk.com_height[0] = kin0.com[2]
+            # z̄̈_i = J_c,z^i ν̄̇^i + (J̇_c ν̄)_z^i along the auxiliary trajectory.
             hk.com_height_acceleration[:] = (
                 np.einsum("in,in->i", hk.com_jacobian[:, 2], guess) + hk.com_drift[:, 2]
             )
