@@ -25,6 +25,7 @@ from machine import describe
 import jis_gym  # noqa: F401 - headless MUJOCO_GL before mujoco loads
 from jis_gym.gait.config import GAIT_PRESETS, gait_preset
 from jis_gym.gait.footsteps import plan_from_velocity
+from jis_gym.mpc.config import ZMP_HEIGHTS
 from jis_gym.mpc.controller import JisMpc
 from jis_gym.robot.model import RobotModel
 from jis_gym.setups import LOOP_SETUPS
@@ -51,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     )  # fmt: skip
     parser.add_argument("--setup", default="servo", choices=list(LOOP_SETUPS))
     parser.add_argument(
-        "--zmp-height", default=None, choices=["constant", "auxiliary"],
+        "--zmp-height", default=None, choices=list(ZMP_HEIGHTS),
         help="MPCConfig.zmp_height (default: the setup's)",
     )  # fmt: skip
     args = parser.parse_args(argv)

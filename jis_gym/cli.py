@@ -141,6 +141,7 @@ def _add_setup_argument(parser: argparse.ArgumentParser) -> None:
 def _eval_parser() -> argparse.ArgumentParser:
     from jis_gym.evaluation.campaign import PAPER_PUSH_DIRECTIONS_DEG, PAPER_PUSH_FORCES_N
     from jis_gym.evaluation.controllers import controller_names
+    from jis_gym.mpc.config import CONTACT_SAMPLINGS, ZMP_HEIGHTS
 
     names = controller_names()
     parser = argparse.ArgumentParser(
@@ -165,7 +166,7 @@ def _eval_parser() -> argparse.ArgumentParser:
     )
     gait.add_argument(
         "--contact-sampling",
-        choices=["interval", "sample"],
+        choices=list(CONTACT_SAMPLINGS),
         default=None,
         help="contact constraint (17) at t_{k+j} held over the interval or sampled as written"
         " (MPCConfig.contact_sampling); default: the setup's ('sample' in 'paper')",
@@ -176,7 +177,7 @@ def _eval_parser() -> argparse.ArgumentParser:
         "(MPCConfig.relanding_tilt_rad; 0: off); default: the setup's",
     )  # fmt: skip
     gait.add_argument(
-        "--zmp-height", choices=["constant", "auxiliary"], default=None,
+        "--zmp-height", choices=list(ZMP_HEIGHTS), default=None,
         help="CoM height in the ZMP rows (12): constant z_c (eq. 10, the paper) or the "
         "auxiliary trajectory's (eq. 6; MPCConfig.zmp_height); default: the setup's",
     )  # fmt: skip
@@ -347,10 +348,10 @@ def _eval_gait(args: argparse.Namespace) -> int:
     status = (
         "SUCCESS" if m["success"] else f"FELL at t = {m['fell_at_s']:.2f} s ({m['fall_reason']})"
     )
+    mpc = config.mpc_config()
     print(f"jis-eval gait {args.gait}: controller {config.controller}, tracking {config.tracking}, "
           f"joint limits {'on' if config.joint_limits else 'off'}, contact sampling "
-          f"{config.mpc_config().contact_sampling}, ZMP height "
-          f"{config.mpc_config().zmp_height}")  # fmt: skip
+          f"{mpc.contact_sampling}, ZMP height {mpc.zmp_height}")  # fmt: skip
     if m["success"] and not m.get("completed_plan", True):
         status += (
             f" (no fall within the capped {m['duration_s']:.2f} s;"

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
+from jis_gym.mpc.config import ZMP_HEIGHTS
 from jis_gym.mpc.prediction import (
     FeasibilityMaps,
     position_matrix,
@@ -147,8 +148,8 @@ class CondensedQP:
         self.maps = maps
         self.mg = mass * gravity
         self.mass, self.gravity = mass, gravity
-        if zmp_height not in ("constant", "auxiliary"):
-            raise ValueError(f"zmp_height must be 'constant' or 'auxiliary', got {zmp_height!r}")
+        if zmp_height not in ZMP_HEIGHTS:
+            raise ValueError(f"zmp_height must be one of {ZMP_HEIGHTS}, got {zmp_height!r}")
         self.zmp_height = zmp_height
         self.tracking = tracking
         self.touchdown = touchdown
