@@ -15,7 +15,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,11 +27,16 @@ from jis_gym.evaluation.metrics import (
     point_in_convex_polygon,
 )
 
+if TYPE_CHECKING:
+    from jis_gym.gait.footsteps import FootstepPlan
+    from jis_gym.sim.simulator import Measurement
+
 __all__ = [
     "FALL_COM_HEIGHT_M",
     "FALL_TILT_DEG",
     "ScenarioConfig",
     "ScenarioResult",
+    "plan_for",
     "run_scenario",
 ]
 
@@ -356,6 +361,18 @@ class _SoleGeometry:
         return self.sim.data.xmat[self.torso].reshape(3, 3).copy()
 
 
+def plan_for(config: ScenarioConfig, measurement: Measurement) -> FootstepPlan:
+    """The footstep plan of ``config``'s gait, starting from the measured soles."""
+    from jis_gym.gait.footsteps import plan_from_velocity
+
+    m = measurement
+    left = (*m.sole_positions[0, :2], _yaw(m.sole_rotations[0]))
+    right = (*m.sole_positions[1, :2], _yaw(m.sole_rotations[1]))
+    return plan_from_velocity(
+        config.gait_config(), left, right, sole_height_m=float(np.mean(m.sole_positions[:, 2]))
+    )
+
+
 def run_scenario(
     config: ScenarioConfig,
     *,
@@ -373,7 +390,6 @@ def run_scenario(
     The controller's own exceptions propagate; a diverging simulation counts as a fall.
     """
     import jis_gym  # noqa: F401 - headless MUJOCO_GL before mujoco loads
-    from jis_gym.gait.footsteps import plan_from_velocity
     from jis_gym.robot import description as desc
     from jis_gym.setups import loop_setup
     from jis_gym.sim.simulator import SimulationDiverged, Simulator
@@ -381,12 +397,7 @@ def run_scenario(
     wall0 = time.perf_counter()
     sim = Simulator(loop_setup(config.setup).world)
     m = sim.measure()
-    gait = config.gait_config()
-    left = (*m.sole_positions[0, :2], _yaw(m.sole_rotations[0]))
-    right = (*m.sole_positions[1, :2], _yaw(m.sole_rotations[1]))
-    plan = plan_from_velocity(
-        gait, left, right, sole_height_m=float(np.mean(m.sole_positions[:, 2]))
-    )
+    plan = plan_for(config, m)
     controller = make_controller(
         config.controller, mpc_config=config.mpc_config(), control_dt=sim.dt
     )
