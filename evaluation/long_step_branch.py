@@ -27,7 +27,6 @@ import pinocchio as pin
 
 from jis_gym.evaluation.controllers import make_controller
 from jis_gym.evaluation.scenario import FALL_COM_HEIGHT_M, FALL_TILT_DEG, ScenarioConfig, plan_for
-from jis_gym.setups import loop_setup
 from jis_gym.sim.simulator import Simulator
 
 
@@ -45,7 +44,7 @@ def walk(config: ScenarioConfig, t_mujoco: float, t_model: float = 0.0):
     time of the first fall in MuJoCo (CoM below 0.5 m or base roll past 45°) or failed QP on
     the model, None if neither.
     """
-    sim = Simulator(loop_setup(config.setup).world)
+    sim = Simulator(config.world_config())
     measurement = sim.measure()
     plan = plan_for(config, measurement)
     controller = make_controller("jis", mpc_config=config.mpc_config(), control_dt=sim.dt)
@@ -87,7 +86,7 @@ def main() -> None:
     if not 0.05 <= args.window <= 5.0:
         parser.error(f"--window must be in [0.05, 5] s, got {args.window}")
     config = ScenarioConfig(gait="long-step", num_steps=args.steps, setup=args.setup)
-    end = plan_for(config, Simulator(loop_setup(config.setup).world).measure()).end_time
+    end = plan_for(config, Simulator(config.world_config()).measure()).end_time
     for t_b in args.branch:
         if not 0.0 < t_b < end:
             parser.error(f"--branch times must be in (0, {end:g}) s, got {t_b}")

@@ -181,6 +181,15 @@ def _eval_parser() -> argparse.ArgumentParser:
         help="CoM height in the ZMP rows (12): constant z_c (eq. 10, the paper) or the "
         "auxiliary trajectory's (eq. 6; MPCConfig.zmp_height); default: the setup's",
     )  # fmt: skip
+    gait.add_argument(
+        "--friction", type=_positive_float, default=None, metavar="MU",
+        help="sole-floor friction coefficient in [0.1, 3]; default: the setup's (1.0)",
+    )  # fmt: skip
+    gait.add_argument(
+        "--contact-time-constant", type=_positive_float, default=None, metavar="S",
+        help="floor contact time constant [s] (MuJoCo solref), at least two physics steps; "
+        "default: the setup's (0.01)",
+    )  # fmt: skip
     gait.add_argument("--steps", type=int, default=None, help="number of footsteps")
     gait.add_argument(
         "--swing-time-law", choices=["linear", "quintic"], default=None,
@@ -332,7 +341,8 @@ def _eval_gait(args: argparse.Namespace) -> int:
             setup=args.setup, swing_time_law=args.swing_time_law,
             touchdown=None if args.touchdown is None else args.touchdown == "on",
             contact_sampling=args.contact_sampling, relanding_tilt_rad=args.relanding_tilt,
-            zmp_height=args.zmp_height,
+            zmp_height=args.zmp_height, friction=args.friction,
+            contact_time_constant_s=args.contact_time_constant,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -352,6 +362,10 @@ def _eval_gait(args: argparse.Namespace) -> int:
     print(f"jis-eval gait {args.gait}: controller {config.controller}, tracking {config.tracking}, "
           f"joint limits {'on' if config.joint_limits else 'off'}, contact sampling "
           f"{mpc.contact_sampling}, ZMP height {mpc.zmp_height}")  # fmt: skip
+    world = config.world_config()
+    print(f"  floor              friction {world.friction:g}, contact time constant "
+          f"{world.contact_solref[0] * 1e3:g} ms, physics step "
+          f"{world.physics_dt_s * 1e3:g} ms")  # fmt: skip
     if m["success"] and not m.get("completed_plan", True):
         status += (
             f" (no fall within the capped {m['duration_s']:.2f} s;"

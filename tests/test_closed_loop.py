@@ -221,6 +221,24 @@ def test_paper_loop_walks_long_steps_with_tilted_soles_landed_again() -> None:
     assert not fall["success"] and fall["fell_at_s"] < 3.0
 
 
+@pytest.mark.slow
+def test_paper_loop_walks_the_long_step_on_a_floor_of_friction_0_8() -> None:
+    """The long step depends on MuJoCo's floor friction (README, Deviations 7): at 0.8 (a
+    stiffer normal contact in MuJoCo's pyramidal cones) the paper's loop walks the whole
+    6-step plan without a QP failure, and without joint limits it fails in the first 1-m
+    swing, the paper's ablation; at the setup's 1.0 it falls in the 5th single support."""
+    from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
+
+    base = {"gait": "long-step", "num_steps": 6, "setup": "paper"}
+    walk = run_scenario(ScenarioConfig(**base, friction=0.8)).metrics
+    assert walk["success"] and walk["completed_plan"], walk
+    assert walk["qp_failures"] == 0 and walk["steps_completed"] == 6
+    ablation = run_scenario(ScenarioConfig(**base, friction=0.8, joint_limits=False)).metrics
+    assert not ablation["success"] and ablation["fell_at_s"] < 3.0
+    fall = run_scenario(ScenarioConfig(**base)).metrics
+    assert not fall["success"] and 5.0 < fall["fell_at_s"] < 6.0
+
+
 def test_heading_correction_turns_about_the_soles_in_contact() -> None:
     """turn_towards_heading: the yaw error shrinks by the given fraction, roll and pitch are
     kept, and the soles in contact do not move (the turn pivots about them)."""

@@ -72,6 +72,9 @@ def hold_controller():
         ({"touchdown": "on"}, "touchdown"),
         ({"contact_sampling": "both"}, "contact_sampling"),
         ({"relanding_tilt_rad": 0.5}, "relanding_tilt_rad"),
+        ({"friction": 5.0}, "friction"),
+        ({"friction": "high"}, "friction"),
+        ({"contact_time_constant_s": 0.0005}, "contact_time_constant_s"),
     ],
 )
 def test_scenario_config_rejects_bad_input(kwargs, field) -> None:
@@ -245,6 +248,24 @@ def test_run_scenario_with_a_registered_controller(tmp_path) -> None:
     assert data["metrics"]["ticks"] == 30 and len(data["log"]["time"]) == 30
 
 
+def test_floor_contact_overrides_reach_the_simulated_world() -> None:
+    """``friction`` and ``contact_time_constant_s`` change the setup's world (and only then
+    the run's key and label); the servo setup's hold controller stands on the softer floor
+    deeper, as MuJoCo's pyramidal cones soften the normal contact with friction."""
+    base = ScenarioConfig(controller="test-hold", num_steps=2, max_duration_s=0.3)
+    assert base.world_config().friction == 1.0
+    slippery = ScenarioConfig(controller="test-hold", num_steps=2, max_duration_s=0.3,
+                              friction=0.6, contact_time_constant_s=0.012)  # fmt: skip
+    world = slippery.world_config()
+    assert world.friction == 0.6 and world.contact_solref == (0.012, 1.0)
+    assert slippery.key() != base.key() and "friction0.6" in slippery.label
+    assert ScenarioConfig(friction=None).key() == ScenarioConfig().key()
+    sole_z = [float(np.mean(run_scenario(c).log.sole_positions[-10:, :, 2])) for c in (
+        ScenarioConfig(controller="test-hold", num_steps=2, max_duration_s=0.3, friction=mu)
+        for mu in (0.6, 1.2))]  # fmt: skip
+    assert sole_z[1] < sole_z[0]
+
+
 def test_real_jis_mpc_closed_loop_half_second() -> None:
     """The real controller in the loop for 0.5 s of the standard gait (initial double support)."""
     res = run_scenario(ScenarioConfig(gait="standard", num_steps=2, max_duration_s=0.5))
@@ -382,6 +403,12 @@ def test_cli_gait(tmp_path, capsys) -> None:
             "--max-duration", "3"]  # fmt: skip
     assert eval_main(fall) == 1
     assert "FELL" in capsys.readouterr().out
+    floor = ["gait", "standard", "--controller", "test-hold", "--steps", "2",
+             "--max-duration", "0.1", "--friction", "0.8", "--contact-time-constant", "0.02"]
+    assert eval_main(floor) == 0
+    assert "friction 0.8, contact time constant 20 ms" in capsys.readouterr().out
+    assert eval_main(floor[:-2] + ["--contact-time-constant", "0.001"]) == 2
+    assert "contact_time_constant_s" in capsys.readouterr().err
 
 
 def test_cli_push_campaign(tmp_path, capsys) -> None:

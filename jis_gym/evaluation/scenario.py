@@ -30,6 +30,7 @@ from jis_gym.evaluation.metrics import (
 if TYPE_CHECKING:
     from jis_gym.gait.footsteps import FootstepPlan
     from jis_gym.sim.simulator import Measurement
+    from jis_gym.sim.world import WorldConfig
 
 __all__ = [
     "FALL_COM_HEIGHT_M",
@@ -83,6 +84,10 @@ class ScenarioConfig:
             (0: off); None keeps the setup's.
         zmp_height: ``MPCConfig.zmp_height`` override, ``"constant"`` (eq. 10) or
             ``"auxiliary"`` (eq. 6 about the auxiliary trajectory); None keeps the setup's.
+        friction: sole-floor friction coefficient override, in [0.1, 3]; None keeps the
+            setup's world (``WorldConfig.friction``, 1.0).
+        contact_time_constant_s: floor contact time constant override [s] (MuJoCo ``solref``,
+            damping ratio kept), at least two physics steps; None keeps the setup's (0.01).
         max_duration_s: cap on the simulated time [s]; None: plan end + settle_after_s.
         settle_after_s: simulated time after the plan's end [s].
         name: label; derived from the settings when empty.
@@ -104,6 +109,8 @@ class ScenarioConfig:
     contact_sampling: str | None = None
     relanding_tilt_rad: float | None = None
     zmp_height: str | None = None
+    friction: float | None = None
+    contact_time_constant_s: float | None = None
     max_duration_s: float | None = None
     settle_after_s: float = 1.0
     name: str = ""
@@ -170,6 +177,14 @@ class ScenarioConfig:
             raise ValueError(
                 f"zmp_height must be one of {ZMP_HEIGHTS} or None, got {self.zmp_height!r}"
             )
+        for name in ("friction", "contact_time_constant_s"):
+            value = getattr(self, name)
+            if value is not None and not _is_number(value):
+                raise ValueError(f"{name} must be a finite number or None, got {value!r}")
+        try:
+            self.world_config()
+        except ValueError as exc:  # WorldConfig names its own fields; name ours
+            raise ValueError(f"friction / contact_time_constant_s: {exc}") from None
         if self.max_duration_s is not None and not (
             _is_number(self.max_duration_s) and self.max_duration_s > 0
         ):
@@ -204,6 +219,10 @@ class ScenarioConfig:
             parts.append(f"reland{self.relanding_tilt_rad:g}rad")
         if self.zmp_height is not None:
             parts.append(f"zmp-height-{self.zmp_height}")
+        if self.friction is not None:
+            parts.append(f"friction{self.friction:g}")
+        if self.contact_time_constant_s is not None:
+            parts.append(f"contact-tc{self.contact_time_constant_s * 1e3:g}ms")
         return "/".join(parts)
 
     def gait_config(self):
@@ -236,6 +255,20 @@ class ScenarioConfig:
             com_height=self.gait_config().com_height_m, **extra,
         )  # fmt: skip
 
+    def world_config(self) -> WorldConfig:
+        """The setup's simulated world with this run's floor-contact overrides."""
+        from jis_gym.setups import loop_setup
+
+        world = loop_setup(self.setup).world
+        overrides: dict[str, Any] = {}
+        if self.friction is not None:
+            overrides["friction"] = float(self.friction)
+        if self.contact_time_constant_s is not None:
+            overrides["contact_solref"] = (
+                float(self.contact_time_constant_s), world.contact_solref[1]
+            )
+        return dataclasses.replace(world, **overrides) if overrides else world
+
     def push(self):
         from jis_gym.sim.simulator import Push
 
@@ -265,6 +298,9 @@ class ScenarioConfig:
         # so that results files written before them still resume.
         if d["setup"] == "servo":
             d.pop("setup")
+        for name in ("friction", "contact_time_constant_s"):
+            if d[name] is None:
+                d.pop(name)
         # Overrides count through what they resolve to, not as given: what the gait and the
         # loop settings resolve to (preset, setup or override) is part of the identity where
         # it differs from what the first results were run with. Those results still resume;
@@ -391,11 +427,10 @@ def run_scenario(
     """
     import jis_gym  # noqa: F401 - headless MUJOCO_GL before mujoco loads
     from jis_gym.robot import description as desc
-    from jis_gym.setups import loop_setup
     from jis_gym.sim.simulator import SimulationDiverged, Simulator
 
     wall0 = time.perf_counter()
-    sim = Simulator(loop_setup(config.setup).world)
+    sim = Simulator(config.world_config())
     m = sim.measure()
     plan = plan_for(config, m)
     controller = make_controller(
