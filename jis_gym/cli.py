@@ -127,6 +127,19 @@ def demo_main(argv: list[str] | None = None) -> int:
     raise AssertionError(f"unhandled command {args.command}")  # argparse rejects others
 
 
+def _add_floor_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--friction`` and ``--contact-time-constant`` (ScenarioConfig's floor overrides)."""
+    parser.add_argument(
+        "--friction", type=_positive_float, default=None, metavar="MU",
+        help="sole-floor friction coefficient in [0.1, 3]; default: the setup's (1.0)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--contact-time-constant", type=_positive_float, default=None, metavar="S",
+        help="floor contact time constant [s] (MuJoCo solref), at least two physics steps; "
+        "default: the setup's (0.01)",
+    )  # fmt: skip
+
+
 def _add_setup_argument(parser: argparse.ArgumentParser) -> None:
     """``--setup``: how the loop is closed (:data:`jis_gym.setups.LOOP_SETUPS`)."""
     from jis_gym.setups import LOOP_SETUPS
@@ -181,15 +194,7 @@ def _eval_parser() -> argparse.ArgumentParser:
         help="CoM height in the ZMP rows (12): constant z_c (eq. 10, the paper) or the "
         "auxiliary trajectory's (eq. 6; MPCConfig.zmp_height); default: the setup's",
     )  # fmt: skip
-    gait.add_argument(
-        "--friction", type=_positive_float, default=None, metavar="MU",
-        help="sole-floor friction coefficient in [0.1, 3]; default: the setup's (1.0)",
-    )  # fmt: skip
-    gait.add_argument(
-        "--contact-time-constant", type=_positive_float, default=None, metavar="S",
-        help="floor contact time constant [s] (MuJoCo solref), at least two physics steps; "
-        "default: the setup's (0.01)",
-    )  # fmt: skip
+    _add_floor_arguments(gait)
     gait.add_argument("--steps", type=int, default=None, help="number of footsteps")
     gait.add_argument(
         "--swing-time-law", choices=["linear", "quintic"], default=None,
@@ -266,6 +271,7 @@ def _eval_parser() -> argparse.ArgumentParser:
     camp.add_argument("--track", choices=["feasibility", "zmp"], default="feasibility")
     camp.add_argument("--no-joint-limits", action="store_true")
     _add_setup_argument(camp)
+    _add_floor_arguments(camp)
     camp.add_argument("--retry-errors", action="store_true", help="rerun runs that raised")
     camp.add_argument("--no-progress", action="store_true")
 
@@ -418,6 +424,7 @@ def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
             push_time_s=args.push_time, push_duration_s=args.push_duration,
             speed_mps=args.speed, num_steps=args.steps, tracking=args.track,
             joint_limits=not args.no_joint_limits, setup=args.setup,
+            friction=args.friction, contact_time_constant_s=args.contact_time_constant,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -428,6 +435,7 @@ def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
         "push_time_s": args.push_time, "push_duration_s": args.push_duration,
         "speed_mps": args.speed, "num_steps": args.steps, "tracking": args.track,
         "joint_limits": not args.no_joint_limits, "setup": args.setup,
+        "friction": args.friction, "contact_time_constant_s": args.contact_time_constant,
     }  # fmt: skip
     cmd = ["jis-eval", *(sys.argv[1:] if argv is None else argv)]
     res = run_campaign(
