@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import sys
 import time
 
@@ -23,8 +22,8 @@ import numpy as np
 from machine import describe
 
 import jis_gym  # noqa: F401 - headless MUJOCO_GL before mujoco loads
-from jis_gym.gait.config import GAIT_PRESETS, gait_preset
-from jis_gym.gait.footsteps import plan_from_velocity
+from jis_gym.evaluation.scenario import ScenarioConfig, plan_for
+from jis_gym.gait.config import GAIT_PRESETS
 from jis_gym.mpc.config import ZMP_HEIGHTS
 from jis_gym.mpc.controller import JisMpc
 from jis_gym.robot.model import RobotModel
@@ -59,16 +58,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.ticks <= args.warmup:
         parser.error("--ticks must exceed --warmup")
 
-    setup = LOOP_SETUPS[args.setup]
-    sim = Simulator(setup.world)
+    scenario = ScenarioConfig(gait=args.gait, setup=args.setup)
+    sim = Simulator(scenario.world_config())
     m = sim.measure()
-    yaw = [math.atan2(R[1, 0], R[0, 0]) for R in m.sole_rotations]
-    gait = gait_preset(args.gait)
-    plan = plan_from_velocity(
-        gait, (*m.sole_positions[0, :2], yaw[0]), (*m.sole_positions[1, :2], yaw[1]),
-        sole_height_m=float(m.sole_positions[:, 2].mean()),
-    )  # fmt: skip
-    config = setup.mpc_config(com_height=gait.com_height_m)
+    plan = plan_for(scenario, m)
+    config = scenario.mpc_config()
     if args.solver is not None:
         config = dataclasses.replace(config, solver=args.solver)
     if args.zmp_height is not None:

@@ -25,8 +25,13 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from jis_gym.evaluation.controllers import make_controller
-from jis_gym.evaluation.scenario import FALL_COM_HEIGHT_M, FALL_TILT_DEG, ScenarioConfig, plan_for
+from jis_gym.evaluation.scenario import (
+    FALL_COM_HEIGHT_M,
+    FALL_TILT_DEG,
+    ScenarioConfig,
+    plan_for,
+    start_closed_loop,
+)
 from jis_gym.sim.simulator import Simulator
 
 
@@ -44,11 +49,7 @@ def walk(config: ScenarioConfig, t_mujoco: float, t_model: float = 0.0):
     time of the first fall in MuJoCo (CoM below 0.5 m or base roll past 45°) or failed QP on
     the model, None if neither.
     """
-    sim = Simulator(config.world_config())
-    measurement = sim.measure()
-    plan = plan_for(config, measurement)
-    controller = make_controller("jis", mpc_config=config.mpc_config(), control_dt=sim.dt)
-    controller.reset(measurement, plan)
+    sim, measurement, _, controller = start_closed_loop(config)
     mpc, h = controller.mpc, sim.dt
     times, rolls, l_x = [], [], []
 

@@ -15,7 +15,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -28,8 +28,9 @@ from jis_gym.evaluation.metrics import (
 )
 
 if TYPE_CHECKING:
+    from jis_gym.evaluation.controllers import Controller
     from jis_gym.gait.footsteps import FootstepPlan
-    from jis_gym.sim.simulator import Measurement
+    from jis_gym.sim.simulator import Measurement, Simulator
     from jis_gym.sim.world import WorldConfig
 
 __all__ = [
@@ -37,8 +38,10 @@ __all__ = [
     "FALL_TILT_DEG",
     "ScenarioConfig",
     "ScenarioResult",
+    "ClosedLoopStart",
     "plan_for",
     "run_scenario",
+    "start_closed_loop",
 ]
 
 FALL_COM_HEIGHT_M = 0.5
@@ -51,6 +54,10 @@ _RESOLVED_AS_FIRST_RUN: dict[str, Any] = {
     "first_support": "right", "swing_time_law": "linear", "touchdown": False,
     "contact_sampling": "interval", "relanding_tilt_rad": 0.0, "zmp_height": "constant",
 }  # fmt: skip
+
+
+#: ScenarioConfig's floor-contact overrides of the setup's world (None: the setup's).
+_FLOOR_OVERRIDES: tuple[str, ...] = ("friction", "contact_time_constant_s")
 
 
 def _is_number(x: Any) -> bool:
@@ -177,7 +184,7 @@ class ScenarioConfig:
             raise ValueError(
                 f"zmp_height must be one of {ZMP_HEIGHTS} or None, got {self.zmp_height!r}"
             )
-        for name in ("friction", "contact_time_constant_s"):
+        for name in _FLOOR_OVERRIDES:
             value = getattr(self, name)
             if value is not None and not _is_number(value):
                 raise ValueError(f"{name} must be a finite number or None, got {value!r}")
@@ -264,9 +271,8 @@ class ScenarioConfig:
         if self.friction is not None:
             overrides["friction"] = float(self.friction)
         if self.contact_time_constant_s is not None:
-            overrides["contact_solref"] = (
-                float(self.contact_time_constant_s), world.contact_solref[1]
-            )
+            damping = world.contact_solref[1]
+            overrides["contact_solref"] = (float(self.contact_time_constant_s), damping)
         return dataclasses.replace(world, **overrides) if overrides else world
 
     def push(self):
@@ -298,7 +304,7 @@ class ScenarioConfig:
         # so that results files written before them still resume.
         if d["setup"] == "servo":
             d.pop("setup")
-        for name in ("friction", "contact_time_constant_s"):
+        for name in _FLOOR_OVERRIDES:
             if d[name] is None:
                 d.pop(name)
         # Overrides count through what they resolve to, not as given: what the gait and the
@@ -409,6 +415,31 @@ def plan_for(config: ScenarioConfig, measurement: Measurement) -> FootstepPlan:
     )
 
 
+class ClosedLoopStart(NamedTuple):
+    """A closed loop ready for its first tick (:func:`start_closed_loop`)."""
+
+    sim: Simulator
+    measurement: Measurement
+    plan: FootstepPlan
+    controller: Controller
+
+
+def start_closed_loop(config: ScenarioConfig) -> ClosedLoopStart:
+    """``config``'s simulated world, its plan from the measured soles and its controller,
+    reset on them (no push scheduled: see :meth:`ScenarioConfig.push`)."""
+    import jis_gym  # noqa: F401 - headless MUJOCO_GL before mujoco loads
+    from jis_gym.sim.simulator import Simulator
+
+    sim = Simulator(config.world_config())
+    measurement = sim.measure()
+    plan = plan_for(config, measurement)
+    controller = make_controller(
+        config.controller, mpc_config=config.mpc_config(), control_dt=sim.dt
+    )
+    controller.reset(measurement, plan)
+    return ClosedLoopStart(sim, measurement, plan, controller)
+
+
 def run_scenario(
     config: ScenarioConfig,
     *,
@@ -425,18 +456,11 @@ def run_scenario(
 
     The controller's own exceptions propagate; a diverging simulation counts as a fall.
     """
-    import jis_gym  # noqa: F401 - headless MUJOCO_GL before mujoco loads
     from jis_gym.robot import description as desc
-    from jis_gym.sim.simulator import SimulationDiverged, Simulator
+    from jis_gym.sim.simulator import SimulationDiverged
 
     wall0 = time.perf_counter()
-    sim = Simulator(config.world_config())
-    m = sim.measure()
-    plan = plan_for(config, m)
-    controller = make_controller(
-        config.controller, mpc_config=config.mpc_config(), control_dt=sim.dt
-    )
-    controller.reset(m, plan)
+    sim, m, plan, controller = start_closed_loop(config)
     push = config.push()
     if push is not None:
         sim.set_pushes([push])
