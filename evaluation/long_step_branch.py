@@ -68,10 +68,7 @@ def walk(config: ScenarioConfig, t_mujoco: float, t_model: float = 0.0):
     for _ in range(int(round(t_model / h))):
         if not mpc.step(q, v, t).qp_ok:
             return np.array(times), np.array(rolls), np.array(l_x), t
-        a = mpc.solution[0]
-        q = mpc.model.integrate(q, h * v + 0.5 * h * h * a)
-        v = v + h * a
-        t += h
+        (q, v), t = mpc.model_state, t + h
         record(t, q, v)
     return np.array(times), np.array(rolls), np.array(l_x), None
 

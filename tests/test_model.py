@@ -291,3 +291,31 @@ def test_horizon_sample_matches_kinematics(robot: RobotModel, random_states) -> 
         positions = robot.frame_positions(q, desc.SOLE_FRAMES)
         for position, name in zip(positions, desc.SOLE_FRAMES, strict=True):
             np.testing.assert_allclose(position, kin.frames[name].position, atol=1e-12)
+
+
+def test_impulse_response_free_and_held(robot: RobotModel, random_states) -> None:
+    """A push on the torso: free, it changes the momentum by exactly the impulse (linear,
+    and its moment about the CoM); with a sole held, that sole does not move and the
+    kinetic energy gained is less than free (a constraint only removes motion)."""
+    P = np.array([-3.0, 6.0, 0.5])
+    for q, v in random_states[:4]:
+        free = robot.impulse_response(q, P, desc.TORSO_FRAME)
+        k0, k1 = robot.kinematics(q, v), robot.kinematics(q, v + free)
+        torso = robot.frame_placement(q, desc.TORSO_FRAME).translation
+        np.testing.assert_allclose(k1.momentum[:3] - k0.momentum[:3], P, atol=1e-9)
+        np.testing.assert_allclose(
+            k1.momentum[3:] - k0.momentum[3:], np.cross(torso - k0.com, P), atol=1e-9
+        )
+        held = robot.impulse_response(q, P, desc.TORSO_FRAME, contacts=(desc.LEFT_SOLE,))
+        J_sole = k0.frames[desc.LEFT_SOLE].jacobian
+        np.testing.assert_allclose(J_sole @ held, 0.0, atol=1e-9)
+        J_torso = k0.frames[desc.TORSO_FRAME].jacobian[:3]
+        # the work of the impulse, P·Δv_p / 2, is the kinetic energy it adds from rest
+        assert 0.0 < P @ (J_torso @ held) < P @ (J_torso @ free)
+
+
+def test_impulse_response_bad_input(robot: RobotModel) -> None:
+    with pytest.raises(ValueError, match="impulse must be a finite"):
+        robot.impulse_response(robot.neutral(), np.array([1.0, np.nan, 0.0]), desc.TORSO_FRAME)
+    with pytest.raises(ValueError, match="frame 'nose'"):
+        robot.impulse_response(robot.neutral(), np.zeros(3), "nose")

@@ -205,6 +205,16 @@ class JisMpc(FootstepPlanHolder):
         self.kalman.reset(com, np.zeros(3))
         self._last_com_acc = np.zeros(3)
 
+    @property
+    def model_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(q, ν)`` of the prediction model one control period after the last tick.
+
+        The last tick's first acceleration integrated from the state its prediction started
+        from: what ``feedback="internal"`` continues from, and how a caller walks the MPC on
+        its own model (``evaluation/long_step_branch.py``, ``push_on_model.py``).
+        """
+        return self._q_int.copy(), self._v_int.copy()
+
     def _correct_heading(self, q_meas: np.ndarray, t: float) -> None:
         """Turn the model's base towards the measured heading (:func:`turn_towards_heading`)."""
         self._q_int = turn_towards_heading(

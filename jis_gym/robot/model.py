@@ -199,6 +199,33 @@ class RobotModel:
         hk.torso_drift[i] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).angular
         hk.torso_jacobian[i] = pin.getFrameJacobian(model, data, fid, _LWA)[3:]
 
+    def impulse_response(
+        self, q: np.ndarray, impulse: np.ndarray, at_frame: str, contacts: tuple[str, ...] = ()
+    ) -> np.ndarray:
+        """Velocity jump ``Δν`` [(nv,)] from a linear impulse [N s] at a frame's origin.
+
+        The rigid-body answer to a short push while the ``contacts`` frames stay put (plastic
+        contact, no slip, no lift-off): ``M Δν = J_pᵀ P + J_cᵀ λ`` and ``J_c Δν = 0``,
+        solved as one KKT system. It is how a push enters the MPC's own prediction model,
+        which has no external forces (``evaluation/push_on_model.py``).
+        """
+        impulse = np.asarray(impulse, dtype=float)
+        if impulse.shape != (3,) or not np.all(np.isfinite(impulse)):
+            raise ValueError(f"impulse must be a finite (3,) vector [N s], got {impulse!r}")
+        model, data = self.model, self.data
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle only
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        J_p = pin.getFrameJacobian(model, data, self._frame_id(at_frame), _LWA)[:3]
+        J_c = np.array(
+            [pin.getFrameJacobian(model, data, self._frame_id(f), _LWA) for f in contacts]
+        ).reshape(-1, self.nv)
+        n, c = self.nv, J_c.shape[0]
+        kkt = np.block([[M, J_c.T], [J_c, np.zeros((c, c))]])
+        rhs = np.concatenate([J_p.T @ impulse, np.zeros(c)])
+        return np.linalg.solve(kkt, rhs)[:n]
+
     def _frame_id(self, frame: str) -> int:
         # Pinocchio's name lookup scans the frames (~20 us): the task frames are cached.
         fid = self._frame_ids.get(frame)
