@@ -10,11 +10,14 @@ any ZMP-based controller can absorb without moving a footstep is
 
     F_max = m / Δt · (ẏ₀ + η (y₀ − z) + η (z − b) e^{−ηT}),
 
-``b`` the far edge of the landing box (this ignores the angular-momentum term, which can add
-a little). This script measures ``(y₀, ẏ₀)`` on the unpushed gait in MuJoCo and prints
-``F_max``; it is an upper bound for the pushes from the left in the campaign.
+``b`` the far edge of the landing box (this ignores the angular-momentum term). This script
+measures ``(y₀, ẏ₀)`` on the unpushed gait in MuJoCo and prints ``F_max`` twice: for the MPC's
+ZMP box (0.1 m, centred on the sole frame, as the paper sets it) and for the physical sole
+(the collision box, 1 cm outward of the sole frame as in the reference description: its inner
+edge is 1 cm short of the box's). What JIS-MPC itself absorbs with its angular momentum, on
+its own model, is measured by ``evaluation/push_on_model.py``.
 
-    python evaluation/push_capture_bound.py [--setup paper]
+    python evaluation/push_capture_bound.py [--setup paper] [--friction MU]
 """
 
 from __future__ import annotations
@@ -26,7 +29,9 @@ import numpy as np
 
 from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
 from jis_gym.gait.config import GRAVITY_MPS2
+from jis_gym.robot import description as desc
 from jis_gym.robot.model import RobotModel
+from jis_gym.sim.world import build_model
 
 
 def lateral_capture_bound(
@@ -47,9 +52,17 @@ def lateral_capture_bound(
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--setup", choices=("servo", "paper"), default="paper")
+    parser.add_argument("--friction", type=float, default=None,
+                        help="sole-floor friction in [0.1, 3]; default: the setup's")  # fmt: skip
     args = parser.parse_args()
 
-    config = ScenarioConfig(gait="push-recovery", num_steps=8, setup=args.setup, max_duration_s=3.3)
+    try:
+        config = ScenarioConfig(
+            gait="push-recovery", num_steps=8, setup=args.setup, max_duration_s=3.3,
+            friction=args.friction,
+        )  # fmt: skip
+    except ValueError as error:
+        parser.error(str(error))
     result = run_scenario(config)
     log, t = result.log, result.log.time
     k = int(np.searchsorted(t, config.push_time_s - 1e-9))
@@ -58,20 +71,28 @@ def main() -> None:
     gait = config.gait_config()
     plan_y = log.sole_positions[k, :, 1]  # left, right sole frames
     half = 0.5 * gait.zmp_box_m[1]
-    bound = lateral_capture_bound(
-        y0=y0, vy0=vy0, stance_inner_edge=float(plan_y[0]) - half,
-        landing_far_edge=float(plan_y[1]) - half, time_to_landing_s=gait.single_support_s,
-        com_height_m=gait.com_height_m, mass_kg=RobotModel().mass,
-        push_duration_s=config.push_duration_s,
-    )  # fmt: skip
     print(
         f"setup {args.setup}: at t = {t[k]:.2f} s the CoM is at y = {y0:+.4f} m moving at "
         f"{vy0:+.3f} m/s; left (stance) sole y = {plan_y[0]:+.3f}, right y = {plan_y[1]:+.3f}"
     )
-    print(
-        f"largest push from the left a fixed plan can absorb (LIP, ZMP box {2 * half:.2f} m): "
-        f"{bound:.1f} N"
-    )
+    mj_model = build_model(config.world_config())
+    left, right = (mj_model.geom(name) for name in desc.SOLE_GEOMS)
+    edges = {  # (stance inner edge, landing far edge): the left sole's -y side, the right's
+        f"the MPC's ZMP box ({2 * half:.2f} m)": (plan_y[0] - half, plan_y[1] - half),
+        "the physical soles (collision boxes)": (
+            plan_y[0] + left.pos[1] - left.size[1], plan_y[1] + right.pos[1] - right.size[1],
+        ),
+    }  # fmt: skip
+    for name, (inner, far) in edges.items():
+        bound = lateral_capture_bound(
+            y0=y0, vy0=vy0, stance_inner_edge=float(inner), landing_far_edge=float(far),
+            time_to_landing_s=gait.single_support_s, com_height_m=gait.com_height_m,
+            mass_kg=RobotModel().mass, push_duration_s=config.push_duration_s,
+        )  # fmt: skip
+        print(
+            f"largest push from the left a fixed plan can absorb (LIP), ZMP within {name}: "
+            f"{bound:.1f} N (stance edge y = {inner:+.3f}, landing far edge y = {far:+.3f})"
+        )
 
 
 if __name__ == "__main__":
