@@ -2,9 +2,9 @@
 
 The paper's push (Section VII-C: 0.1 s on the torso at t = 3 s, 0.2 m/s, 1-s steps) enters
 the MPC's prediction model as the rigid-body impulse ``F Δt`` on the torso with the stance
-sole held (:meth:`RobotModel.impulse_response`); the MPC then runs on that model (its
-accelerations integrated, no physics, :attr:`JisMpc.model_state`) to the plan's end + 1 s, and
-the first failed QP counts as a fall. The push starts from two states at t = 3 s:
+sole held; the MPC then runs on that model (no physics) to the plan's end + 1 s, and the first
+failed QP counts as a fall (:func:`jis_gym.evaluation.scenario.push_on_model`). The push
+starts from two states at t = 3 s:
 
 * ``model``: the gait walked on the prediction model from the start;
 * ``mujoco``: the state MuJoCo measured at t = 3 s (the ``paper`` loop walked so far).
@@ -21,42 +21,8 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
-from jis_gym.evaluation.scenario import ScenarioConfig, plan_for, start_closed_loop
-from jis_gym.robot import description as desc
+from jis_gym.evaluation.scenario import PUSH_START_STATES, ScenarioConfig, plan_for, push_on_model
 from jis_gym.sim.simulator import Simulator
-
-SOURCES = ("model", "mujoco")
-
-
-def push_survived(config: ScenarioConfig, source: str) -> bool:
-    """Walk ``config``'s unpushed gait to its push time, push on the model, run to the end.
-
-    Returns True when no QP fails up to the plan's end + ``config.settle_after_s``.
-    """
-    sim, measurement, plan, controller = start_closed_loop(config)
-    mpc, h, t_push = controller.mpc, sim.dt, config.push_time_s
-    q, v, t = measurement.q.copy(), measurement.v.copy(), measurement.time_s
-    while t < t_push - 1e-9:
-        if source == "mujoco":
-            out = controller.step(measurement)
-            measurement = sim.step(out.q_ref, out.qdot_ref, out.joint_acceleration)
-            q, v, t = measurement.q.copy(), measurement.v.copy(), measurement.time_s
-        else:
-            if not mpc.step(q, v, t).qp_ok:
-                raise RuntimeError(f"the unpushed gait fails on the model at {t:.2f} s")
-            (q, v), t = mpc.model_state, t + h
-    push = config.push()  # the simulator's push, as a constant force over its duration
-    impulse = push.force(push.start_s) * push.duration_s
-    in_contact = plan.contact_flags(np.array([t]))[0]
-    held = tuple(f for f, c in zip(desc.SOLE_FRAMES, in_contact, strict=True) if c)
-    v = v + mpc.model.impulse_response(q, impulse, desc.TORSO_FRAME, held)
-    while t < plan.end_time + config.settle_after_s:
-        if not mpc.step(q, v, t).qp_ok:
-            return False
-        (q, v), t = mpc.model_state, t + h
-    return True
 
 
 def main() -> None:
@@ -66,7 +32,8 @@ def main() -> None:
     parser.add_argument("--forces", type=float, nargs="+",
                         default=[30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0, 110.0, 120.0],
                         help="forces to try, ascending [N] (0.1-s push)")  # fmt: skip
-    parser.add_argument("--sources", choices=SOURCES, nargs="+", default=list(SOURCES))
+    parser.add_argument("--sources", choices=PUSH_START_STATES, nargs="+",
+                        default=list(PUSH_START_STATES))  # fmt: skip
     parser.add_argument("--steps", type=int, default=8, help="footsteps of the push gait")
     args = parser.parse_args()
     forces = sorted(args.forces)
@@ -91,7 +58,7 @@ def main() -> None:
                     gait="push-recovery", num_steps=args.steps, setup="paper",
                     push_force_n=force, push_angle_deg=angle,
                 )  # fmt: skip
-                if not push_survived(config, source):
+                if push_on_model(config, source) is not None:
                     failed = force
                     break
                 sustained = force

@@ -272,19 +272,41 @@ def test_heading_correction_turns_about_the_soles_in_contact() -> None:
 
 
 @pytest.mark.slow
-def test_paper_loop_recovers_from_a_push_from_behind() -> None:
-    """The paper's experiment 4 from behind: 60 N for 0.1 s at t = 3 s, 0.2 m/s. With the
-    measured state fed back (setup="paper") the MPC reacts and the 8-step plan is walked to
-    its end; the servo setup, whose MPC does not see the CoM disturbance, falls (7.2 s)."""
+@pytest.mark.parametrize("angle", [0.0, 180.0, 270.0])
+def test_paper_loop_recovers_from_60_n_pushes(angle) -> None:
+    """The paper's experiment 4: 60 N for 0.1 s at t = 3 s, 0.2 m/s, from the front, behind
+    and the right. With the measured state fed back (setup="paper") the MPC reacts and the
+    8-step plan is walked to its end (the servo setup, whose MPC does not see the CoM
+    disturbance, falls from behind at 7.2 s). From the left see the next test."""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
 
     config = ScenarioConfig(
-        gait="push-recovery", num_steps=8, push_force_n=60.0, push_angle_deg=180.0,
+        gait="push-recovery", num_steps=8, push_force_n=60.0, push_angle_deg=angle,
         setup="paper",
     )  # fmt: skip
     m = run_scenario(config).metrics
     assert m["success"], m
     assert m["steps_completed"] == 8
+
+
+@pytest.mark.slow
+def test_60_n_from_the_left_holds_on_the_model_not_from_the_measured_state() -> None:
+    """60 N from the left, as the right foot lifts off: on its own prediction model (rigid
+    contacts) the MPC with the fixed plan absorbs it from the state of the gait walked there
+    (the LIP bound of its box from that state is 72 N); from the state MuJoCo measures at
+    the push, whose lateral DCM is 2.1 cm short (late touch-down, README Deviations 9), it
+    does not, and the MuJoCo loop falls."""
+    from jis_gym.evaluation.scenario import ScenarioConfig, push_on_model, run_scenario
+
+    config = ScenarioConfig(
+        gait="push-recovery", num_steps=8, push_force_n=60.0, push_angle_deg=90.0,
+        setup="paper",
+    )  # fmt: skip
+    assert push_on_model(config, "model") is None
+    failed = push_on_model(config, "mujoco")
+    assert failed is not None and failed < 3.5
+    m = run_scenario(config).metrics
+    assert not m["success"] and m["fell_at_s"] < 4.0, m
 
 
 def test_contact_sampling_is_validated() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -425,3 +426,17 @@ def test_cli_push_campaign(tmp_path, capsys) -> None:
     assert len(load_results(tmp_path)) == 2 and (tmp_path / "push_radial.png").exists()
     assert eval_main(argv) == 0  # resumed: nothing to do
     assert "2 already done, 0 computed" in capsys.readouterr().out
+
+
+def test_push_on_model_rejects_bad_input() -> None:
+    from jis_gym.evaluation.scenario import push_on_model
+
+    pushed = ScenarioConfig(gait="push-recovery", num_steps=4, setup="paper", push_force_n=50.0)
+    with pytest.raises(ValueError, match="start must be one of"):
+        push_on_model(pushed, "dart")
+    with pytest.raises(ValueError, match="push_force_n must be > 0"):
+        push_on_model(dataclasses.replace(pushed, push_force_n=0.0))
+    with pytest.raises(ValueError, match="controller must be 'jis'"):
+        push_on_model(dataclasses.replace(pushed, controller="ismpc"))
+    with pytest.raises(ValueError, match="push_time_s must be within the plan"):
+        push_on_model(dataclasses.replace(pushed, push_time_s=60.0))

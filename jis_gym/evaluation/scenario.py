@@ -39,7 +39,9 @@ __all__ = [
     "ScenarioConfig",
     "ScenarioResult",
     "ClosedLoopStart",
+    "PUSH_START_STATES",
     "plan_for",
+    "push_on_model",
     "run_scenario",
     "start_closed_loop",
 ]
@@ -438,6 +440,65 @@ def start_closed_loop(config: ScenarioConfig) -> ClosedLoopStart:
     )
     controller.reset(measurement, plan)
     return ClosedLoopStart(sim, measurement, plan, controller)
+
+
+#: Valid ``start`` values of :func:`push_on_model`.
+PUSH_START_STATES: tuple[str, ...] = ("model", "mujoco")
+
+
+def push_on_model(config: ScenarioConfig, start: str = "model") -> float | None:
+    """``config``'s push on JIS-MPC's own prediction model, the footstep plan fixed.
+
+    The gait is walked to ``config.push_time_s`` on the prediction model (``start="model"``)
+    or in MuJoCo (``"mujoco"``: the measured state then); the push enters the model as the
+    rigid-body impulse ``F Δt`` on the torso with the soles in contact held
+    (:meth:`RobotModel.impulse_response`), and the MPC runs on its model (its accelerations
+    integrated, :attr:`JisMpc.model_state`) to the plan's end + ``settle_after_s``.
+
+    Returns:
+        The time [s] of the first failed QP after the push, None if none failed.
+
+    Raises:
+        ValueError: for a ``start`` not in :data:`PUSH_START_STATES`, a controller other
+            than ``"jis"``, no push, or a push outside the plan.
+    """
+    if start not in PUSH_START_STATES:
+        raise ValueError(f"start must be one of {PUSH_START_STATES}, got {start!r}")
+    if config.controller != "jis":
+        raise ValueError(
+            f"controller must be 'jis' (the model is JIS-MPC's), got {config.controller!r}"
+        )
+    push = config.push()
+    if push is None:
+        raise ValueError(f"push_force_n must be > 0 N, got {config.push_force_n}")
+    from jis_gym.robot import description as desc
+
+    sim, measurement, plan, controller = start_closed_loop(config)
+    if not plan.start_time < push.start_s < plan.end_time:
+        raise ValueError(
+            f"push_time_s must be within the plan ({plan.start_time:g}, {plan.end_time:g}) s,"
+            f" got {push.start_s}"
+        )
+    mpc, h = controller.mpc, sim.dt
+    q, v, t = measurement.q.copy(), measurement.v.copy(), measurement.time_s
+    while t < push.start_s - 1e-9:
+        if start == "mujoco":
+            out = controller.step(measurement)
+            measurement = sim.step(out.q_ref, out.qdot_ref, out.joint_acceleration)
+            q, v, t = measurement.q.copy(), measurement.v.copy(), measurement.time_s
+        else:
+            if not mpc.step(q, v, t).qp_ok:
+                raise RuntimeError(f"the unpushed gait fails on the model at {t:.2f} s")
+            (q, v), t = mpc.model_state, t + h
+    in_contact = plan.contact_flags(np.array([t]))[0]
+    held = tuple(f for f, c in zip(desc.SOLE_FRAMES, in_contact, strict=True) if c)
+    impulse = push.force(push.start_s) * push.duration_s
+    v = v + mpc.model.impulse_response(q, impulse, desc.TORSO_FRAME, held)
+    while t < plan.end_time + config.settle_after_s:
+        if not mpc.step(q, v, t).qp_ok:
+            return t
+        (q, v), t = mpc.model_state, t + h
+    return None
 
 
 def run_scenario(
