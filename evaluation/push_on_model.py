@@ -21,8 +21,7 @@ from __future__ import annotations
 
 import argparse
 
-from jis_gym.evaluation.scenario import PUSH_START_STATES, ScenarioConfig, plan_for, push_on_model
-from jis_gym.sim.simulator import Simulator
+from jis_gym.evaluation.scenario import PUSH_START_STATES, ScenarioConfig, push_on_model
 
 
 def main() -> None:
@@ -39,31 +38,33 @@ def main() -> None:
     forces = sorted(args.forces)
     if forces[0] <= 0 or forces[-1] > 1000:
         parser.error(f"--forces must be in (0, 1000] N, got {args.forces}")
-    try:
-        base = ScenarioConfig(gait="push-recovery", num_steps=args.steps, setup="paper")
+
+    def config(force: float, angle: float) -> ScenarioConfig:
+        return ScenarioConfig(
+            gait="push-recovery", num_steps=args.steps, setup="paper", push_force_n=force,
+            push_angle_deg=angle,
+        )  # fmt: skip
+
+    try:  # bad settings (steps, a push outside the plan) fail on the first run
+        config(forces[0], args.angles[0])
+        print(
+            f"push-recovery, {args.steps} steps, paper setup, JIS-MPC: largest push [N] with no"
+            " failed QP on the prediction model"
+        )
+        print("direction [deg] | " + " | ".join(f"from the {s} state" for s in args.sources))
+        for angle in args.angles:
+            cells = []
+            for source in args.sources:
+                sustained, failed = 0.0, None
+                for force in forces:
+                    if push_on_model(config(force, angle), source) is not None:
+                        failed = force
+                        break
+                    sustained = force
+                cells.append(f"{sustained:.0f}" + (f" (fails at {failed:.0f})" if failed else "+"))
+            print(f"{angle:15.0f} | " + " | ".join(f"{c:>22}" for c in cells), flush=True)
     except ValueError as error:
         parser.error(str(error))
-    end = plan_for(base, Simulator(base.world_config()).measure()).end_time
-    if not 0.0 < base.push_time_s < end:
-        parser.error(f"the push time {base.push_time_s} s is not within the plan (0, {end:g}) s")
-
-    print(f"{base.label}: largest push [N] with no failed QP on the prediction model")
-    print("direction [deg] | " + " | ".join(f"from the {s} state" for s in args.sources))
-    for angle in args.angles:
-        cells = []
-        for source in args.sources:
-            sustained, failed = 0.0, None
-            for force in forces:
-                config = ScenarioConfig(
-                    gait="push-recovery", num_steps=args.steps, setup="paper",
-                    push_force_n=force, push_angle_deg=angle,
-                )  # fmt: skip
-                if push_on_model(config, source) is not None:
-                    failed = force
-                    break
-                sustained = force
-            cells.append(f"{sustained:.0f}" + (f" (fails at {failed:.0f})" if failed else "+"))
-        print(f"{angle:15.0f} | " + " | ".join(f"{c:>22}" for c in cells), flush=True)
 
 
 if __name__ == "__main__":
