@@ -24,8 +24,6 @@ import jis_gym  # noqa: F401 - registers the envs, headless MUJOCO_GL
 ENV_ID = "jis_gym/HRP4Walk-v0"
 
 
-
-
 def bench_controller(seconds: float) -> float:
     """Simulated seconds per wall second of the bare closed loop."""
     from jis_gym.gait import gait_preset, plan_from_velocity

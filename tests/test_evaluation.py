@@ -404,8 +404,8 @@ def test_cli_gait(tmp_path, capsys) -> None:
             "--max-duration", "3"]  # fmt: skip
     assert eval_main(fall) == 1
     assert "FELL" in capsys.readouterr().out
-    floor = ["gait", "standard", "--controller", "test-hold", "--steps", "2",
-             "--max-duration", "0.1", "--friction", "0.8", "--contact-time-constant", "0.02"]
+    floor = ["gait", "standard", "--controller", "test-hold", "--steps", "2", "--max-duration",
+             "0.1", "--friction", "0.8", "--contact-time-constant", "0.02"]  # fmt: skip
     assert eval_main(floor) == 0
     assert "friction 0.8, contact time constant 20 ms" in capsys.readouterr().out
     assert eval_main(floor[:-2] + ["--contact-time-constant", "0.001"]) == 2

@@ -13,7 +13,6 @@ from jis_gym.robot import description as desc
 __all__ = ["plot_push_radial", "plot_scenario"]
 
 
-
 def _save(fig, path) -> Path:
     """Lay out ``fig``, write it to ``path`` (folders created) as PNG, close it."""
     fig.tight_layout()
@@ -22,6 +21,7 @@ def _save(fig, path) -> Path:
     fig.savefig(path, dpi=110)
     _pyplot().close(fig)
     return path
+
 
 def _pyplot():
     import matplotlib
