@@ -48,9 +48,7 @@ def test_walks_on_its_own_prediction_model(start) -> None:
         hi = np.array([b[0] for b in zmp_bounds(plan, np.array([k * h]))[1::2]])
         zmp = out.predicted_zmp[0]
         zmp_ok += bool(np.all(zmp >= lo - 1e-6) and np.all(zmp <= hi + 1e-6))
-        a = ctrl.solution[0]
-        q = model.integrate(q, h * v + 0.5 * h * h * a)
-        v = v + h * a
+        q, v = ctrl.model_state
     kin = model.kinematics(q, v)
     assert zmp_ok == ticks
     assert kin.com[0] > 0.6  # the CoM has travelled with the plan (2 strides at 0.3 m/s)
@@ -76,9 +74,7 @@ def _long_step_on_the_model(start, until_s: float, **config) -> tuple[JisMpc, fl
         out = ctrl.step(q, v, k * h)
         if not out.qp_ok:
             return ctrl, k * h, knee_min
-        a = ctrl.solution[0]
-        q = model.integrate(q, h * v + 0.5 * h * h * a)
-        v = v + h * a
+        q, v = ctrl.model_state
         knee_min = min(knee_min, float(q[knees].min()))
     return ctrl, None, knee_min
 
