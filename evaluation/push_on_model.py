@@ -14,7 +14,7 @@ MPC's own ZMP box, all of its angular momentum) from what the gait's state at th
 the physics leave of it. Maximum sustained force = the largest tested force below which
 every tested force succeeded, as in the campaign (0 if even the smallest failed).
 
-    python evaluation/push_on_model.py [--angles 0 90 180 270] [--forces 30 40 ... 120]
+    python evaluation/push_on_model.py [--angles 0 90 ...] [--forces 30 40 ...] [--friction MU]
 """
 
 from __future__ import annotations
@@ -34,6 +34,8 @@ def main() -> None:
     parser.add_argument("--sources", choices=PUSH_START_STATES, nargs="+",
                         default=list(PUSH_START_STATES))  # fmt: skip
     parser.add_argument("--steps", type=int, default=8, help="footsteps of the push gait")
+    parser.add_argument("--friction", type=float, default=None,
+                        help="sole-floor friction in [0.1, 3]; default: the setup's")  # fmt: skip
     args = parser.parse_args()
     forces = sorted(args.forces)
     if forces[0] <= 0 or forces[-1] > 1000:
@@ -42,14 +44,14 @@ def main() -> None:
     def config(force: float, angle: float) -> ScenarioConfig:
         return ScenarioConfig(
             gait="push-recovery", num_steps=args.steps, setup="paper", push_force_n=force,
-            push_angle_deg=angle,
+            push_angle_deg=angle, friction=args.friction,
         )  # fmt: skip
 
     try:  # bad settings (steps, a push outside the plan) fail on the first run
         config(forces[0], args.angles[0])
         print(
-            f"push-recovery, {args.steps} steps, paper setup, JIS-MPC: largest push [N] with no"
-            " failed QP on the prediction model"
+            f"push-recovery, {args.steps} steps, paper setup, friction {args.friction or 'default'}"
+            ", JIS-MPC: largest push [N] with no failed QP on the prediction model"
         )
         print("direction [deg] | " + " | ".join(f"from the {s} state" for s in args.sources))
         for angle in args.angles:
