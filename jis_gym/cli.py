@@ -128,7 +128,8 @@ def demo_main(argv: list[str] | None = None) -> int:
 
 
 def _add_floor_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--friction`` and ``--contact-time-constant`` (ScenarioConfig's floor overrides)."""
+    """``--friction``, ``--contact-time-constant``, ``--contact`` and ``--physics-dt``
+    (ScenarioConfig's world overrides)."""
     parser.add_argument(
         "--friction", type=_positive_float, default=None, metavar="MU",
         help="sole-floor friction coefficient in [0.1, 3]; default: the setup's (1.0)",
@@ -137,6 +138,16 @@ def _add_floor_arguments(parser: argparse.ArgumentParser) -> None:
         "--contact-time-constant", type=_positive_float, default=None, metavar="S",
         help="floor contact time constant [s] (MuJoCo solref), at least two physics steps; "
         "default: the setup's (0.01)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--contact", choices=("soft", "rigid"), default=None,
+        help="sole contact model: MuJoCo's soft contacts, or rigid ones as DART's in the "
+        "paper's simulation (--setup paper only); default: soft",
+    )  # fmt: skip
+    parser.add_argument(
+        "--physics-dt", type=_positive_float, default=None, metavar="S",
+        help="physics step [s], up to 0.005 (0.01 with --contact rigid); default: the "
+        "setup's (servo 0.001, paper 0.005)",
     )  # fmt: skip
 
 
@@ -348,7 +359,8 @@ def _eval_gait(args: argparse.Namespace) -> int:
             touchdown=None if args.touchdown is None else args.touchdown == "on",
             contact_sampling=args.contact_sampling, relanding_tilt_rad=args.relanding_tilt,
             zmp_height=args.zmp_height, friction=args.friction,
-            contact_time_constant_s=args.contact_time_constant,
+            contact_time_constant_s=args.contact_time_constant, contact=args.contact,
+            physics_dt_s=args.physics_dt,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -369,8 +381,8 @@ def _eval_gait(args: argparse.Namespace) -> int:
           f"joint limits {'on' if config.joint_limits else 'off'}, contact sampling "
           f"{mpc.contact_sampling}, ZMP height {mpc.zmp_height}")  # fmt: skip
     world = config.world_config()
-    print(f"  floor              friction {world.friction:g}, contact time constant "
-          f"{world.contact_solref[0] * 1e3:g} ms, physics step "
+    print(f"  floor              {world.contact} contact, friction {world.friction:g}, "
+          f"contact time constant {world.contact_solref[0] * 1e3:g} ms, physics step "
           f"{world.physics_dt_s * 1e3:g} ms")  # fmt: skip
     if m["success"] and not m.get("completed_plan", True):
         status += (
@@ -425,6 +437,7 @@ def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
             speed_mps=args.speed, num_steps=args.steps, tracking=args.track,
             joint_limits=not args.no_joint_limits, setup=args.setup,
             friction=args.friction, contact_time_constant_s=args.contact_time_constant,
+            contact=args.contact, physics_dt_s=args.physics_dt,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -436,6 +449,7 @@ def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
         "speed_mps": args.speed, "num_steps": args.steps, "tracking": args.track,
         "joint_limits": not args.no_joint_limits, "setup": args.setup,
         "friction": args.friction, "contact_time_constant_s": args.contact_time_constant,
+        "contact": args.contact, "physics_dt_s": args.physics_dt,
     }  # fmt: skip
     cmd = ["jis-eval", *(sys.argv[1:] if argv is None else argv)]
     res = run_campaign(

@@ -305,6 +305,26 @@ def test_60_n_from_the_left_holds_on_the_model_not_from_the_measured_state() -> 
     assert not m["success"] and m["fell_at_s"] < 4.0, m
 
 
+@pytest.mark.slow
+def test_on_rigid_contacts_the_paper_loop_walks_and_still_falls_from_the_left() -> None:
+    """With rigid sole contacts at DART's 10-ms step, as in the paper's simulation, the
+    paper loop walks the standard gait and absorbs 60 N from behind, but 60 N from the left
+    still falls before 4 s, as on MuJoCo's soft contacts: that failure is not the floor's
+    compliance (README Deviations 9)."""
+    from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
+
+    rigid = {"setup": "paper", "contact": "rigid", "physics_dt_s": 0.01}
+    walk = run_scenario(ScenarioConfig(gait="standard", num_steps=6, **rigid)).metrics
+    assert walk["success"] and walk["qp_failures"] == 0, walk
+    for angle, survives in ((180.0, True), (90.0, False)):
+        push = ScenarioConfig(
+            gait="push-recovery", num_steps=8, push_force_n=60.0, push_angle_deg=angle, **rigid
+        )  # fmt: skip
+        m = run_scenario(push).metrics
+        assert m["success"] is survives, (angle, m)
+    assert m["fell_at_s"] < 4.0, m
+
+
 def test_contact_sampling_is_validated() -> None:
     with pytest.raises(ValueError, match="contact_sampling"):
         MPCConfig(contact_sampling="both-ends")

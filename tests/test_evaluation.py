@@ -76,6 +76,10 @@ def hold_controller():
         ({"friction": 5.0}, "friction"),
         ({"friction": "high"}, "friction"),
         ({"contact_time_constant_s": 0.0005}, "contact_time_constant_s"),
+        ({"contact": "hard"}, "contact"),
+        ({"contact": "rigid"}, "contact"),  # the servo setup's position actuation
+        ({"setup": "paper", "physics_dt_s": 0.01}, "physics_dt_s"),
+        ({"setup": "paper", "physics_dt_s": "fast"}, "physics_dt_s"),
     ],
 )
 def test_scenario_config_rejects_bad_input(kwargs, field) -> None:

@@ -58,8 +58,10 @@ _RESOLVED_AS_FIRST_RUN: dict[str, Any] = {
 }  # fmt: skip
 
 
-#: ScenarioConfig's floor-contact overrides of the setup's world (None: the setup's).
-_FLOOR_OVERRIDES: tuple[str, ...] = ("friction", "contact_time_constant_s")
+#: ScenarioConfig's numeric overrides of the setup's world (None: the setup's).
+_FLOOR_OVERRIDES: tuple[str, ...] = ("friction", "contact_time_constant_s", "physics_dt_s")
+#: All of its world overrides; a run's identity holds those that are set.
+_WORLD_OVERRIDES: tuple[str, ...] = (*_FLOOR_OVERRIDES, "contact")
 
 
 def _is_number(x: Any) -> bool:
@@ -97,6 +99,11 @@ class ScenarioConfig:
             setup's world (``WorldConfig.friction``, 1.0).
         contact_time_constant_s: floor contact time constant override [s] (MuJoCo ``solref``,
             damping ratio kept), at least two physics steps; None keeps the setup's (0.01).
+        contact: ``WorldConfig.contact`` override, ``"soft"`` (MuJoCo's contacts) or
+            ``"rigid"`` (rigid sole contacts, as DART's in the paper's simulation; with the
+            ``"paper"`` setup only); None keeps the setup's (soft).
+        physics_dt_s: physics step override [s] (up to 5 ms, 10 ms with rigid contacts);
+            None keeps the setup's.
         max_duration_s: cap on the simulated time [s]; None: plan end + settle_after_s.
         settle_after_s: simulated time after the plan's end [s].
         name: label; derived from the settings when empty.
@@ -120,6 +127,8 @@ class ScenarioConfig:
     zmp_height: str | None = None
     friction: float | None = None
     contact_time_constant_s: float | None = None
+    contact: str | None = None
+    physics_dt_s: float | None = None
     max_duration_s: float | None = None
     settle_after_s: float = 1.0
     name: str = ""
@@ -190,10 +199,18 @@ class ScenarioConfig:
             value = getattr(self, name)
             if value is not None and not _is_number(value):
                 raise ValueError(f"{name} must be a finite number or None, got {value!r}")
+        from jis_gym.sim.world import CONTACT_MODELS
+
+        if self.contact is not None and self.contact not in CONTACT_MODELS:
+            raise ValueError(f"contact must be one of {CONTACT_MODELS} or None, got "
+                             f"{self.contact!r}")  # fmt: skip
         try:
             self.world_config()
         except ValueError as exc:  # WorldConfig names its own fields; name ours
-            raise ValueError(f"friction / contact_time_constant_s: {exc}") from None
+            raise ValueError(
+                f"friction / contact_time_constant_s / contact / physics_dt_s (setup "
+                f"{self.setup!r}): {exc}"
+            ) from None
         if self.max_duration_s is not None and not (
             _is_number(self.max_duration_s) and self.max_duration_s > 0
         ):
@@ -232,6 +249,10 @@ class ScenarioConfig:
             parts.append(f"friction{self.friction:g}")
         if self.contact_time_constant_s is not None:
             parts.append(f"contact-tc{self.contact_time_constant_s * 1e3:g}ms")
+        if self.contact is not None:
+            parts.append(f"{self.contact}-contact")
+        if self.physics_dt_s is not None:
+            parts.append(f"physics{self.physics_dt_s * 1e3:g}ms")
         return "/".join(parts)
 
     def gait_config(self):
@@ -265,7 +286,7 @@ class ScenarioConfig:
         )  # fmt: skip
 
     def world_config(self) -> WorldConfig:
-        """The setup's simulated world with this run's floor-contact overrides."""
+        """The setup's simulated world with this run's overrides (floor, contact model, step)."""
         from jis_gym.setups import loop_setup
 
         world = loop_setup(self.setup).world
@@ -275,6 +296,10 @@ class ScenarioConfig:
         if self.contact_time_constant_s is not None:
             damping = world.contact_solref[1]
             overrides["contact_solref"] = (float(self.contact_time_constant_s), damping)
+        if self.contact is not None:
+            overrides["contact"] = self.contact
+        if self.physics_dt_s is not None:
+            overrides["physics_dt_s"] = float(self.physics_dt_s)
         return dataclasses.replace(world, **overrides) if overrides else world
 
     def push(self):
@@ -306,7 +331,7 @@ class ScenarioConfig:
         # so that results files written before them still resume.
         if d["setup"] == "servo":
             d.pop("setup")
-        for name in _FLOOR_OVERRIDES:
+        for name in _WORLD_OVERRIDES:
             if d[name] is None:
                 d.pop(name)
         # Overrides count through what they resolve to, not as given: what the gait and the

@@ -11,6 +11,7 @@ import numpy as np
 
 from jis_gym.robot import description as desc
 from jis_gym.robot.state import mujoco_to_pinocchio
+from jis_gym.sim.rigid_contact import RigidContactStep
 from jis_gym.sim.world import WorldConfig, build_model
 
 
@@ -102,6 +103,13 @@ class Simulator:
     are the torques applied. Torques beyond the effort limits are clipped (and the
     acceleration then differs from the command; :attr:`saturated_steps` counts it).
 
+    With ``contact="rigid"`` the soles meet the floor through rigid, inelastic contacts at
+    their corners instead (:mod:`jis_gym.sim.rigid_contact`, stepped as DART's in the
+    paper's simulation): the joints are then exactly acceleration-locked, their torques are
+    not bounded (:attr:`saturated_steps` counts the steps beyond the effort limits), the
+    robot starts on the floor at rest without settling, and the sole forces, ZMP and contact
+    flags of :meth:`measure` come from the contact step's impulses.
+
     Args:
         config: physics settings.
     """
@@ -134,6 +142,12 @@ class Simulator:
         self._push_force = np.zeros(self.model.nv)
         self._qacc = np.zeros(self.model.nv)
         self.saturated_steps = 0
+        self._rigid = (
+            RigidContactStep(self.model, self._sole_geoms, self.config.friction)
+            if self.config.contact == "rigid"
+            else None
+        )
+        self._corner_forces = np.zeros((4 * len(self._sole_geoms), 3))
         self.reset()
 
     @property
@@ -184,6 +198,9 @@ class Simulator:
         mujoco.mj_kinematics(self.model, self.data)
         lowest = min(self.data.xpos[b][2] for b in self._soles)
         self.data.qpos[2] -= lowest
+        if self._rigid is not None:  # rigid soles do not sag: start on the floor, at rest
+            settle_s = 0.0
+            self._corner_forces[:] = 0.0
         self._use_servos(True)
         self.data.ctrl[:] = joints
         self._pushes = ()
@@ -257,6 +274,9 @@ class Simulator:
         for _ in range(self.config.substeps):
             force = sum((p.force(self.data.time) for p in self._pushes), np.zeros(3))
             self.data.xfrc_applied[self._torso, :3] = force
+            if self._rigid is not None:
+                self._rigid_step(joint_acceleration, force)
+                continue
             if accelerate:
                 self.data.ctrl[:] = self._torques_for(joint_acceleration, force)
             mujoco.mj_step(self.model, self.data)
@@ -274,6 +294,24 @@ class Simulator:
         ):
             raise SimulationDiverged(f"MuJoCo simulation diverged at t = {self.data.time:.3f} s")
         return self.measure()
+
+    def _rigid_step(self, joint_acceleration: np.ndarray, push: np.ndarray) -> None:
+        """One physics step with rigid sole contacts (:mod:`jis_gym.sim.rigid_contact`)."""
+        model, data = self.model, self.data
+        external = self._push_force
+        external[:] = 0.0
+        if np.any(push):
+            mujoco.mj_applyFT(
+                model, data, push, np.zeros(3), data.xipos[self._torso], self._torso, external
+            )  # fmt: skip
+        result = self._rigid.step(
+            data, joint_acceleration, self._joint_dof, external, self.config.physics_dt_s
+        )
+        self._corner_forces[:] = result.corner_forces
+        tau = result.torques[self._joint_dof - 6]
+        if np.any(np.abs(tau) > self._effort) or result.exitflag < 1:
+            self.saturated_steps += 1
+        mujoco.mj_forward(model, data)
 
     def _torques_for(self, joint_acceleration: np.ndarray, push: np.ndarray) -> np.ndarray:
         """Joint torques that give ``joint_acceleration`` now (see the class docstring)."""
@@ -318,6 +356,14 @@ class Simulator:
         f_total = 0.0
         moment = np.zeros(2)
         wrench = self._force6
+        if self._rigid is not None:
+            points = self._rigid.corner_positions(data)
+            fz = self._corner_forces[:, 2]
+            per_sole = fz.reshape(2, 4)
+            normal[:] = per_sole.sum(axis=1)
+            contact[:] = normal > 1e-6
+            f_total = float(fz.sum())
+            moment = fz @ points[:, :2]
         for i in range(data.ncon):
             c = data.contact[i]
             pair = (c.geom1, c.geom2)

@@ -20,13 +20,16 @@ _FLOOR_BIT, _ROBOT_BIT = 1, 2
 #: How the joints are driven (:class:`WorldConfig`).
 ACTUATION_MODES = ("position", "acceleration")
 
+#: How the soles meet the floor (:class:`WorldConfig`).
+CONTACT_MODELS = ("soft", "rigid")
+
 
 @dataclass(frozen=True, kw_only=True)
 class WorldConfig:
     """Physics settings of the simulated world.
 
     Attributes:
-        physics_dt_s: MuJoCo step [s], 1-2 ms.
+        physics_dt_s: physics step [s], at most 5 ms (10 ms with rigid contacts).
         control_dt_s: servo reference period [s]; the paper controls at 100 Hz.
         friction: sliding friction coefficient sole-floor.
         contact_solref: MuJoCo ``solref`` (time constant [s], damping ratio) of floor contacts.
@@ -37,6 +40,10 @@ class WorldConfig:
             follow commanded accelerations exactly, as the acceleration-actuated joints of
             the paper's DART simulation; the torques come from MuJoCo's inverse dynamics
             (:meth:`Simulator.step`), bounded by the joint effort limits.
+        contact: ``"soft"`` (default): MuJoCo's soft contacts (``contact_solref``).
+            ``"rigid"``: rigid, inelastic sole contacts with a friction pyramid, stepped by
+            :mod:`jis_gym.sim.rigid_contact` as DART's LCP contacts in the paper's
+            simulation; needs ``actuation="acceleration"`` and allows steps up to 10 ms.
     """
 
     physics_dt_s: float = 0.001
@@ -47,12 +54,21 @@ class WorldConfig:
     servo_kv: float = desc.SERVO_KV
     armature: float = desc.ARMATURE
     actuation: str = "position"
+    contact: str = "soft"
 
     def __post_init__(self) -> None:
         if self.actuation not in ACTUATION_MODES:
             raise ValueError(f"actuation must be one of {ACTUATION_MODES}, got {self.actuation!r}")
-        if not 0.0001 <= self.physics_dt_s <= 0.005:
-            raise ValueError(f"physics_dt_s must be in [0.0001, 0.005] s, got {self.physics_dt_s}")
+        if self.contact not in CONTACT_MODELS:
+            raise ValueError(f"contact must be one of {CONTACT_MODELS}, got {self.contact!r}")
+        if self.contact == "rigid" and self.actuation != "acceleration":
+            raise ValueError("contact='rigid' needs actuation='acceleration'")
+        max_dt = 0.01 if self.contact == "rigid" else 0.005
+        if not 0.0001 <= self.physics_dt_s <= max_dt:
+            raise ValueError(
+                f"physics_dt_s must be in [0.0001, {max_dt}] s with {self.contact} contacts,"
+                f" got {self.physics_dt_s}"
+            )
         ratio = self.control_dt_s / self.physics_dt_s
         if self.control_dt_s <= 0 or abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError(
@@ -60,7 +76,9 @@ class WorldConfig:
                 f" got {self.control_dt_s}"
             )
         timeconst, damping = self.contact_solref
-        if not (2 * self.physics_dt_s <= timeconst <= 1.0 and 0.1 <= damping <= 10.0):
+        # Rigid mode uses MuJoCo's contacts only to detect non-sole geoms on the floor.
+        shortest = 0.0 if self.contact == "rigid" else 2 * self.physics_dt_s
+        if not (shortest <= timeconst <= 1.0 and 0.1 <= damping <= 10.0):
             raise ValueError(
                 "contact_solref must be (time constant in [2 physics_dt_s, 1] s, damping ratio"
                 f" in [0.1, 10]), got {self.contact_solref}"
@@ -107,6 +125,8 @@ def build_spec(config: WorldConfig) -> mujoco.MjSpec:
                 geom.contype = geom.conaffinity = 0
     for name in desc.SOLE_GEOMS:
         spec.geom(name).rgba = [0.2, 0.3, 0.8, 1.0]
+        if config.contact == "rigid":  # the soles' contacts are stepped outside MuJoCo
+            spec.geom(name).contype = spec.geom(name).conaffinity = 0
 
     texture = spec.add_texture(
         name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
