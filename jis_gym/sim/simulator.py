@@ -106,9 +106,10 @@ class Simulator:
     With ``contact="rigid"`` the soles meet the floor through rigid, inelastic contacts at
     their corners instead (:mod:`jis_gym.sim.rigid_contact`, stepped as DART's in the
     paper's simulation): the joints are then exactly acceleration-locked, their torques are
-    not bounded (:attr:`saturated_steps` counts the steps beyond the effort limits), the
-    robot starts on the floor at rest without settling, and the sole forces, ZMP and contact
-    flags of :meth:`measure` come from the contact step's impulses.
+    not bounded (:attr:`saturated_steps` counts the steps beyond the effort limits, and any
+    whose contact QP failed), the robot starts on the floor at rest without settling, and
+    the sole forces, ZMP and contact flags of :meth:`measure` come from the contact step's
+    impulses.
 
     Args:
         config: physics settings.
