@@ -296,15 +296,21 @@ class Simulator:
             raise SimulationDiverged(f"MuJoCo simulation diverged at t = {self.data.time:.3f} s")
         return self.measure()
 
-    def _rigid_step(self, joint_acceleration: np.ndarray, push: np.ndarray) -> None:
-        """One physics step with rigid sole contacts (:mod:`jis_gym.sim.rigid_contact`)."""
-        model, data = self.model, self.data
+    def _push_generalized_force(self, push: np.ndarray) -> np.ndarray:
+        """``(nv,)`` generalized force of the world-frame ``push`` on the torso's CoM."""
         external = self._push_force
         external[:] = 0.0
         if np.any(push):
             mujoco.mj_applyFT(
-                model, data, push, np.zeros(3), data.xipos[self._torso], self._torso, external
+                self.model, self.data, push, np.zeros(3), self.data.xipos[self._torso],
+                self._torso, external,
             )  # fmt: skip
+        return external
+
+    def _rigid_step(self, joint_acceleration: np.ndarray, push: np.ndarray) -> None:
+        """One physics step with rigid sole contacts (:mod:`jis_gym.sim.rigid_contact`)."""
+        model, data = self.model, self.data
+        external = self._push_generalized_force(push)
         result = self._rigid.step(
             data, joint_acceleration, self._joint_dof, external, self.config.physics_dt_s
         )
@@ -317,12 +323,7 @@ class Simulator:
     def _torques_for(self, joint_acceleration: np.ndarray, push: np.ndarray) -> np.ndarray:
         """Joint torques that give ``joint_acceleration`` now (see the class docstring)."""
         model, data, nv = self.model, self.data, self.model.nv
-        external = self._push_force
-        external[:] = 0.0
-        if np.any(push):
-            mujoco.mj_applyFT(
-                model, data, push, np.zeros(3), data.xipos[self._torso], self._torso, external
-            )  # fmt: skip
+        external = self._push_generalized_force(push)
         data.qacc[:] = self._qacc  # base acceleration of the last step: the first guess
         data.qacc[self._joint_dof] = joint_acceleration
         mujoco.mj_inverse(model, data)
