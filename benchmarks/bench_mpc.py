@@ -54,11 +54,22 @@ def main(argv: list[str] | None = None) -> int:
         "--zmp-height", default=None, choices=list(ZMP_HEIGHTS),
         help="MPCConfig.zmp_height (default: the setup's)",
     )  # fmt: skip
+    parser.add_argument(
+        "--contact", default=None, choices=("soft", "rigid"),
+        help="sole contact model (default: soft; rigid with --setup paper)",
+    )  # fmt: skip
+    parser.add_argument("--physics-dt", type=float, default=None, metavar="S",
+                        help="physics step [s] (default: the setup's)")  # fmt: skip
     args = parser.parse_args(argv)
     if args.ticks <= args.warmup:
         parser.error("--ticks must exceed --warmup")
 
-    scenario = ScenarioConfig(gait=args.gait, setup=args.setup)
+    try:
+        scenario = ScenarioConfig(
+            gait=args.gait, setup=args.setup, contact=args.contact, physics_dt_s=args.physics_dt
+        )
+    except ValueError as error:
+        parser.error(str(error))
     sim = Simulator(scenario.world_config())
     m = sim.measure()
     plan = plan_for(scenario, m)
@@ -99,7 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"bench_mpc: JIS-MPC closed loop, gait {args.gait!r}, {n} ticks timed "
           f"(after {args.warmup} warm-up), control period {sim.dt * 1e3:.0f} ms, solver "
           f"{config.solver}, {'full' if args.full_qp else 'reduced'} QP, setup "
-          f"{args.setup!r}, ZMP height {config.zmp_height!r}")  # fmt: skip
+          f"{args.setup!r}, ZMP height {config.zmp_height!r}, {sim.config.contact} contact, "
+          f"physics step {sim.config.physics_dt_s * 1e3:g} ms")  # fmt: skip
     print(f"machine: {describe()}")
     if fell is not None:
         print(f"note: the robot fell at t = {fell[0]:.2f} s ({fell[1]}); stats cover the ticks "
