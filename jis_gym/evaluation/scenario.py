@@ -59,9 +59,9 @@ _RESOLVED_AS_FIRST_RUN: dict[str, Any] = {
 
 
 #: ScenarioConfig's numeric overrides of the setup's world (None: the setup's).
-_FLOOR_OVERRIDES: tuple[str, ...] = ("friction", "contact_time_constant_s", "physics_dt_s")
+_NUMERIC_OVERRIDES: tuple[str, ...] = ("friction", "contact_time_constant_s", "physics_dt_s")
 #: All of its world overrides; a run's identity holds those that are set.
-_WORLD_OVERRIDES: tuple[str, ...] = (*_FLOOR_OVERRIDES, "contact")
+_WORLD_OVERRIDES: tuple[str, ...] = (*_NUMERIC_OVERRIDES, "contact")
 
 
 def _is_number(x: Any) -> bool:
@@ -195,7 +195,7 @@ class ScenarioConfig:
             raise ValueError(
                 f"zmp_height must be one of {ZMP_HEIGHTS} or None, got {self.zmp_height!r}"
             )
-        for name in _FLOOR_OVERRIDES:
+        for name in _NUMERIC_OVERRIDES:
             value = getattr(self, name)
             if value is not None and not _is_number(value):
                 raise ValueError(f"{name} must be a finite number or None, got {value!r}")
