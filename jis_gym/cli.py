@@ -212,6 +212,11 @@ def _eval_parser() -> argparse.ArgumentParser:
         help="swing time law: linear (the paper, the default) or quintic (lands at rest)",
     )  # fmt: skip
     gait.add_argument(
+        "--stop-step-fraction", type=float, default=None, metavar="F",
+        help="length of the last advancing step over a full step's, in [0, 1]; default: "
+        "the preset's 0.5, as the reference implementation (1.0: stop from full speed)",
+    )  # fmt: skip
+    gait.add_argument(
         "--touchdown", choices=["on", "off"], default=None,
         help="the touch-down rows (contact condition (2) at a support phase's first sample); "
         "default: the setup's (on in 'paper', off in 'servo')",
@@ -356,6 +361,7 @@ def _eval_gait(args: argparse.Namespace) -> int:
             push_angle_deg=args.push_angle, push_time_s=args.push_time,
             push_duration_s=args.push_duration, max_duration_s=args.max_duration,
             setup=args.setup, swing_time_law=args.swing_time_law,
+            stop_step_fraction=args.stop_step_fraction,
             touchdown=None if args.touchdown is None else args.touchdown == "on",
             contact_sampling=args.contact_sampling, relanding_tilt_rad=args.relanding_tilt,
             zmp_height=args.zmp_height, friction=args.friction,

@@ -130,8 +130,9 @@ def test_walks_four_steps_in_mujoco() -> None:
     assert m["fell_at_s"] is None
     assert m["steps_completed"] == 4
     assert m["qp_failures"] == 0
-    # The plan's last footprints are 3 step lengths (0.9 m) ahead of the first ones.
-    assert m["distance_m"] == pytest.approx(0.9, abs=0.09)
+    # The plan's last footprints are 2.5 step lengths (0.75 m) ahead of the first ones: two
+    # full steps and the half stop step.
+    assert m["distance_m"] == pytest.approx(0.75, abs=0.075)
 
 
 @pytest.mark.slow
@@ -146,7 +147,7 @@ def test_paper_loop_walks_on_the_measured_state_in_mujoco() -> None:
     assert m["success"], m
     assert m["qp_failures"] == 0
     assert m["zmp_inside_fraction"] > 0.99
-    assert m["distance_m"] == pytest.approx(0.9, abs=0.09)
+    assert m["distance_m"] == pytest.approx(0.75, abs=0.075)  # 2.5 step lengths
 
 
 @pytest.mark.slow
@@ -222,7 +223,8 @@ def test_paper_loop_walks_the_long_step_on_a_floor_of_friction_0_8() -> None:
     """The long step depends on MuJoCo's floor friction (README, Deviations 7): at 0.8 (a
     stiffer normal contact in MuJoCo's pyramidal cones) the paper's loop walks the whole
     6-step plan without a QP failure, and without joint limits it fails in the first 1-m
-    swing, the paper's ablation; at the setup's 1.0 it falls in the 5th single support."""
+    swing, the paper's ablation; at the setup's 1.0 the 15-step plan falls in its 5th single
+    support (the 6-step plan, whose stop steps come there, walks)."""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
 
     base = {"gait": "long-step", "num_steps": 6, "setup": "paper"}
@@ -231,8 +233,8 @@ def test_paper_loop_walks_the_long_step_on_a_floor_of_friction_0_8() -> None:
     assert walk["qp_failures"] == 0 and walk["steps_completed"] == 6
     ablation = run_scenario(ScenarioConfig(**base, friction=0.8, joint_limits=False)).metrics
     assert not ablation["success"] and ablation["fell_at_s"] < 3.0
-    fall = run_scenario(ScenarioConfig(**base)).metrics
-    assert not fall["success"] and 5.0 < fall["fell_at_s"] < 6.0
+    fall = run_scenario(ScenarioConfig(gait="long-step", setup="paper", max_duration_s=6.5))
+    assert not fall.metrics["success"] and 5.0 < fall.metrics["fell_at_s"] < 6.0
 
 
 def test_heading_correction_turns_about_the_soles_in_contact() -> None:

@@ -155,7 +155,8 @@ _OLD_RUNS = [
 def test_scenario_keys_follow_the_plan(monkeypatch: pytest.MonkeyPatch) -> None:
     """Settings added since (setup) leave the identity of older runs alone, so their results
     files still resume; a changed plan does not: the push gait now swings the right foot
-    first, and the runs written with the mirrored plan no longer match."""
+    first and stops with a half step, and the runs written with the earlier plan no longer
+    match."""
     from jis_gym.gait import config as gait_config
 
     for angle, force, key in _OLD_RUNS:
@@ -174,7 +175,7 @@ def test_scenario_keys_follow_the_plan(monkeypatch: pytest.MonkeyPatch) -> None:
         assert ScenarioConfig.from_dict(old | {"setup": "paper"}).key() != now
         with monkeypatch.context() as m:  # the plan of those runs: their key again
             m.setitem(gait_config.GAIT_PRESETS, "push-recovery",
-                      gait_config.GaitConfig(velocity_mps=0.2))  # fmt: skip
+                      gait_config.GaitConfig(velocity_mps=0.2, stop_step_fraction=1.0))  # fmt: skip
             assert ScenarioConfig.from_dict(old).key() == key
         assert ScenarioConfig.from_dict(old | {"contact_sampling": "interval"}).key() == now
         assert ScenarioConfig.from_dict(old | {"relanding_tilt_rad": 0.0}).key() == now

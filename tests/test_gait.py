@@ -112,10 +112,27 @@ def test_unknown_preset_lists_valid_names() -> None:
 # --------------------------------------------------------------------------------------
 def test_average_speed_matches_command(plan: FootstepPlan) -> None:
     """Over the walking part the footprints advance at the commanded speed (1 %)."""
-    first, last = 2, plan.num_swings  # landings of the first and of the last full step
+    first, last = 2, plan.num_swings - 1  # landings of the first and of the last full step
     distance = plan.positions[last, 0] - plan.positions[first, 0]
     duration = plan.t_land[last] - plan.t_land[first]
     assert distance / duration == pytest.approx(plan.config.velocity_mps, rel=1e-2)
+
+
+@pytest.mark.parametrize("fraction", [0.5, 1.0, 0.0])
+def test_stop_steps(fraction) -> None:
+    """The last advancing step is ``stop_step_fraction`` of a step long (half, as the
+    reference implementation's halved speed command), and the closing swing lands beside
+    the other foot."""
+    config = dataclasses.replace(gait_preset("long-step"), stop_step_fraction=fraction)
+    plan = plan_from_velocity(config, (0.0, 0.1, 0.0), (0.0, -0.1, 0.0))
+    x = plan.positions[:, 0]
+    step = config.velocity_mps * config.step_duration_s
+    np.testing.assert_allclose(np.diff(x[2:-2]), step, atol=1e-9)  # the full steps
+    assert x[-2] - x[-3] == pytest.approx(fraction * step, abs=1e-9)
+    assert x[-1] == pytest.approx(x[-2], abs=1e-9)
+    assert plan.positions[-1, 1] == pytest.approx(-plan.positions[-2, 1], abs=1e-9)
+    with pytest.raises(ValueError, match="stop_step_fraction"):
+        dataclasses.replace(config, stop_step_fraction=1.5)
 
 
 def test_footsteps_alternate_feet_left_first(plan: FootstepPlan) -> None:
@@ -135,15 +152,19 @@ def test_feet_never_cross_in_local_frame(turning_plan: FootstepPlan) -> None:
 
 
 def test_step_length_is_v_times_T_except_half_steps(plan: FootstepPlan) -> None:
-    """Footprints are v·T apart; the first and last swings move the foot by half a stride."""
+    """Footprints are v·T apart, the last advancing one f·v·T (the stop step); the first
+    swing moves its foot by half a stride, the two stop swings by (1 + f) and f steps."""
     length = plan.config.velocity_mps * plan.config.step_duration_s
+    f = plan.config.stop_step_fraction
     x = plan.positions[:, 0]
     advances = np.diff(x[1:])  # between consecutive footprints, from the first support
-    np.testing.assert_allclose(advances[:-1], length, atol=1e-12)
-    assert advances[-1] == pytest.approx(0.0, abs=1e-12)  # stop step: side by side
+    np.testing.assert_allclose(advances[:-2], length, atol=1e-12)
+    assert advances[-2] == pytest.approx(f * length, abs=1e-12)
+    assert advances[-1] == pytest.approx(0.0, abs=1e-12)  # closing swing: side by side
     strides = x[2:] - x[:-2]  # swing-foot displacement of each swing
-    np.testing.assert_allclose(strides[[0, -1]], length, atol=1e-12)
-    np.testing.assert_allclose(strides[1:-1], 2.0 * length, atol=1e-12)
+    assert strides[0] == pytest.approx(length, abs=1e-12)
+    np.testing.assert_allclose(strides[1:-2], 2.0 * length, atol=1e-12)
+    np.testing.assert_allclose(strides[-2:], [(1 + f) * length, f * length], atol=1e-12)
 
 
 def test_feet_side_by_side_at_start_and_end(plan: FootstepPlan) -> None:
@@ -260,10 +281,12 @@ def test_modifying_landed_footstep_raises(plan: FootstepPlan) -> None:
 
 
 def test_turning_plan_heading_follows_yaw_rate(turning_plan: FootstepPlan) -> None:
-    """With a yaw rate, footprint yaws grow by ω·T per step (until the stop step)."""
+    """With a yaw rate, footprint yaws grow by ω·T per step, and by f ω T at the stop step."""
     cfg = turning_plan.config
-    np.testing.assert_allclose(
-        np.diff(turning_plan.yaws[2:-1]), cfg.yaw_rate_rps * cfg.step_duration_s, atol=1e-12
+    turn = cfg.yaw_rate_rps * cfg.step_duration_s
+    np.testing.assert_allclose(np.diff(turning_plan.yaws[2:-2]), turn, atol=1e-12)
+    assert turning_plan.yaws[-2] - turning_plan.yaws[-3] == pytest.approx(
+        cfg.stop_step_fraction * turn, abs=1e-12
     )
 
 

@@ -53,7 +53,8 @@ TRACKING_MODES = ("feasibility", "zmp")
 
 #: What the resolved settings of :meth:`ScenarioConfig.key` were in the first results files.
 _RESOLVED_AS_FIRST_RUN: dict[str, Any] = {
-    "first_support": "right", "swing_time_law": "linear", "touchdown": False,
+    "first_support": "right", "swing_time_law": "linear", "stop_step_fraction": 1.0,
+    "touchdown": False,
     "contact_sampling": "interval", "relanding_tilt_rad": 0.0, "zmp_height": "constant",
 }  # fmt: skip
 
@@ -86,6 +87,9 @@ class ScenarioConfig:
             (:data:`jis_gym.setups.LOOP_SETUPS`).
         swing_time_law: ``GaitConfig.swing_time_law`` override, ``"linear"`` (the paper) or
             ``"quintic"``; None keeps the preset's (linear).
+        stop_step_fraction: ``GaitConfig.stop_step_fraction`` override in [0, 1], the last
+            advancing step's length over a full step's; None keeps the preset's (0.5, as
+            the reference implementation; results before it were run with 1.0).
         touchdown: ``MPCConfig.touchdown_constraint`` override (the contact condition (2)
             at a support phase's first sample); None keeps the setup's (on in ``"paper"``).
         contact_sampling: ``MPCConfig.contact_sampling`` override, ``"interval"`` or
@@ -121,6 +125,7 @@ class ScenarioConfig:
     push_duration_s: float = 0.1
     setup: str = "servo"
     swing_time_law: str | None = None
+    stop_step_fraction: float | None = None
     touchdown: bool | None = None
     contact_sampling: str | None = None
     relanding_tilt_rad: float | None = None
@@ -237,6 +242,8 @@ class ScenarioConfig:
             parts.append(f"{self.setup}-setup")
         if self.swing_time_law is not None:
             parts.append(f"{self.swing_time_law}-swing")
+        if self.stop_step_fraction is not None:
+            parts.append(f"stop-step{self.stop_step_fraction:g}")
         if self.touchdown is not None:
             parts.append(f"touchdown-{'on' if self.touchdown else 'off'}")
         if self.contact_sampling is not None:
@@ -265,6 +272,8 @@ class ScenarioConfig:
             overrides["velocity_mps"] = float(self.velocity_mps)
         if self.swing_time_law is not None:
             overrides["swing_time_law"] = self.swing_time_law
+        if self.stop_step_fraction is not None:
+            overrides["stop_step_fraction"] = self.stop_step_fraction
         try:
             return gait_preset(self.gait, **overrides)
         except ValueError as exc:
@@ -344,6 +353,7 @@ class ScenarioConfig:
         gait, mpc = self.gait_config(), self.mpc_config()
         resolved = {
             "first_support": gait.first_support, "swing_time_law": gait.swing_time_law,
+            "stop_step_fraction": gait.stop_step_fraction,
             "touchdown": mpc.touchdown_constraint, "contact_sampling": mpc.contact_sampling,
             "relanding_tilt_rad": mpc.relanding_tilt_rad, "zmp_height": mpc.zmp_height,
         }  # fmt: skip

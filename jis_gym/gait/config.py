@@ -34,8 +34,9 @@ def _check_range(
     name: str, value: float, low: float, high: float, *, open_low: bool = False
 ) -> None:
     """Raise ``ValueError`` naming ``name`` unless ``low (<|<=) value <= high``."""
-    ok = (low < value <= high) if open_low else (low <= value <= high)
-    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and ok):
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    ok = number and ((low < value <= high) if open_low else (low <= value <= high))
+    if not ok:
         bracket = "(" if open_low else "["
         raise ValueError(f"{name} must be in {bracket}{low}, {high}], got {value!r}")
 
@@ -58,6 +59,10 @@ class GaitConfig:
         double_support_s: Duration of a double-support phase [s], in (0, 5].
         num_steps: Number of walking footsteps (swings), in [1, 1000]; the first and the
             last one are half steps.
+        stop_step_fraction: Length of the last advancing step, as a fraction of the step
+            length ``v T``, in [0, 1], before the closing swing brings the feet side by
+            side: 0.5 (default) as the paper's reference implementation, whose speed
+            command halves over the step before the stop; 1.0 stops from full speed.
         foot_separation_m: Lateral distance between the sole centres [m], in [0.05, 0.5];
             our HRP-4's soles stand at y = ±0.10 m in half-sitting.
         swing_height_m: Apex height of the parabolic swing trajectory [m], in (0, 0.3].
@@ -84,6 +89,7 @@ class GaitConfig:
     single_support_s: float = 0.7
     double_support_s: float = 0.3
     num_steps: int = 15
+    stop_step_fraction: float = 0.5
     foot_separation_m: float = 0.20
     swing_height_m: float = 0.06
     swing_time_law: Literal["linear", "quintic"] = "linear"
@@ -106,6 +112,7 @@ class GaitConfig:
             and 1 <= self.num_steps <= 1000
         ):
             raise ValueError(f"num_steps must be an integer in [1, 1000], got {self.num_steps!r}")
+        _check_range("stop_step_fraction", self.stop_step_fraction, 0.0, 1.0)
         _check_range("foot_separation_m", self.foot_separation_m, 0.05, 0.5)
         _check_range("swing_height_m", self.swing_height_m, 0.0, 0.3, open_low=True)
         if self.swing_time_law not in ("linear", "quintic"):

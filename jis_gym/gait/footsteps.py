@@ -528,9 +528,12 @@ def plan_from_velocity(
     number of swings), offset by ``±foot_separation_m / 2`` to the left / right of the path
     and aligned with its heading. Consecutive footprints are therefore one step length
     ``L = v · T`` apart along the path, so the average speed is ``v``; the first swing moves
-    its foot by ``L`` (half a stride of ``2 L``), the middle swings by ``2 L``, and the last
-    ("stop") swing by ``L`` to land beside the other foot: the robot starts and ends with
-    its feet side by side.
+    its foot by ``L`` (half a stride of ``2 L``) and the middle swings by ``2 L``. The two
+    stop swings (``S ≥ 3``) place their feet at ``τ = (S − 2 + f) T``, ``f`` the
+    ``stop_step_fraction``: the last advancing step is ``f L`` long, and the closing swing
+    lands beside the other foot, so the robot starts and ends with its feet side by side.
+    With ``f = 0.5`` this is the plan of the paper's reference implementation, whose speed
+    command halves over the step before the stop.
 
     Timing: the initial double support ``[t0, t0 + T_i)`` (the dummy step), then swing
     ``s`` lifts off at ``t0 + T_i + s T``, lands ``single_support_s`` later and is followed
@@ -565,9 +568,10 @@ def plan_from_velocity(
     half_width = 0.5 * config.foot_separation_m
     for s in range(num_swings):
         foot = feet[s % 2]
-        centre, heading = _path_pose(
-            config, origin_xy, heading0, min(s + 1, num_swings - 1) * step_s
-        )
+        tau = min(s + 1, num_swings - 1) * step_s
+        if num_swings >= 3 and s >= num_swings - 2:
+            tau -= (1.0 - config.stop_step_fraction) * step_s
+        centre, heading = _path_pose(config, origin_xy, heading0, tau)
         side = 1.0 if foot == "left" else -1.0
         xy = centre + side * half_width * np.array([-math.sin(heading), math.cos(heading)])
         feet.append(foot)
