@@ -229,7 +229,8 @@ def compute_metrics(
     """The metrics of one run from its log.
 
     Args:
-        walk_interval_s: ``(first lift-off, last landing)`` of the plan; arm swing is
+        walk_interval_s: the plan's walk, ``(first lift-off, landing of the last full
+            step)`` (:func:`jis_gym.evaluation.scenario.run_scenario`); arm swing is
             measured over it (cut at the fall). None: the whole log.
     """
     n = len(log)

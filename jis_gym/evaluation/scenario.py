@@ -636,7 +636,12 @@ def run_scenario(
 
     log = ScenarioLog.from_rows(rows)
     footsteps = _footstep_dicts(plan)
-    walk = (float(plan.footsteps[2].t_start), float(plan.footsteps[-1].t_land))
+    # The arm swing of the walk: from the first lift-off to the landing of the last full
+    # step. The two stop swings after it (a half step and the closing one) are a transient
+    # in which the arms swing further: in the paper setup's standard gait the amplitude is
+    # 12.5 deg with them in the window and 8.2 deg without.
+    last_full = -3 if plan.num_swings >= 3 else -1
+    walk = (float(plan.footsteps[2].t_start), float(plan.footsteps[last_full].t_land))
     if fell_at is not None:
         walk = (walk[0], min(walk[1], fell_at))
     metrics = compute_metrics(
