@@ -57,8 +57,8 @@ class GaitConfig:
             only walks straight); one step may turn by at most 0.5 rad.
         single_support_s: Duration of a single-support (swing) phase [s], in (0, 5].
         double_support_s: Duration of a double-support phase [s], in (0, 5].
-        num_steps: Number of walking footsteps (swings), in [1, 1000]; the first and the
-            last one are half steps.
+        num_steps: Number of walking footsteps (swings), in [1, 1000]; the first one is a
+            half stride, and the last two are the stop steps (``stop_step_fraction``).
         stop_step_fraction: Length of the last advancing step, as a fraction of the step
             length ``v T``, in [0, 1], before the closing swing brings the feet side by
             side: 0.5 (default) as the paper's reference implementation, whose speed
