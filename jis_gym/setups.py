@@ -28,8 +28,10 @@ Two setups, chosen by name wherever a loop is closed (``ScenarioConfig.setup``,
     constraint (17) is sampled as written (``contact_sampling="sample"``), and a held sole
     that the measured ZMP has rolled or pitched onto an edge by more than 0.007 rad is landed
     again (``relanding_tilt_rad``): (17) alone keeps it on that edge, where the ZMP cannot
-    leave it. Together they make the long-step gait walk 5 of its 6 steps (5.65 s) instead of
-    falling in the first (2.70 s); with ``"sample"`` alone the standard gait falls at 3.3 s.
+    leave it. Together they made the long-step gait walk 5 of its 6 steps (5.65 s) instead of
+    falling in the first (2.70 s), with plans that stopped from full speed (with the half
+    stop step, ``GaitConfig.stop_step_fraction``, the 6-step plan walks); with ``"sample"``
+    alone the standard gait falls at 3.3 s.
 """
 
 from __future__ import annotations
