@@ -60,7 +60,8 @@ Closing the loop (where this differs from Scianca et al.)
       and above walk 0.3 m/s, τ ≥ 0.5 s also 0.1 and 0.2 m/s (τ = 0.5, 1, 2 s: all 15
       steps at 0.1, 0.2 and 0.3 m/s, 0 QP failures);
     * with τ = 1 s the measured CoM stays within 18 mm (x) / 16 mm (y) of the model's over
-      the whole walk and ends at x = 4.207 m (the plan: 4.20 m); without any CoM
+      the whole walk and ends at x = 4.207 m (the plan, then stopping from full speed:
+      4.20 m); without any CoM
       feedback (K = 0, JIS-MPC's default) it also walks, but drifts 68 mm ahead of the
       model and ends at 4.272 m;
     * without the heading feedback the standard gait falls at 15.2 s, in the last step;
