@@ -61,9 +61,8 @@ Closing the loop (where this differs from Scianca et al.)
       steps at 0.1, 0.2 and 0.3 m/s, 0 QP failures);
     * with τ = 1 s the measured CoM stays within 18 mm (x) / 16 mm (y) of the model's over
       the whole walk and ends at x = 4.207 m (the plan, then stopping from full speed:
-      4.20 m); without any CoM
-      feedback (K = 0, JIS-MPC's default) it also walks, but drifts 68 mm ahead of the
-      model and ends at 4.272 m;
+      4.20 m); without any CoM feedback (K = 0, JIS-MPC's default) it also walks, but
+      drifts 68 mm ahead of the model and ends at 4.272 m;
     * without the heading feedback the standard gait falls at 15.2 s, in the last step;
       with ``feedback="hybrid"`` / ``"measured"`` at 2.7 / 2.4 s; without the smoothed
       swing (``smooth_swing=False``) at 3.7 s.
