@@ -204,11 +204,6 @@ class ScenarioConfig:
             value = getattr(self, name)
             if value is not None and not _is_number(value):
                 raise ValueError(f"{name} must be a finite number or None, got {value!r}")
-        from jis_gym.sim.world import CONTACT_MODELS
-
-        if self.contact is not None and self.contact not in CONTACT_MODELS:
-            raise ValueError(f"contact must be one of {CONTACT_MODELS} or None, got "
-                             f"{self.contact!r}")  # fmt: skip
         try:
             self.world_config()
         except ValueError as exc:  # WorldConfig names its own fields; name ours

@@ -56,7 +56,7 @@ def solve_base_velocity(
     unique (a flat sole on a flat floor is statically indeterminate, and so are two soles in
     double support); the small ``ε`` (``DUAL_REGULARISATION`` of the mean diagonal) picks
     the least-norm impulses, the distribution of uniformly stiff soles, and moves ``x`` by
-    less than 1e-5 m/s (``tests/test_sim.py`` compares it with the primal solution).
+    less than 1e-5 m/s (``tests/test_rigid_contact.py`` compares it with the primal solution).
 
     Returns:
         ``(x, β, exitflag)``: the base velocity after the step, the nonnegative impulse of
@@ -117,6 +117,7 @@ class RigidContactStep:
         self._points = np.zeros((self.n_corners, 3))
         self._edges = np.ones((4, 3))
         self._edges[:, :2] = float(friction) * _PYRAMID
+        self._normal = np.array([[0.0, 0.0, 1.0]])
 
     def corner_positions(self, data: mujoco.MjData) -> np.ndarray:
         """``(n_corners, 3)`` world positions of the sole corners (kinematics current)."""
@@ -159,7 +160,7 @@ class RigidContactStep:
                 dirs = self._edges
                 target = -phi / h if phi >= 0.0 else -PENETRATION_RECOVERY * phi / h
             else:
-                dirs = self._edges[:1] * (0.0, 0.0, 1.0)  # the normal only
+                dirs = self._normal
                 target = -phi / h
             rows.append(dirs @ self._jac[i])
             targets.append(np.full(len(dirs), target))
