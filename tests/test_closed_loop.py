@@ -153,10 +153,10 @@ def test_paper_loop_walks_on_the_measured_state_in_mujoco() -> None:
 @pytest.mark.slow
 def test_paper_loop_with_both_feet_held_in_double_support_falls() -> None:
     """The same loop with (17) on both soles in double support, as the paper's text has it, and
-    without the touch-down rows, falls before the third step lands (README, Deviations 1): a
+    without the touch-down rows, falls in the fourth single support (README, Deviations 1): a
     sole that lands late or tilted is frozen there, and the planned ZMP moves onto a foot
     that carries no load. (Measured with (17) held over the sampling interval; sampled as
-    written, the same loop walks these 4 steps and falls at 6.9 s in the 15-step gait.)"""
+    written, the same loop walks these 4 steps and falls at 7.05 s in the 15-step gait.)"""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
     from jis_gym.setups import LOOP_SETUPS
 
@@ -171,7 +171,7 @@ def test_paper_loop_with_both_feet_held_in_double_support_falls() -> None:
     finally:
         del LOOP_SETUPS["paper-both"]
     assert not result.metrics["success"]
-    assert result.metrics["fell_at_s"] < 4.0
+    assert result.metrics["fell_at_s"] < 4.5 and result.metrics["steps_completed"] <= 3
 
 
 @pytest.mark.slow
@@ -223,8 +223,8 @@ def test_paper_loop_walks_the_long_step_on_a_floor_of_friction_0_8() -> None:
     """The long step depends on MuJoCo's floor friction (README, Deviations 7): at 0.8 (a
     stiffer normal contact in MuJoCo's pyramidal cones) the paper's loop walks the whole
     6-step plan without a QP failure, and without joint limits it fails in the first 1-m
-    swing, the paper's ablation; at the setup's 1.0 the 15-step plan falls in its 5th single
-    support (the 6-step plan, whose stop steps come there, walks)."""
+    swing, the paper's ablation; at the setup's 1.0 the 15-step plan walks 12 steps and
+    falls in the last full one, as the stop begins (the 6-step plan walks)."""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
 
     base = {"gait": "long-step", "num_steps": 6, "setup": "paper"}
@@ -233,8 +233,9 @@ def test_paper_loop_walks_the_long_step_on_a_floor_of_friction_0_8() -> None:
     assert walk["qp_failures"] == 0 and walk["steps_completed"] == 6
     ablation = run_scenario(ScenarioConfig(**base, friction=0.8, joint_limits=False)).metrics
     assert not ablation["success"] and ablation["fell_at_s"] < 3.0
-    fall = run_scenario(ScenarioConfig(gait="long-step", setup="paper", max_duration_s=6.5))
-    assert not fall.metrics["success"] and 5.0 < fall.metrics["fell_at_s"] < 6.0
+    fall = run_scenario(ScenarioConfig(gait="long-step", setup="paper", max_duration_s=14.5))
+    assert not fall.metrics["success"] and 13.0 < fall.metrics["fell_at_s"] < 14.5
+    assert fall.metrics["steps_completed"] >= 12
 
 
 def test_heading_correction_turns_about_the_soles_in_contact() -> None:

@@ -195,6 +195,34 @@ def test_contact_flags_one_foot_in_single_two_in_double(plan: FootstepPlan) -> N
     assert np.any(~double)
 
 
+def test_events_read_on_the_control_clock(plan: FootstepPlan) -> None:
+    """A clock summed from 10-ms ticks (the simulator's: 1.0999999999999985 s after 110
+    ticks) reads every lift-off and touch-down it lands on as reached, and so do the
+    prediction samples t + j δ built on it."""
+    clock = np.cumsum(np.full(2000, 0.01))  # what the simulator's time reads
+    events = np.concatenate([plan.t_start[2:], plan.t_land[2:]])
+    on_event = np.abs(clock[:, None] - events[None, :]).min(axis=1) < 1e-9
+    rounded = np.round(clock[on_event], 2)
+    assert on_event.sum() > 10 and np.any(clock[on_event] < rounded)  # some read early
+    np.testing.assert_array_equal(plan.phase_index(clock[on_event]), plan.phase_index(rounded))
+    samples = clock[:, None] + 0.1 * np.arange(1, 11)[None, :]
+    exact = np.round(samples, 2)
+    np.testing.assert_array_equal(
+        plan.contact_flags(samples.ravel()), plan.contact_flags(exact.ravel())
+    )
+    np.testing.assert_array_equal(
+        plan.support_flags(samples.ravel()), plan.support_flags(exact.ravel())
+    )
+    for foot in ("left", "right"):
+        np.testing.assert_array_equal(
+            plan.footprint_index(foot, samples.ravel()), plan.footprint_index(foot, exact.ravel())
+        )
+    # The swing reference is continuous through the events either way.
+    ref_a, ref_b = feet_reference(plan, samples.ravel()), feet_reference(plan, exact.ravel())
+    for a, b in zip(ref_a, ref_b, strict=True):
+        np.testing.assert_allclose(a.position, b.position, atol=1e-6)
+
+
 def test_support_foot_carries_the_preceding_single_support(plan: FootstepPlan) -> None:
     """support_flags: the stance foot in single support; in double support the stance foot
     of the single support before (after, for the initial one); both once standing."""

@@ -56,6 +56,12 @@ __all__ = [
     "wrap_angle",
 ]
 
+#: An instant this close before an event [s] is read as the event: the simulator's clock
+#: accumulates rounding (1.0999999999999985 s after 110 ticks of 0.01 s), so without it a
+#: prediction sample that falls on a lift-off or touch-down read the phase before it on
+#: one tick in ten. Far below any control period.
+EVENT_TOLERANCE_S = 1e-6
+
 #: Order of the feet in every per-foot array (e.g. the columns of ``contact_flags``).
 FOOT_ORDER: tuple[Foot, Foot] = ("left", "right")
 
@@ -348,7 +354,7 @@ class FootstepPlan:
             the start), ``2 s + 1`` / ``2 s + 2`` for the single / double support of swing
             ``s``, ``2 · num_swings + 1`` once the plan has ended.
         """
-        t = np.asarray(t, dtype=float)
+        t = np.asarray(t, dtype=float) + EVENT_TOLERANCE_S
         index = np.searchsorted(self._phases.start_s, t, side="right") - 1
         return np.maximum(index, 0)
 
@@ -400,10 +406,11 @@ class FootstepPlan:
 
         Returns:
             Footprint indices, shape ``(N,)``: the latest footprint of ``foot`` whose swing
-            has started (its ``t_start <= t``); the initial one before the plan start.
+            has started (its ``t_start <= t``, to :data:`EVENT_TOLERANCE_S`); the initial
+            one before the plan start.
         """
         indices = self._foot_steps[_foot_column(foot)]
-        t = np.asarray(t, dtype=float)
+        t = np.asarray(t, dtype=float) + EVENT_TOLERANCE_S
         position = np.searchsorted(self._t_start[indices], t, side="right") - 1
         return indices[np.maximum(position, 0)]
 

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from jis_gym.gait.config import Foot
-from jis_gym.gait.footsteps import FootstepPlan, wrap_angle
+from jis_gym.gait.footsteps import EVENT_TOLERANCE_S, FootstepPlan, wrap_angle
 
 __all__ = [
     "FootTrajectory",
@@ -85,9 +85,11 @@ def _progress(plan: FootstepPlan, target: NDArray[np.int64], t: NDArray[np.float
     lifted off from, the swing mask, its duration, progress and path parameter."""
     origin = np.where(target >= 2, target - 2, target)  # footprint it lifted off from
     t_start, t_land = plan.t_start[target], plan.t_land[target]
-    swinging = (t >= t_start) & (t < t_land)
+    # Events read on the plan's clock (EVENT_TOLERANCE_S), as footprint_index does.
+    t_event = t + EVENT_TOLERANCE_S
+    swinging = (t_event >= t_start) & (t_event < t_land)
     duration = np.where(swinging, t_land - t_start, 1.0)
-    phase = np.where(swinging, (t - t_start) / duration, 1.0)
+    phase = np.where(swinging, np.maximum(t - t_start, 0.0) / duration, 1.0)
     # Time law along the swing path: s(phase) = phase (the paper), or a quintic that
     # starts and ends at rest.
     if law not in ("linear", "quintic"):
