@@ -223,8 +223,8 @@ def test_paper_loop_walks_the_long_step_on_a_floor_of_friction_0_8() -> None:
     """The long step depends on MuJoCo's floor friction (README, Deviations 7): at 0.8 (a
     stiffer normal contact in MuJoCo's pyramidal cones) the paper's loop walks the whole
     6-step plan without a QP failure, and without joint limits it fails in the first 1-m
-    swing, the paper's ablation; at the setup's 1.0 the 15-step plan walks 12 steps and
-    falls in the last full one, as the stop begins (the 6-step plan walks)."""
+    swing, the paper's ablation; at the setup's 1.0 the 15-step plan walks 9 steps and
+    falls in the 10th single support (the 6-step plan walks)."""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
 
     base = {"gait": "long-step", "num_steps": 6, "setup": "paper"}
@@ -233,9 +233,39 @@ def test_paper_loop_walks_the_long_step_on_a_floor_of_friction_0_8() -> None:
     assert walk["qp_failures"] == 0 and walk["steps_completed"] == 6
     ablation = run_scenario(ScenarioConfig(**base, friction=0.8, joint_limits=False)).metrics
     assert not ablation["success"] and ablation["fell_at_s"] < 3.0
-    fall = run_scenario(ScenarioConfig(gait="long-step", setup="paper", max_duration_s=14.5))
-    assert not fall.metrics["success"] and 13.0 < fall.metrics["fell_at_s"] < 14.5
-    assert fall.metrics["steps_completed"] >= 12
+    fall = run_scenario(ScenarioConfig(gait="long-step", setup="paper", max_duration_s=10.5))
+    assert not fall.metrics["success"] and 9.0 < fall.metrics["fell_at_s"] < 10.5
+    assert fall.metrics["steps_completed"] >= 9
+
+
+def test_a_sample_on_a_lift_off_still_holds_the_sole() -> None:
+    """Contact phases are closed for (17): on a tick whose samples fall on the gait's events
+    (the clock summed from 10-ms ticks), the sample at a lift-off instant holds the lifting
+    sole at rest and the next one frees it. In the ``paper`` setup ((17) sampled as written,
+    on the support foot in double support) the sole that landed at 1.7 s is held from the
+    start of its single support at 2.0 s, that sample included."""
+    from jis_gym.evaluation.scenario import ScenarioConfig, start_closed_loop
+    from jis_gym.gait.footsteps import FOOT_ORDER
+
+    _, m, plan, ctl = start_closed_loop(ScenarioConfig(gait="standard", setup="paper"))
+    mpc = ctl.mpc
+    captured = {}
+    task_state = mpc._task_state
+
+    def spy(*args, **kwargs):
+        captured["ts"] = task_state(*args, **kwargs)
+        return captured["ts"]
+
+    mpc._task_state = spy
+    t = float(np.cumsum(np.full(150, 0.01))[-1])  # 1.5 s as the simulator's clock reads it
+    mpc.step(m.q, m.v, t)
+    contact = captured["ts"].contact  # rows: samples t + j δ, j = 1..C
+    lifting = FOOT_ORDER.index(plan.footsteps[3].foot)  # the support from 1 s, lifts at 2 s
+    assert plan.t_start[3] == pytest.approx(t + 0.5)
+    assert contact[:5, lifting].all() and not contact[5:, lifting].any()
+    landing = FOOT_ORDER.index(plan.footsteps[2].foot)  # swings 1.0-1.7 s, stance from 2 s
+    assert plan.t_land[2] == pytest.approx(t + 0.2)
+    assert not contact[:4, landing].any() and contact[4:, landing].all()
 
 
 def test_heading_correction_turns_about_the_soles_in_contact() -> None:

@@ -148,7 +148,8 @@ class MPCConfig:
             and as the paper's reference implementation samples it; a sole is then free to
             start its swing up to ``δ_t`` before its lift-off. With a linear swing law the
             swing reference starts at full speed (1.43 m/s in the long-step gait), which the
-            ``"interval"`` rule makes a sole catch up on within one sample from rest.
+            ``"interval"`` rule makes a sole catch up on within one sample from rest. Either
+            way a contact phase is closed: a sample on the lift-off instant holds the sole.
         relanding_tilt_rad: with ``touchdown_constraint``, a sole that (17) holds while it
             is rolled or pitched by more than this [rad] w.r.t. its footprint is landed again:
             the touch-down rows (height, roll, pitch on the footprint) at ``j = 1`` and, of

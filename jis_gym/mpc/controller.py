@@ -326,6 +326,10 @@ class JisMpc(FootstepPlanHolder):
     #: back (mean pitch −14° instead of +1°).
     AIRBORNE_M = 2e-3
 
+    #: A sample this close after the end of a contact phase [s] still holds the sole (17):
+    #: past the plan's event tolerance (``footsteps.EVENT_TOLERANCE_S``), far below a tick.
+    CLOSED_CONTACT_S = 3e-6
+
     #: Joint-limit rows are included when the previous plan comes this close [rad].
     LIMIT_WATCH_RAD = 0.15
 
@@ -486,12 +490,16 @@ class JisMpc(FootstepPlanHolder):
         # either end of, ṗ^j = 0 where the plan has contact at t_{k+j} or t_{k+j−1}, so that
         # it never starts lifting while the ZMP box of sample j−1 still relies on it.
         # "sample": ṗ^j = 0 where it has contact at t_{k+j}, as (17) is written.
+        # A contact phase is closed: a sole is at rest at the instants it lands and lifts
+        # off, so a sample on a lift-off holds it too (the plan reads that instant as the
+        # swing's first).
         interval = self.config.contact_sampling == "interval"
-        contact = plan.contact_flags(times)
+        just_before = times - self.CLOSED_CONTACT_S
+        contact = plan.contact_flags(times) | plan.contact_flags(just_before)
         if interval:
             contact = contact | plan.contact_flags(times - self.config.delta_t)
         if self.config.double_support_contact == "support":
-            support = plan.support_flags(times)
+            support = plan.support_flags(times) | plan.support_flags(just_before)
             if interval:
                 support = support | plan.support_flags(times - self.config.delta_t)
             contact &= support
