@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from jis_gym.gait.footsteps import FootstepPlan, wrap_angle
+from jis_gym.gait.footsteps import EVENT_TOLERANCE_S, FootstepPlan, wrap_angle
 from jis_gym.gait.swing import feet_pose_reference
 from jis_gym.gait.zmp import ZmpPreview
 from jis_gym.mpc.condensed import CondensedQP, HorizonKinematics, ReducedQP, TaskState
@@ -327,8 +327,8 @@ class JisMpc(FootstepPlanHolder):
     AIRBORNE_M = 2e-3
 
     #: A sample this close after the end of a contact phase [s] still holds the sole (17):
-    #: past the plan's event tolerance (``footsteps.EVENT_TOLERANCE_S``), far below a tick.
-    CLOSED_CONTACT_S = 3e-6
+    #: past the plan's event tolerance, far below a tick.
+    CLOSED_CONTACT_S = 3 * EVENT_TOLERANCE_S
 
     #: Joint-limit rows are included when the previous plan comes this close [rad].
     LIMIT_WATCH_RAD = 0.15
