@@ -252,6 +252,22 @@ def test_run_scenario_with_a_registered_controller(tmp_path) -> None:
     assert plot_scenario(res, tmp_path / "p.png").stat().st_size > 0
     data = json.loads(res.save_json(tmp_path / "r.json").read_text())
     assert data["metrics"]["ticks"] == 30 and len(data["log"]["time"]) == 30
+    # An airborne tick has no ZMP (NaN) and a controller may time nothing: the file stays
+    # strict JSON, with null there.
+    res.log.zmp[5] = np.nan
+    res.metrics["mpc_ms_p95"] = math.inf
+    data = _strict_json(res.save_json(tmp_path / "r.json").read_text())
+    assert data["log"]["zmp"][5] == [None, None] and data["metrics"]["mpc_ms_p95"] is None
+    assert data["log"]["zmp"][4] == pytest.approx(res.log.zmp[4].tolist())
+
+
+def _strict_json(text: str):
+    """``json.loads`` that refuses the NaN / Infinity tokens strict JSON readers reject."""
+
+    def refuse(token: str):
+        raise ValueError(f"non-standard JSON token {token}")
+
+    return json.loads(text, parse_constant=refuse)
 
 
 def test_floor_contact_overrides_reach_the_simulated_world() -> None:
@@ -404,6 +420,17 @@ def test_cli_gait(tmp_path, capsys) -> None:
     out = capsys.readouterr().out
     assert "SUCCESS" in out and "ZMP in support" in out and "arm swing" in out
     assert (tmp_path / "p.png").exists() and (tmp_path / "r.json").exists()
+    run = _strict_json((tmp_path / "r.json").read_text())
+    m = run["metrics"]
+    issue_keys = (
+        "scenario", "success", "fell_at_s", "distance_m", "mean_speed_mps", "steps_completed",
+        "zmp_inside_fraction", "max_joint_limit_violation_rad", "qp_failures", "mpc_ms_median",
+        "mpc_ms_p95", "torso_pitch_max_deg", "arm_swing_amplitude_deg",
+    )  # fmt: skip
+    assert set(issue_keys) <= set(m)
+    assert m["success"] is True and m["fell_at_s"] is None and m["scenario"].startswith("standard")
+    assert ScenarioConfig.from_dict(run["config"]).key() == run["key"]
+    assert len(run["log"]["time"]) == 20 and len(run["footsteps"]) >= 2
     fall = ["gait", "standard", "--controller", "test-hold", "--steps", "2", "--push-force",
             "1500", "--push-time", "0.05", "--push-duration", "0.2",
             "--max-duration", "3"]  # fmt: skip

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from jis_gym.evaluation.scenario import ScenarioConfig
+from jis_gym.evaluation.scenario import ScenarioConfig, json_safe
 
 __all__ = [
     "PAPER_PUSH_DIRECTIONS_DEG",
@@ -51,18 +51,6 @@ def _default_run(config: ScenarioConfig) -> dict[str, Any]:
     return run_scenario(config).metrics
 
 
-def _json_safe(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    if isinstance(x, np.generic):
-        x = x.item()
-    if isinstance(x, float) and not np.isfinite(x):
-        return None
-    return x
-
-
 def _execute(config_dict: dict[str, Any], run_fn: Callable | None) -> dict[str, Any]:
     """Worker body: never raises; returns the result row."""
     t0 = time.perf_counter()
@@ -70,7 +58,7 @@ def _execute(config_dict: dict[str, Any], run_fn: Callable | None) -> dict[str, 
     row: dict[str, Any] = {"key": config.key(), "config": config.to_dict()}
     try:
         metrics = (run_fn or _default_run)(config)
-        row.update(status="ok", metrics=_json_safe(dict(metrics)), error=None)
+        row.update(status="ok", metrics=json_safe(dict(metrics)), error=None)
     except Exception as exc:  # recorded, the campaign goes on
         row.update(
             status="error", metrics={"success": False},
@@ -181,7 +169,7 @@ def run_campaign(
         "resumed_with_done": skipped, **(campaign_info or {}),
         "configs": [c.to_dict() | {"key": k} for k, c in unique.items()],
     }  # fmt: skip
-    (out / CAMPAIGN_FILE).write_text(json.dumps(_json_safe(info), indent=1))
+    (out / CAMPAIGN_FILE).write_text(json.dumps(json_safe(info), indent=1))
 
     bar = None
     if progress:
@@ -195,7 +183,7 @@ def run_campaign(
     def record(row: dict[str, Any]) -> None:
         nonlocal computed, errors
         with results_path.open("a") as f:
-            f.write(json.dumps(_json_safe(row)) + "\n")
+            f.write(json.dumps(json_safe(row)) + "\n")
             f.flush()
             os.fsync(f.fileno())
         new_rows.append(row)
@@ -366,7 +354,7 @@ def write_push_summary(
             w.writerow([ctrl, a, fo, bool(m.get("success")) and r.get("status") == "ok",
                         r.get("status"), m.get("fell_at_s"), m.get("fall_reason"),
                         r.get("error"), r.get("key")])  # fmt: skip
-    paths["summary_json"].write_text(json.dumps(_json_safe(summary), indent=1))
+    paths["summary_json"].write_text(json.dumps(json_safe(summary), indent=1))
     plot_push_radial(summary, paths["radial_png"])
     return paths
 

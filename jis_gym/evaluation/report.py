@@ -23,7 +23,6 @@ from jis_gym.evaluation import scenario as _scenario
 from jis_gym.evaluation.campaign import (
     PAPER_PUSH_DIRECTIONS_DEG,
     PAPER_PUSH_FORCES_N,
-    _json_safe,
     push_campaign_configs,
     run_campaign,
     summarize_push_campaign,
@@ -35,7 +34,7 @@ from jis_gym.evaluation.gait_table import (
     run_gait_table,
     scenario_label,
 )
-from jis_gym.evaluation.scenario import ScenarioConfig
+from jis_gym.evaluation.scenario import ScenarioConfig, json_safe
 
 __all__ = [
     "QUICK_PUSH_DIRECTIONS_DEG",
@@ -374,7 +373,7 @@ def make_videos(
                 _say(log, f"  video {name}: failed ({entry['error']})")
             entry["wall_s"] = time.perf_counter() - t0
         index[name] = {k: v for k, v in entry.items() if k != "note"}
-        index_path.write_text(json.dumps(_json_safe(index), indent=1))
+        index_path.write_text(json.dumps(json_safe(index), indent=1))
         entries.append(entry)
     return entries
 
@@ -519,7 +518,7 @@ def run_report(
     )  # fmt: skip
     path = out / REPORT_FILE
     path.write_text(text)
-    (out / "report.json").write_text(json.dumps(_json_safe({
+    (out / "report.json").write_text(json.dumps(json_safe({
         "controllers": controllers, "quick": quick, "command_line": cmd, "setup": setup,
         "push_summary": push_summary, "benchmark": bench, "paper_comparison": items,
         "videos": video_entries,

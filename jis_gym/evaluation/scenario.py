@@ -44,7 +44,27 @@ __all__ = [
     "push_on_model",
     "run_scenario",
     "start_closed_loop",
+    "json_safe",
 ]
+
+
+def json_safe(x: Any) -> Any:
+    """``x`` as strict JSON data: numpy scalars as Python numbers, tuples as lists, dict keys
+    as strings, and NaN or infinite floats as None (null), which ``json.dumps`` would
+    otherwise write as the non-standard ``NaN`` / ``Infinity`` tokens that strict readers
+    (JavaScript, most JSON tools) refuse. The log's ZMP is NaN on ticks without contact."""
+    if isinstance(x, dict):
+        return {str(k): json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return json_safe(x.tolist())
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
 
 FALL_COM_HEIGHT_M = 0.5
 FALL_TILT_DEG = 45.0
@@ -394,7 +414,8 @@ class ScenarioResult:
     def save_json(self, path: str | Path, *, include_log: bool = True) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(include_log=include_log), indent=1))
+        data = json_safe(self.to_dict(include_log=include_log))
+        path.write_text(json.dumps(data, indent=1, allow_nan=False))
         return path
 
 
