@@ -243,6 +243,11 @@ def _eval_parser() -> argparse.ArgumentParser:
     gait.add_argument(
         "--max-duration", type=_positive_float, default=None, help="cap on the simulated time [s]"
     )
+    gait.add_argument(
+        "--adapt-steps", action="store_true",
+        help="adapt the next footstep and its timing when f leaves the feasibility region "
+        "(not in the paper's experiments; jis only)",
+    )  # fmt: skip
     _add_setup_argument(gait)
     gait.add_argument("--video", default=None, help="write an MP4 of the run")
     gait.add_argument("--json", default=None, help="write metrics, footsteps and the log (JSON)")
@@ -366,7 +371,7 @@ def _eval_gait(args: argparse.Namespace) -> int:
             contact_sampling=args.contact_sampling, relanding_tilt_rad=args.relanding_tilt,
             zmp_height=args.zmp_height, friction=args.friction,
             contact_time_constant_s=args.contact_time_constant, contact=args.contact,
-            physics_dt_s=args.physics_dt,
+            physics_dt_s=args.physics_dt, step_adaptation=args.adapt_steps,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -403,6 +408,8 @@ def _eval_gait(args: argparse.Namespace) -> int:
     print(f"  ZMP in support     {_fmt(m['zmp_inside_fraction'], '.1%')} of ticks with contact")
     print(f"  joint-limit viol.  {m['max_joint_limit_violation_rad']:.4f} rad (max)")
     print(f"  QP failures        {m['qp_failures']}")
+    if "step_adaptations" in m:
+        print(f"  step adaptations   {m['step_adaptations']}")
     print(f"  MPC time           median {_fmt(m['mpc_ms_median'], '.1f')} ms, "
           f"p95 {_fmt(m['mpc_ms_p95'], '.1f')} ms; "
           f"tick median {_fmt(m['tick_ms_median'], '.1f')} ms; "

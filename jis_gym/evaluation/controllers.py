@@ -144,6 +144,11 @@ class MpcController:
     def qp_failures(self) -> int:
         return 0 if self.mpc is None else int(self.mpc.qp_failures)
 
+    @property
+    def plan(self) -> FootstepPlan | None:
+        """The footstep plan being executed (None before :meth:`reset`)."""
+        return None if self.mpc is None else self.mpc.plan
+
     def step(self, measurement: Measurement) -> ControllerOutput:
         if self.mpc is None:
             raise RuntimeError(f"{type(self).__name__}.step called before reset")

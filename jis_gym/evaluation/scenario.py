@@ -128,6 +128,9 @@ class ScenarioConfig:
             ``"paper"`` setup only); None keeps the setup's (soft).
         physics_dt_s: physics step override [s] (up to 5 ms, 10 ms with rigid contacts);
             None keeps the setup's.
+        step_adaptation: adapt the next footstep and its timing when ``f`` leaves the
+            feasibility region (``MPCConfig.step_adaptation``, :mod:`jis_gym.mpc.adaptation`;
+            not in the paper's experiments; ``jis`` controller only).
         max_duration_s: cap on the simulated time [s]; None: plan end + settle_after_s.
         settle_after_s: simulated time after the plan's end [s].
         name: label; derived from the settings when empty.
@@ -154,6 +157,7 @@ class ScenarioConfig:
     contact_time_constant_s: float | None = None
     contact: str | None = None
     physics_dt_s: float | None = None
+    step_adaptation: bool = False
     max_duration_s: float | None = None
     settle_after_s: float = 1.0
     name: str = ""
@@ -231,6 +235,12 @@ class ScenarioConfig:
                 f"friction / contact_time_constant_s / contact / physics_dt_s (setup "
                 f"{self.setup!r}): {exc}"
             ) from None
+        if not isinstance(self.step_adaptation, bool):
+            raise ValueError(f"step_adaptation must be a bool, got {self.step_adaptation!r}")
+        if self.step_adaptation and self.controller != "jis":
+            raise ValueError(
+                f"step_adaptation: implemented for the 'jis' controller, not {self.controller!r}"
+            )
         if self.max_duration_s is not None and not (
             _is_number(self.max_duration_s) and self.max_duration_s > 0
         ):
@@ -275,6 +285,8 @@ class ScenarioConfig:
             parts.append(f"{self.contact}-contact")
         if self.physics_dt_s is not None:
             parts.append(f"physics{self.physics_dt_s * 1e3:g}ms")
+        if self.step_adaptation:
+            parts.append("adapt-steps")
         return "/".join(parts)
 
     def gait_config(self):
@@ -304,6 +316,10 @@ class ScenarioConfig:
             extra["contact_sampling"] = self.contact_sampling
         if self.zmp_height is not None:
             extra["zmp_height"] = self.zmp_height
+        if self.step_adaptation:
+            from jis_gym.mpc.adaptation import StepAdaptationConfig
+
+            extra["step_adaptation"] = StepAdaptationConfig()
         return loop_setup(self.setup).mpc_config(
             tracking=self.tracking, joint_limits=self.joint_limits,
             com_height=self.gait_config().com_height_m, **extra,
@@ -358,6 +374,8 @@ class ScenarioConfig:
         for name in _WORLD_OVERRIDES:
             if d[name] is None:
                 d.pop(name)
+        if not d["step_adaptation"]:
+            d.pop("step_adaptation")
         # Overrides count through what they resolve to, not as given: what the gait and the
         # loop settings resolve to (preset, setup or override) is part of the identity where
         # it differs from what the first results were run with. Those results still resume;
@@ -651,6 +669,11 @@ def run_scenario(
             renderer.close()
 
     log = ScenarioLog.from_rows(rows)
+    # The plan as executed: a step adaptation (or any other change between ticks) replaces
+    # the controller's plan.
+    executed = getattr(controller, "plan", None)
+    if executed is not None:
+        plan = executed
     footsteps = _footstep_dicts(plan)
     # The arm swing of the walk: from the first lift-off to the landing of the last full
     # step. The two stop swings after it (a half step and the closing one) are a transient
@@ -670,6 +693,8 @@ def run_scenario(
     metrics["completed_plan"] = fell_at is None and metrics["duration_s"] >= plan.end_time - 1e-9
     if hasattr(controller, "qp_failures"):
         metrics["qp_failures"] = int(controller.qp_failures)
+    if config.step_adaptation:
+        metrics["step_adaptations"] = len(controller.mpc.adaptations)
     if video_path is not None:
         metrics["video"] = str(video_path)
     timings: dict[str, float] = {}

@@ -485,6 +485,44 @@ class FootstepPlan:
             steps[index] = replace(step, position=(x + float(dx), y + float(dy), z))
         return FootstepPlan(footsteps=tuple(steps), config=self.config)
 
+    def retimed(self, advance_s: float, *, t: float) -> FootstepPlan:
+        """A new plan whose swing in progress at ``t`` lands ``advance_s`` earlier.
+
+        Every later event (touch-downs, lift-offs, the plan's end) moves by the same
+        amount, so the phases after the touch-down keep their durations. The swing
+        reference re-times with it: its progress jumps to ``(t - t_start) / T_s'`` for the
+        shortened swing ``T_s' = T_s - advance_s``.
+
+        Args:
+            advance_s: how much earlier [s], ``0 <= advance_s < t_land - t``; negative
+                values delay the touch-down.
+            t: Current time [s], inside the single support of a swing.
+
+        Raises:
+            ValueError: If no swing is in progress at ``t`` or the touch-down would not be
+                after ``t``.
+        """
+        advance_s = float(advance_s)
+        pending = self.upcoming_indices(t, 1)
+        if not pending or self.footsteps[pending[0]].t_start > t + EVENT_TOLERANCE_S:
+            raise ValueError(f"retimed: no swing in progress at t = {t:.3f} s")
+        landing = self.footsteps[pending[0]]
+        if not landing.t_land - advance_s > t:
+            raise ValueError(
+                f"retimed: advance_s = {advance_s:.3f} s must be < {landing.t_land - t:.3f} s, "
+                f"the time left to the touch-down at t = {t:.3f} s"
+            )
+
+        def shift(event: float) -> float:
+            return event - advance_s if event > t else event
+
+        steps = tuple(
+            replace(s, t_start=shift(s.t_start), t_land=shift(s.t_land),
+                    t_end_support=shift(s.t_end_support))
+            for s in self.footsteps
+        )  # fmt: skip
+        return FootstepPlan(footsteps=steps, config=self.config)
+
     def with_offsets(self, index: int, dx: float, dy: float, *, t: float) -> FootstepPlan:
         """A new plan with footprint ``index`` shifted by ``(dx, dy)`` [m] (world frame).
 

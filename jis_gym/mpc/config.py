@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from jis_gym.mpc.adaptation import StepAdaptationConfig
 from jis_gym.robot import description as desc
 
 Tracking = Literal["feasibility", "zmp"]
@@ -166,6 +167,11 @@ class MPCConfig:
             the plan keeps its height, and (10) when ``z̄_i = z_c``, ``z̄̈_i = 0``. The
             stability constraint (15) and the feasibility region (18) keep the constant
             ``η``: they are the LIP's, and define Prop. 1.
+        step_adaptation: feasibility-driven adaptation of the next footstep and its timing
+            (:mod:`jis_gym.mpc.adaptation`; the planner the paper defers to, [14], [16]):
+            when ``f`` leaves ``F``, the swing in progress lands earlier and its footprint
+            (with the rest of the path) moves so that ``f ∈ F``. None (default, the paper):
+            the plan is executed as given.
     """
 
     delta_t: float = 0.1
@@ -189,8 +195,16 @@ class MPCConfig:
     contact_sampling: str = "interval"
     relanding_tilt_rad: float = 0.0
     zmp_height: str = "constant"
+    step_adaptation: StepAdaptationConfig | None = None
 
     def __post_init__(self) -> None:
+        if self.step_adaptation is not None and not isinstance(
+            self.step_adaptation, StepAdaptationConfig
+        ):
+            raise ValueError(
+                "step_adaptation must be a StepAdaptationConfig or None, got "
+                f"{type(self.step_adaptation).__name__}"
+            )
         if not 0.01 <= self.delta_t <= 0.5:
             raise ValueError(f"delta_t must be in [0.01, 0.5] s, got {self.delta_t}")
         if not 2 <= self.control_steps <= 50:

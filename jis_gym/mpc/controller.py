@@ -18,6 +18,7 @@ import pinocchio as pin
 from jis_gym.gait.footsteps import EVENT_TOLERANCE_S, FootstepPlan, wrap_angle
 from jis_gym.gait.swing import feet_pose_reference
 from jis_gym.gait.zmp import ZmpPreview
+from jis_gym.mpc.adaptation import StepAdaptation, adapt_plan
 from jis_gym.mpc.condensed import CondensedQP, HorizonKinematics, ReducedQP, TaskState
 from jis_gym.mpc.config import MPCConfig
 from jis_gym.mpc.kalman import ComKalmanFilter
@@ -152,6 +153,11 @@ class JisMpc(FootstepPlanHolder):
         q0: ``(27,)`` initial configuration (Pinocchio convention); its joint angles are the
             regulation reference ``q_j^0`` and the initial servo reference.
         control_dt: control period [s] (the paper: 0.01).
+
+    Attributes:
+        qp_failures: ticks whose QP failed (the shifted previous solution was applied).
+        adaptations: the :class:`~jis_gym.mpc.adaptation.StepAdaptation` s made to the plan
+            (only with ``MPCConfig.step_adaptation``).
     """
 
     def __init__(
@@ -195,6 +201,7 @@ class JisMpc(FootstepPlanHolder):
         self.q_ref = np.asarray(q0[7:], dtype=float).copy()
         self.qdot_ref = np.zeros(self.nv - 6)
         self.qp_failures = 0
+        self.adaptations: list[StepAdaptation] = []
         self.ticks = 0
         self._q_int = np.asarray(q0, dtype=float).copy()
         self._com_history: list[tuple[np.ndarray, np.ndarray]] = []
@@ -395,6 +402,13 @@ class JisMpc(FootstepPlanHolder):
         com_filtered, com_vel_filtered = self.kalman.update(com_meas, com_vel_meas)
         com, com_vel = self._com_for_prediction(com_filtered, com_vel_filtered, kin0)
 
+        if cfg.step_adaptation is not None:
+            self._plan, adaptation = adapt_plan(
+                self._plan, t, self.maps.f(com[:2], com_vel[:2]), self.preview, self.maps,
+                cfg.step_adaptation,
+            )  # fmt: skip
+            if adaptation is not None:
+                self.adaptations.append(adaptation)
         ts = self._task_state(kin0, q, v, t, com, com_vel)
         # One BLAS thread for the build and the solves (see blas_threads); entered once
         # here, the builder's and the solver's own blas_threads(1) are then no-ops.
