@@ -291,6 +291,11 @@ def _eval_parser() -> argparse.ArgumentParser:
     )
     camp.add_argument("--track", choices=["feasibility", "zmp"], default="feasibility")
     camp.add_argument("--no-joint-limits", action="store_true")
+    camp.add_argument(
+        "--adapt-steps", action="store_true",
+        help="JIS-MPC with the feasibility-driven step adaptation (not in the paper; "
+        "--controller jis only)",
+    )  # fmt: skip
     _add_setup_argument(camp)
     _add_floor_arguments(camp)
     camp.add_argument("--retry-errors", action="store_true", help="rerun runs that raised")
@@ -451,6 +456,7 @@ def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
             joint_limits=not args.no_joint_limits, setup=args.setup,
             friction=args.friction, contact_time_constant_s=args.contact_time_constant,
             contact=args.contact, physics_dt_s=args.physics_dt,
+            step_adaptation=args.adapt_steps,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -463,6 +469,7 @@ def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
         "joint_limits": not args.no_joint_limits, "setup": args.setup,
         "friction": args.friction, "contact_time_constant_s": args.contact_time_constant,
         "contact": args.contact, "physics_dt_s": args.physics_dt,
+        "step_adaptation": args.adapt_steps,
     }  # fmt: skip
     cmd = ["jis-eval", *(sys.argv[1:] if argv is None else argv)]
     res = run_campaign(

@@ -20,6 +20,7 @@ import jis_gym  # noqa: F401 - registers the ids
 from jis_gym.envs import HRP4WalkEnv, PushDistribution
 from jis_gym.gait import gait_preset, plan_from_velocity
 from jis_gym.gait.footsteps import FootstepPlan
+from jis_gym.mpc.adaptation import StepAdaptationConfig
 
 ENV_ID = "jis_gym/HRP4Walk-v0"
 #: Fast settings for API tests: one tick per env step, tiny episodes.
@@ -344,6 +345,7 @@ def test_bad_actions_raise(mode: str, action, match: str) -> None:
         ({"adjusted_steps": 3}, r"\[1, 2\]"),
         ({"max_qp_failures": 0}, "max_qp_failures"),
         ({"setup": "dart"}, "setup.*'servo', 'paper'"),
+        ({"controller": {"step_adaptation": StepAdaptationConfig()}}, "step_adaptation"),
     ],
 )
 def test_bad_kwargs_raise_with_valid_values(kwargs: dict, match: str) -> None:

@@ -433,6 +433,13 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         self.setup = loop_setup(setup)
         self.setup_name = setup
         self.mpc_config = self._make_controller(controller)
+        if self.mpc_config.step_adaptation is not None:
+            # The environment owns the plan (nominal + the agent's residuals) and hands it
+            # to the MPC each decision; a plan the MPC changed by itself would be lost.
+            raise ValueError(
+                "controller.step_adaptation: not supported in the environment, whose agent "
+                "adapts the footsteps; leave it None (use jis-eval gait --adapt-steps)"
+            )
         if reward_weights is None:
             reward_weights = RewardWeights()
         elif isinstance(reward_weights, Mapping):
