@@ -76,7 +76,8 @@ def test_adaptation_brings_f_back_into_the_feasibility_region(setting) -> None:
     assert np.all(lo <= f) and np.all(f <= hi)
     offset = (f - 0.5 * (lo + hi)) / (0.5 * (hi - lo))
     assert offset[0] == pytest.approx(0.3, abs=1e-6)
-    assert abs(offset[1]) <= 0.1 + 1e-6  # target_margin 0.9
+    # The least shift that reaches the target: f on its boundary, 1 - target_margin.
+    assert abs(offset[1]) == pytest.approx(1.0 - StepAdaptationConfig().target_margin, abs=1e-6)
     # The footprint and the path after it move outward (to the right, -y); none before.
     pairs = zip(new.footsteps, plan.footsteps, strict=True)
     dy = np.array([n.position[1] - o.position[1] for n, o in pairs])

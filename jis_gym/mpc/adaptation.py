@@ -37,11 +37,15 @@ The rule, evaluated every tick of a single support before the QP is built:
   than the plan on the first two.
 
 The defaults were set on the push gait of the paper's Section VII-C in the ``paper`` loop
-(README, Deviations 10): ``max_advance_s`` 0.3 let a 60-N push from the left land a 0.4-s
-swing 0.15 s late and tilt the torso past 45°; 0.2 walks every push of 30-100 N from the
-left and of 60 N from twelve directions. With the trigger at ``F``'s edge, or the untriggered
-axis only kept inside its trigger zone, pushes from the left of 30 N or of 70 N and more
-fell.
+(README, Deviations 10). ``max_advance_s`` 0.3 let a 60-N push from the left land a 0.4-s
+swing 0.15 s late and tilt the torso past 45°; 0.2 does not. ``target_margin`` 0.9 (``f``
+put within a tenth of the half width of the centre) over-corrects: after 60 N from the
+left every later step was adapted again, at the start of its single support, with the
+lateral offset alternating in sign and growing to 1.2 half widths by the 14th step; with
+0.6 (and 0.5) each push of a test set of ten took 1-3 adaptations, with 0.7 two of them
+still cycled. With the trigger at ``F``'s edge (``trigger_margin`` 0), 30 N from the left
+fell; with the untriggered axis only kept inside its trigger zone, 70-100 N from the left
+fell (both measured with ``max_advance_s`` 0.3 and ``target_margin`` 0.9).
 """
 
 from __future__ import annotations
@@ -84,7 +88,7 @@ class StepAdaptationConfig:
     """
 
     trigger_margin: float = 0.2
-    target_margin: float = 0.9
+    target_margin: float = 0.6
     max_advance_s: float = 0.2
     advance_increment_s: float = 0.1
     min_swing_s: float = 0.3
