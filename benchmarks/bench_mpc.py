@@ -60,13 +60,20 @@ def main(argv: list[str] | None = None) -> int:
     )  # fmt: skip
     parser.add_argument("--physics-dt", type=float, default=None, metavar="S",
                         help="physics step [s] (default: the setup's)")  # fmt: skip
+    parser.add_argument("--adapt-steps", action="store_true",
+                        help="with the feasibility-driven step adaptation (its per-tick check "
+                        "counts in the MPC iteration)")  # fmt: skip
     args = parser.parse_args(argv)
     if args.ticks <= args.warmup:
         parser.error("--ticks must exceed --warmup")
 
     try:
         scenario = ScenarioConfig(
-            gait=args.gait, setup=args.setup, contact=args.contact, physics_dt_s=args.physics_dt
+            gait=args.gait,
+            setup=args.setup,
+            contact=args.contact,
+            physics_dt_s=args.physics_dt,
+            step_adaptation=args.adapt_steps,
         )
     except ValueError as error:
         parser.error(str(error))
@@ -111,7 +118,8 @@ def main(argv: list[str] | None = None) -> int:
           f"(after {args.warmup} warm-up), control period {sim.dt * 1e3:.0f} ms, solver "
           f"{config.solver}, {'full' if args.full_qp else 'reduced'} QP, setup "
           f"{args.setup!r}, ZMP height {config.zmp_height!r}, {sim.config.contact} contact, "
-          f"physics step {sim.config.physics_dt_s * 1e3:g} ms")  # fmt: skip
+          f"physics step {sim.config.physics_dt_s * 1e3:g} ms"
+          f"{', step adaptation' if args.adapt_steps else ''}")  # fmt: skip
     print(f"machine: {describe()}")
     if fell is not None:
         print(f"note: the robot fell at t = {fell[0]:.2f} s ({fell[1]}); stats cover the ticks "
