@@ -345,7 +345,8 @@ def test_bad_actions_raise(mode: str, action, match: str) -> None:
         ({"adjusted_steps": 3}, r"\[1, 2\]"),
         ({"max_qp_failures": 0}, "max_qp_failures"),
         ({"setup": "dart"}, "setup.*'servo', 'paper'"),
-        ({"controller": {"step_adaptation": StepAdaptationConfig()}}, "step_adaptation"),
+        ({"controller": {"step_adaptation": StepAdaptationConfig()}}, "mode='mpc'"),
+        ({"mode": "mpc", "controller": {"step_adaptation": {"lag": 1}}}, "valid fields"),
     ],
 )
 def test_bad_kwargs_raise_with_valid_values(kwargs: dict, match: str) -> None:
@@ -500,3 +501,27 @@ def test_unknown_controller_name_lists_the_valid_ones() -> None:
     """An unknown controller name raises with the list of valid names."""
     with pytest.raises(ValueError, match="jis, ismpc"):
         gym.make("jis_gym/HRP4Walk-v0", controller="lqr")
+
+
+@pytest.mark.slow
+def test_plain_mpc_mode_with_step_adaptation_absorbs_60_n_from_the_left() -> None:
+    """mode="mpc" with the feasibility-driven step adaptation (the model-based baseline for
+    the learned residuals): 60 N from the left at t = 3 s, which the fixed plan does not
+    absorb, ends the 8-step push gait standing; the plan the environment reports (and
+    observes) is the one the MPC adapted."""
+    from jis_gym.sim.simulator import Push
+
+    env = HRP4WalkEnv(
+        mode="mpc", gait="push-recovery", gait_overrides={"num_steps": 8}, setup="paper",
+        decision_period="footstep", controller={"step_adaptation": {}},
+        pushes=[Push(angle_deg=90.0, magnitude_n=60.0, start_s=3.0, duration_s=0.1)],
+    )  # fmt: skip
+    env.reset(seed=0)
+    nominal = env.plan
+    terminated = truncated = False
+    while not (terminated or truncated):
+        _, _, terminated, truncated, info = env.step(None)
+    assert truncated and not terminated, info["termination_reason"]
+    assert env.plan is env.mpc.plan and len(env.mpc.adaptations) >= 1
+    assert env.plan.t_land[4] < nominal.t_land[4] - 0.05
+    env.close()

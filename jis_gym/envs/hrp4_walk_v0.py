@@ -16,6 +16,7 @@ from gymnasium.utils import EzPickle
 
 from jis_gym.gait.config import GAIT_PRESETS, GaitConfig, gait_preset
 from jis_gym.gait.footsteps import FootstepPlan, plan_from_velocity, wrap_angle
+from jis_gym.mpc.adaptation import StepAdaptationConfig
 from jis_gym.mpc.config import MPCConfig, MPCWeights
 from jis_gym.mpc.controller import ControlOutput, JisMpc
 from jis_gym.robot import description as desc
@@ -337,7 +338,12 @@ class HRP4WalkEnv(gym.Env, EzPickle):
     controller             "jis" | "ismpc" |         None        the low-level controller:
                            MPCConfig | dict | None               a name, or JIS-MPC settings
                                                                  (a dict without com_height
-                                                                 takes the gait's)
+                                                                 takes the gait's; with
+                                                                 mode="mpc" it may set
+                                                                 step_adaptation, the
+                                                                 feasibility-driven footstep
+                                                                 baseline, jis_gym.mpc.
+                                                                 adaptation)
     setup                  "servo" | "paper"         "servo"     how the loop is closed
                                                                  (jis_gym.setups): world and,
                                                                  unless an MPCConfig is given,
@@ -433,12 +439,15 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         self.setup = loop_setup(setup)
         self.setup_name = setup
         self.mpc_config = self._make_controller(controller)
-        if self.mpc_config.step_adaptation is not None:
-            # The environment owns the plan (nominal + the agent's residuals) and hands it
-            # to the MPC each decision; a plan the MPC changed by itself would be lost.
+        if self.mpc_config.step_adaptation is not None and self.controller_name != "jis":
+            raise ValueError("controller.step_adaptation: implemented for 'jis' only")
+        if self.mpc_config.step_adaptation is not None and mode != "mpc":
+            # In residual mode the environment owns the plan (nominal + the agent's
+            # residuals) and hands it to the MPC each decision, so a plan the MPC changed by
+            # itself would be lost; in plain-MPC mode the MPC's plan is read back each tick.
             raise ValueError(
-                "controller.step_adaptation: not supported in the environment, whose agent "
-                "adapts the footsteps; leave it None (use jis-eval gait --adapt-steps)"
+                "controller.step_adaptation: only with mode='mpc' (the model-based baseline); "
+                f"in mode={mode!r} the agent adapts the footsteps"
             )
         if reward_weights is None:
             reward_weights = RewardWeights()
@@ -580,6 +589,9 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         _check_fields(MPCConfig, controller, "controller")
         fields = dict(controller)
         fields.setdefault("com_height", self.gait_config.com_height_m)
+        if isinstance(fields.get("step_adaptation"), Mapping):
+            _check_fields(StepAdaptationConfig, fields["step_adaptation"], "step_adaptation")
+            fields["step_adaptation"] = StepAdaptationConfig(**fields["step_adaptation"])
         if isinstance(fields.get("weights"), Mapping):
             _check_fields(MPCWeights, fields["weights"], "controller weights")
             fields["weights"] = MPCWeights(**fields["weights"])
@@ -662,6 +674,8 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         while True:
             t = m.time_s
             out = self.mpc.step(m.q, m.v, t)
+            if self.mode == "mpc":
+                self.plan = self.mpc.plan  # the MPC may adapt it (MPCConfig.step_adaptation)
             mpc_time += out.mpc_time_s
             solve_time += out.solve_time_s
             self._output = out
