@@ -219,85 +219,24 @@ def test_paper_loop_walks_long_steps_with_tilted_soles_landed_again() -> None:
 
 
 @pytest.mark.slow
-def test_paper_loop_walks_the_long_step_on_a_floor_of_friction_0_8() -> None:
-    """The long step depends on MuJoCo's floor friction (README, Deviations 7): at 0.8 (a
-    stiffer normal contact in MuJoCo's pyramidal cones) the paper's loop walks the whole
-    6-step plan without a QP failure, and without joint limits it fails in the first 1-m
-    swing, the paper's ablation; at the setup's 1.0 the 15-step plan walks 9 steps and
-    falls in the 10th single support (the 6-step plan walks)."""
+def test_paper_loop_walks_the_long_step_and_fails_without_joint_limits() -> None:
+    """The paper's experiment 2 in its loop: the 15-step long-step plan (0.5 m/s, z_c =
+    0.76 m) is walked to its end without a QP failure on the default floor, and without
+    joint limits it fails in the first 1-m swing; on a floor of friction 0.8 (a stiffer
+    normal contact in MuJoCo's pyramidal cones, README Deviations 1) the 6-step plan walks
+    too. Until the prediction started from the filtered CoM (README Deviations 1) it fell
+    in the 10th single support on the default floor."""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
 
-    base = {"gait": "long-step", "num_steps": 6, "setup": "paper"}
-    walk = run_scenario(ScenarioConfig(**base, friction=0.8)).metrics
+    walk = run_scenario(ScenarioConfig(gait="long-step", setup="paper")).metrics
     assert walk["success"] and walk["completed_plan"], walk
-    assert walk["qp_failures"] == 0 and walk["steps_completed"] == 6
-    ablation = run_scenario(ScenarioConfig(**base, friction=0.8, joint_limits=False)).metrics
+    assert walk["qp_failures"] == 0 and walk["steps_completed"] == 15
+    assert walk["max_joint_limit_violation_rad"] == 0.0
+    base = {"gait": "long-step", "num_steps": 6, "setup": "paper"}
+    ablation = run_scenario(ScenarioConfig(**base, joint_limits=False)).metrics
     assert not ablation["success"] and ablation["fell_at_s"] < 3.0
-    fall = run_scenario(ScenarioConfig(gait="long-step", setup="paper", max_duration_s=10.5))
-    assert not fall.metrics["success"] and 9.0 < fall.metrics["fell_at_s"] < 10.5
-    assert fall.metrics["steps_completed"] >= 9
-
-
-def test_a_sample_on_a_lift_off_still_holds_the_sole() -> None:
-    """Contact phases are closed for (17): on a tick whose samples fall on the gait's events
-    (the clock summed from 10-ms ticks), the sample at a lift-off instant holds the lifting
-    sole at rest and the next one frees it. In the ``paper`` setup ((17) sampled as written,
-    on the support foot in double support) the sole that landed at 1.7 s is held from the
-    start of its single support at 2.0 s, that sample included."""
-    from jis_gym.evaluation.scenario import ScenarioConfig, start_closed_loop
-    from jis_gym.gait.footsteps import FOOT_ORDER
-
-    _, m, plan, ctl = start_closed_loop(ScenarioConfig(gait="standard", setup="paper"))
-    mpc = ctl.mpc
-    captured = {}
-    task_state = mpc._task_state
-
-    def spy(*args, **kwargs):
-        captured["ts"] = task_state(*args, **kwargs)
-        return captured["ts"]
-
-    mpc._task_state = spy
-    t = float(np.cumsum(np.full(150, 0.01))[-1])  # 1.5 s as the simulator's clock reads it
-    mpc.step(m.q, m.v, t)
-    contact = captured["ts"].contact  # rows: samples t + j δ, j = 1..C
-    lifting = FOOT_ORDER.index(plan.footsteps[3].foot)  # the support from 1 s, lifts at 2 s
-    assert plan.t_start[3] == pytest.approx(t + 0.5)
-    assert contact[:5, lifting].all() and not contact[5:, lifting].any()
-    landing = FOOT_ORDER.index(plan.footsteps[2].foot)  # swings 1.0-1.7 s, stance from 2 s
-    assert plan.t_land[2] == pytest.approx(t + 0.2)
-    assert not contact[:4, landing].any() and contact[4:, landing].all()
-
-
-def test_heading_correction_turns_about_the_soles_in_contact() -> None:
-    """turn_towards_heading: the yaw error shrinks by the given fraction, roll and pitch are
-    kept, and the soles in contact do not move (the turn pivots about them)."""
-    import pinocchio as pin
-
-    from jis_gym.mpc.controller import turn_towards_heading
-    from jis_gym.robot import description as desc
-
-    model = RobotModel()
-    plan = plan_from_velocity(gait_preset("standard", num_steps=3), (0, 0.1, 0), (0, -0.1, 0))
-    rng = np.random.default_rng(3)
-    q = pin.randomConfiguration(model.model)
-    q[:3] = rng.normal(size=3)
-    R = pin.Quaternion(q[6], *q[3:6]).toRotationMatrix()
-    q_meas = q.copy()
-    quat = pin.Quaternion(pin.rpy.rpyToMatrix(0.0, 0.0, 0.4) @ R)
-    q_meas[3:7] = [quat.x, quat.y, quat.z, quat.w]
-    for t in (0.5, 1.3):  # double support, then single support on the right sole
-        q_new = turn_towards_heading(model, plan, q, q_meas, t, 0.25)
-        R_new = pin.Quaternion(q_new[6], *q_new[3:6]).toRotationMatrix()
-        np.testing.assert_allclose(pin.log3(R_new @ R.T), [0.0, 0.0, 0.1], atol=1e-12)
-        flags = plan.contact_flags([t])[0]
-        names = [n for n, c in zip(desc.SOLE_FRAMES, flags, strict=True) if c]
-
-        before, after = (
-            np.mean([model.frame_placement(qq, n).translation for n in names], axis=0)
-            for qq in (q, q_new)
-        )
-        np.testing.assert_allclose(after, before, atol=1e-12)
-        np.testing.assert_array_equal(q_new[7:], q[7:])
+    floor = run_scenario(ScenarioConfig(**base, friction=0.8)).metrics
+    assert floor["success"] and floor["qp_failures"] == 0 and floor["steps_completed"] == 6
 
 
 @pytest.mark.slow

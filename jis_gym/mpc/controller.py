@@ -276,7 +276,12 @@ class JisMpc(FootstepPlanHolder):
         if cfg.lag_compensation_s > 0.0 and cfg.feedback != "measured":
             kin_int = kin_int or self.model.kinematics(self._q_int, self._v_int)
             com, com_vel = self._smith_predictor(com, com_vel, kin_int)
-        if cfg.com_feedback_gain < 1.0 or cfg.com_velocity_feedback_gain < 1.0:
+        # The blend is a setting of feedback="internal" (MPCConfig): there the model's own
+        # CoM is the reference. With the measured state the prediction starts from the
+        # filtered CoM, as the paper's does.
+        if cfg.feedback == "internal" and (
+            cfg.com_feedback_gain < 1.0 or cfg.com_velocity_feedback_gain < 1.0
+        ):
             kin_int = kin_int or self.model.kinematics(self._q_int, self._v_int)
             com = kin_int.com + cfg.com_feedback_gain * (com - kin_int.com)
             com_vel = kin_int.com_velocity + cfg.com_velocity_feedback_gain * (
