@@ -36,16 +36,17 @@ The rule, evaluated every tick of a single support before the QP is built:
   part, ``|d| + advance_cost · Δ``), lexicographically; it is applied if it does better
   than the plan on the first two.
 
-The defaults were set on the push gait of the paper's Section VII-C in the ``paper`` loop
-(README, Deviations 10). ``max_advance_s`` 0.3 let a 60-N push from the left land a 0.4-s
-swing 0.15 s late and tilt the torso past 45°; 0.2 does not. ``target_margin`` 0.9 (``f``
-put within a tenth of the half width of the centre) over-corrects: after 60 N from the
-left every later step was adapted again, at the start of its single support, with the
-lateral offset alternating in sign and growing to 1.2 half widths by the 14th step; with
-0.6 (and 0.5) each push of a test set of ten took 1-3 adaptations, with 0.7 two of them
-still cycled. With the trigger at ``F``'s edge (``trigger_margin`` 0), 30 N from the left
-fell; with the untriggered axis only kept inside its trigger zone, 70-100 N from the left
-fell (both measured with ``max_advance_s`` 0.3 and ``target_margin`` 0.9).
+The defaults were set on the push gait of the paper's Section VII-C in the ``paper`` loop,
+before its prediction started from the filtered CoM (README, Deviations 1 and 10).
+``max_advance_s`` 0.3 let a 60-N push from the left land a 0.4-s swing 0.15 s late and tilt
+the torso past 45°; 0.2 does not. ``target_margin`` 0.9 (``f`` put within a tenth of the
+half width of the centre) over-corrects: after 60 N from the left every later step was
+adapted again, at the start of its single support, with the lateral offset alternating in
+sign and growing to 1.2 half widths by the 14th step; with 0.6 (and 0.5) each push of a test
+set of ten took 1-3 adaptations, with 0.7 two of them still cycled. With the trigger at
+``F``'s edge (``trigger_margin`` 0), 30 N from the left fell; with the untriggered axis only
+kept inside its trigger zone, 70-100 N from the left fell (both measured with
+``max_advance_s`` 0.3 and ``target_margin`` 0.9).
 """
 
 from __future__ import annotations
