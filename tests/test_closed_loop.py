@@ -262,8 +262,8 @@ def test_60_n_from_the_left_holds_on_the_model_not_from_the_measured_state() -> 
     """60 N from the left, as the right foot lifts off: on its own prediction model (rigid
     contacts) the MPC with the fixed plan absorbs it from the state of the gait walked there
     (the LIP bound of its box from that state is 72 N); from the state MuJoCo measures at
-    the push, whose lateral DCM is 2.1 cm short (late touch-down, README Deviations 9), it
-    does not, and the MuJoCo loop falls."""
+    the push, whose lateral DCM is shorter (2.1 cm before fdbdc80; late touch-down, README
+    Deviations 9), it does not, and the MuJoCo loop falls."""
     from jis_gym.evaluation.scenario import ScenarioConfig, push_on_model, run_scenario
 
     config = ScenarioConfig(
