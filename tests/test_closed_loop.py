@@ -239,6 +239,68 @@ def test_paper_loop_walks_the_long_step_and_fails_without_joint_limits() -> None
     assert floor["success"] and floor["qp_failures"] == 0 and floor["steps_completed"] == 6
 
 
+def test_a_sample_on_a_lift_off_still_holds_the_sole() -> None:
+    """Contact phases are closed for (17): on a tick whose samples fall on the gait's events
+    (the clock summed from 10-ms ticks), the sample at a lift-off instant holds the lifting
+    sole at rest and the next one frees it. In the ``paper`` setup ((17) sampled as written,
+    on the support foot in double support) the sole that landed at 1.7 s is held from the
+    start of its single support at 2.0 s, that sample included."""
+    from jis_gym.evaluation.scenario import ScenarioConfig, start_closed_loop
+    from jis_gym.gait.footsteps import FOOT_ORDER
+
+    _, m, plan, ctl = start_closed_loop(ScenarioConfig(gait="standard", setup="paper"))
+    mpc = ctl.mpc
+    captured = {}
+    task_state = mpc._task_state
+
+    def spy(*args, **kwargs):
+        captured["ts"] = task_state(*args, **kwargs)
+        return captured["ts"]
+
+    mpc._task_state = spy
+    t = float(np.cumsum(np.full(150, 0.01))[-1])  # 1.5 s as the simulator's clock reads it
+    mpc.step(m.q, m.v, t)
+    contact = captured["ts"].contact  # rows: samples t + j δ, j = 1..C
+    lifting = FOOT_ORDER.index(plan.footsteps[3].foot)  # the support from 1 s, lifts at 2 s
+    assert plan.t_start[3] == pytest.approx(t + 0.5)
+    assert contact[:5, lifting].all() and not contact[5:, lifting].any()
+    landing = FOOT_ORDER.index(plan.footsteps[2].foot)  # swings 1.0-1.7 s, stance from 2 s
+    assert plan.t_land[2] == pytest.approx(t + 0.2)
+    assert not contact[:4, landing].any() and contact[4:, landing].all()
+
+
+def test_heading_correction_turns_about_the_soles_in_contact() -> None:
+    """turn_towards_heading: the yaw error shrinks by the given fraction, roll and pitch are
+    kept, and the soles in contact do not move (the turn pivots about them)."""
+    import pinocchio as pin
+
+    from jis_gym.mpc.controller import turn_towards_heading
+    from jis_gym.robot import description as desc
+
+    model = RobotModel()
+    plan = plan_from_velocity(gait_preset("standard", num_steps=3), (0, 0.1, 0), (0, -0.1, 0))
+    rng = np.random.default_rng(3)
+    q = pin.randomConfiguration(model.model)
+    q[:3] = rng.normal(size=3)
+    R = pin.Quaternion(q[6], *q[3:6]).toRotationMatrix()
+    q_meas = q.copy()
+    quat = pin.Quaternion(pin.rpy.rpyToMatrix(0.0, 0.0, 0.4) @ R)
+    q_meas[3:7] = [quat.x, quat.y, quat.z, quat.w]
+    for t in (0.5, 1.3):  # double support, then single support on the right sole
+        q_new = turn_towards_heading(model, plan, q, q_meas, t, 0.25)
+        R_new = pin.Quaternion(q_new[6], *q_new[3:6]).toRotationMatrix()
+        np.testing.assert_allclose(pin.log3(R_new @ R.T), [0.0, 0.0, 0.1], atol=1e-12)
+        flags = plan.contact_flags([t])[0]
+        names = [n for n, c in zip(desc.SOLE_FRAMES, flags, strict=True) if c]
+
+        before, after = (
+            np.mean([model.frame_placement(qq, n).translation for n in names], axis=0)
+            for qq in (q, q_new)
+        )
+        np.testing.assert_allclose(after, before, atol=1e-12)
+        np.testing.assert_array_equal(q_new[7:], q[7:])
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("angle", [0.0, 180.0, 270.0])
 def test_paper_loop_recovers_from_60_n_pushes(angle) -> None:
