@@ -37,7 +37,8 @@ class FeasibilityRegion:
         f: ``(2,)`` the current ``f^k`` of the measured (Kalman-filtered) CoM state.
         centre: ``(2,)`` ``f̃^k``.
         f_model: ``(2,)`` ``f^k`` of the CoM state the prediction started from (equal to
-            ``f`` with full CoM feedback, see ``MPCConfig.com_feedback_gain``).
+            ``f`` unless ``feedback="internal"`` blends in the model's CoM, see
+            ``MPCConfig.com_feedback_gain``).
     """
 
     lower: np.ndarray
