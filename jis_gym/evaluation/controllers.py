@@ -145,6 +145,11 @@ class MpcController:
         return 0 if self.mpc is None else int(self.mpc.qp_failures)
 
     @property
+    def step_adaptations(self) -> int:
+        """How many times the MPC adapted its plan (``MPCConfig.step_adaptation``)."""
+        return len(getattr(self.mpc, "adaptations", ()))
+
+    @property
     def plan(self) -> FootstepPlan | None:
         """The footstep plan being executed (None before :meth:`reset`)."""
         return None if self.mpc is None else self.mpc.plan

@@ -694,7 +694,7 @@ def run_scenario(
     if hasattr(controller, "qp_failures"):
         metrics["qp_failures"] = int(controller.qp_failures)
     if config.step_adaptation:
-        metrics["step_adaptations"] = len(controller.mpc.adaptations)
+        metrics["step_adaptations"] = int(controller.step_adaptations)
     if video_path is not None:
         metrics["video"] = str(video_path)
     timings: dict[str, float] = {}

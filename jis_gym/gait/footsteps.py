@@ -494,8 +494,8 @@ class FootstepPlan:
         shortened swing ``T_s' = T_s - advance_s``.
 
         Args:
-            advance_s: how much earlier [s], ``0 <= advance_s < t_land - t``; negative
-                values delay the touch-down.
+            advance_s: how much earlier [s], below ``t_land - t``; a negative value
+                delays the touch-down.
             t: Current time [s], inside the single support of a swing.
 
         Raises:

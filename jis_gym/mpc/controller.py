@@ -283,10 +283,10 @@ class JisMpc(FootstepPlanHolder):
         if cfg.feedback == "internal" and (
             cfg.com_feedback_gain < 1.0 or cfg.com_velocity_feedback_gain < 1.0
         ):
-            kin_int = kin_int or self.model.kinematics(self._q_int, self._v_int)
-            com = kin_int.com + cfg.com_feedback_gain * (com - kin_int.com)
-            com_vel = kin_int.com_velocity + cfg.com_velocity_feedback_gain * (
-                com_vel - kin_int.com_velocity
+            # With feedback="internal" the prediction starts from the model's state, kin0.
+            com = kin0.com + cfg.com_feedback_gain * (com - kin0.com)
+            com_vel = kin0.com_velocity + cfg.com_velocity_feedback_gain * (
+                com_vel - kin0.com_velocity
             )
         return com, com_vel
 
