@@ -8,6 +8,7 @@ reads it with a free-flyer root, MuJoCo compiles it through :class:`mujoco.MjSpe
 from __future__ import annotations
 
 import os
+from importlib import resources
 from pathlib import Path
 
 #: The 20 joints the paper actuates (Section VII), in the order of the description file,
@@ -61,20 +62,38 @@ HALF_SITTING: dict[str, float] = {
 
 
 def robots_dir() -> Path:
-    """Folder holding the robot descriptions (``JIS_GYM_ROBOTS`` overrides it)."""
+    """Folder holding the robot descriptions (``JIS_GYM_ROBOTS`` overrides it).
+
+    The descriptions are the package data of :mod:`jis_gym.robots`, which ``pyproject.toml``
+    maps onto the repository's ``robots/`` folder: :mod:`importlib.resources` finds them in
+    ``site-packages`` after ``pip install .`` or a wheel, and in the repository after
+    ``pip install -e .``. A checkout used without installing it (``PYTHONPATH=.``) has no
+    ``jis_gym.robots``; its ``robots/`` folder is then read directly.
+    """
     env = os.environ.get("JIS_GYM_ROBOTS")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parents[2] / "robots"
+    try:
+        package = resources.files("jis_gym.robots")
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parents[2] / "robots"
+    # A package installed as files (wheels, editable installs) gives a pathlib.Path; Pinocchio
+    # and MuJoCo need such a real file path.
+    return Path(str(package))
 
 
 def urdf_path() -> Path:
-    """Path of our HRP-4 description."""
+    """Path of our HRP-4 description.
+
+    Raises:
+        FileNotFoundError: if the description is not where :func:`robots_dir` points.
+    """
     path = robots_dir() / "hrp4" / "hrp4.urdf"
     if not path.is_file():
         raise FileNotFoundError(
-            f"HRP-4 description not found at {path}; install jis-gym from its repository "
-            "(pip install -e .) or set JIS_GYM_ROBOTS to the folder holding hrp4/hrp4.urdf"
+            f"HRP-4 description not found at {path}; reinstall jis-gym (pip install . or "
+            "pip install -e . in its repository, or its wheel) or set JIS_GYM_ROBOTS to the "
+            "folder holding hrp4/hrp4.urdf"
         )
     return path
 
