@@ -329,3 +329,155 @@ def test_eval_stub(capsys) -> None:
     assert eval_main([]) == 2  # no command: usage
     out = capsys.readouterr().out
     assert "usage: jis-eval" in out and "push-campaign" in out
+
+
+# --- visual geometry and lighting ----------------------------------------------------------
+
+
+def _model_without_visuals(config: WorldConfig | None = None):
+    """The world as :func:`~jis_gym.sim.world.build_model` compiles it, minus the drawn robot."""
+    from jis_gym.sim.visuals import VISUAL_GROUP
+    from jis_gym.sim.world import build_spec
+
+    spec = build_spec(config or WorldConfig())
+    for geom in [g for g in spec.geoms if g.group == VISUAL_GROUP]:
+        spec.delete(geom)
+    return spec.compile()
+
+
+def _posed(model, seed: int = 7):
+    """MjData at a random posture (joints within their limits), kinematics computed."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(seed)
+    data.qpos[3:7] = rng.normal(size=4) / 2 + [1.0, 0.0, 0.0, 0.0]
+    data.qpos[3:7] /= np.linalg.norm(data.qpos[3:7])
+    for name in desc.ACTUATED_JOINTS:
+        joint = model.joint(name)
+        data.qpos[joint.qposadr[0]] = rng.uniform(*joint.range)
+    mujoco.mj_forward(model, data)
+    return data
+
+
+def _capsule_ends(model, data, g: int) -> tuple[np.ndarray, np.ndarray]:
+    axis = data.geom_xmat[g].reshape(3, 3)[:, 2] * model.geom_size[g, 1]
+    return data.geom_xpos[g] - axis, data.geom_xpos[g] + axis
+
+
+def _inside(model, data, g: int, point: np.ndarray, tol: float = 1e-9) -> bool:
+    """Whether ``point`` lies in geom ``g`` (capsule, cylinder, box, sphere or ellipsoid)."""
+    import mujoco
+
+    local = data.geom_xmat[g].reshape(3, 3).T @ (point - data.geom_xpos[g])
+    size, kind = model.geom_size[g], model.geom_type[g]
+    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        local[2] -= np.clip(local[2], -size[1], size[1])
+        return bool(np.linalg.norm(local) <= size[0] + tol)
+    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return bool(np.hypot(*local[:2]) <= size[0] + tol and abs(local[2]) <= size[1] + tol)
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        return bool(np.all(np.abs(local) <= size + tol))
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return bool(np.linalg.norm(local) <= size[0] + tol)
+    if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        return bool(np.sum((local / size) ** 2) <= 1.0 + tol)
+    raise AssertionError(f"unexpected geom type {kind}")
+
+
+def test_visual_geoms_draw_every_link_without_contacts(mj_model) -> None:
+    from jis_gym.sim.render import scene_option
+    from jis_gym.sim.visuals import COLLISION_GROUP, VISUAL_GROUP
+
+    robot_geoms = np.flatnonzero(mj_model.geom_bodyid > 0)
+    visual = robot_geoms[mj_model.geom_group[robot_geoms] == VISUAL_GROUP]
+    collision = robot_geoms[mj_model.geom_group[robot_geoms] != VISUAL_GROUP]
+    # 18 joint housings (all hinges but the chest's two), 6 bones, 2 forearms with their
+    # hands, 2 girdles with their trunks, head, visor and neck, 2 feet with their ankles.
+    assert len(visual) == 18 + 6 + 2 * 2 + 2 * 2 + 3 + 2 * 2
+    assert not mj_model.geom_contype[visual].any() and not mj_model.geom_conaffinity[visual].any()
+    assert np.all(mj_model.geom_group[collision] == COLLISION_GROUP)
+    assert mj_model.geom_group[mj_model.geom("floor").id] == 0
+    # Every link is drawn: its origin (its joint) lies in a visual geom, and every link but
+    # the chest's pitch link (a point between the pelvis and the torso) owns visual geoms.
+    data = _posed(mj_model)
+    bodies = range(1, mj_model.nbody)
+    for b in bodies:
+        assert any(_inside(mj_model, data, g, data.xpos[b]) for g in visual), mj_model.body(b).name
+    undrawn = {mj_model.body(b).name for b in bodies} - {
+        mj_model.body(b).name for b in mj_model.geom_bodyid[visual]
+    }
+    assert undrawn == {"chest_p_link"}
+    # The renderer draws the floor and the visual geoms, not the collision volumes.
+    drawn = np.flatnonzero(scene_option().geomgroup)
+    assert 0 in drawn and VISUAL_GROUP in drawn and COLLISION_GROUP not in drawn
+
+
+def test_visual_capsules_connect_the_joints(mj_model) -> None:
+    import mujoco
+
+    from jis_gym.sim.visuals import VISUAL_GROUP
+
+    data = _posed(mj_model, seed=11)
+    joints = data.xpos[1:]
+    visual = np.flatnonzero((mj_model.geom_group == VISUAL_GROUP) & (mj_model.geom_bodyid > 0))
+    capsules = visual[mj_model.geom_type[visual] == mujoco.mjtGeom.mjGEOM_CAPSULE]
+    joint_to_joint = []
+    for g in capsules:
+        at_joint = []
+        for end in _capsule_ends(mj_model, data, g):
+            at = bool(np.min(np.linalg.norm(joints - end, axis=1)) <= 1e-9)
+            # An end not at a joint lies in the drawn end effector (hand, head, foot) it holds.
+            assert at or any(_inside(mj_model, data, o, end) for o in visual if o != g), (
+                mj_model.geom(g).name
+            )
+            at_joint.append(at)
+        if all(at_joint):
+            joint_to_joint.append(mj_model.geom(g).name)
+    # Thigh, shank and upper arm of each side, the hips' and the shoulders' girdles.
+    assert len(joint_to_joint) == 8, joint_to_joint
+    assert all("_to_" in n or n.endswith("_girdle") for n in joint_to_joint)
+
+
+def test_visual_geoms_leave_the_mass_and_the_physics_unchanged(mj_model, monkeypatch) -> None:
+    from jis_gym.sim import simulator
+    from jis_gym.sim.visuals import VISUAL_GROUP
+
+    bare = _model_without_visuals()
+    assert mj_model.body_mass.sum() == pytest.approx(38.0549, abs=1e-4)
+    for field in ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_pos"):
+        np.testing.assert_array_equal(getattr(mj_model, field), getattr(bare, field))
+    kept = mj_model.geom_group != VISUAL_GROUP
+    assert kept.sum() == bare.ngeom
+    for field in ("geom_type", "geom_size", "geom_pos", "geom_quat", "geom_bodyid",
+                  "geom_contype", "geom_conaffinity", "geom_friction", "geom_solref"):  # fmt: skip
+        np.testing.assert_array_equal(getattr(mj_model, field)[kept], getattr(bare, field))
+
+    def stand(sim: Simulator) -> np.ndarray:
+        q_ref = sim.half_sitting()
+        return np.array([sim.step(q_ref).qpos for _ in range(200)])
+
+    drawn = stand(Simulator())
+    monkeypatch.setattr(simulator, "build_model", _model_without_visuals)
+    undrawn = Simulator()
+    assert undrawn.model.ngeom == bare.ngeom
+    np.testing.assert_array_equal(drawn, stand(undrawn))
+
+
+def test_rendered_frame_is_lit_and_hides_the_collision_geoms(sim: Simulator) -> None:
+    import mujoco
+
+    from jis_gym.sim.render import DEFAULT_CAMERA, scene_option
+    from jis_gym.sim.visuals import COLLISION_GROUP
+
+    sim.reset(settle_s=0.0)
+    option = scene_option()
+    with mujoco.Renderer(sim.model, 120, 160) as renderer:
+        renderer.update_scene(sim.data, camera=DEFAULT_CAMERA, scene_option=option)
+        frame = renderer.render().astype(int)
+        option.geomgroup[COLLISION_GROUP] = 1
+        renderer.update_scene(sim.data, camera=DEFAULT_CAMERA, scene_option=option)
+        with_collisions = renderer.render().astype(int)
+    assert frame[:30].mean() > 180  # a light sky
+    assert frame[90:].mean() > 120  # a light floor
+    assert np.abs(with_collisions - frame).max() > 50  # drawn only on request

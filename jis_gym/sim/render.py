@@ -3,7 +3,8 @@
 Rendering is headless through :class:`mujoco.Renderer`. On Linux without a display,
 ``import jis_gym`` sets ``MUJOCO_GL=egl`` (Mesa's EGL works without a display) unless the
 user already set ``MUJOCO_GL`` (e.g. ``osmesa`` or ``glfw``); import :mod:`jis_gym` before
-anything imports :mod:`mujoco` for that default to apply.
+anything imports :mod:`mujoco` for that default to apply. Frames show the floor and the
+robot's visual geoms; its collision volumes are hidden (:func:`scene_option`).
 """
 
 from __future__ import annotations
@@ -15,8 +16,20 @@ from types import TracebackType
 import mujoco
 import numpy as np
 
+from jis_gym.sim.visuals import VISUAL_GROUP
+
 #: The world's camera that follows the robot's CoM (see :mod:`jis_gym.sim.world`).
 DEFAULT_CAMERA = "track"
+#: Geom groups drawn: the world's (0: the floor) and the robot's visual geoms, not its
+#: collision volumes (:mod:`jis_gym.sim.visuals`).
+DRAWN_GEOM_GROUPS = (0, VISUAL_GROUP)
+
+
+def scene_option() -> mujoco.MjvOption:
+    """Visualisation options of every frame: the drawn geom groups only."""
+    option = mujoco.MjvOption()
+    option.geomgroup[:] = [group in DRAWN_GEOM_GROUPS for group in range(len(option.geomgroup))]
+    return option
 
 
 def _check_size(model: mujoco.MjModel, width: int, height: int) -> None:
@@ -60,12 +73,13 @@ class FrameRenderer:
         self.width, self.height = int(width), int(height)
         self.camera = camera
         self._renderer: mujoco.Renderer | None = mujoco.Renderer(model, self.height, self.width)
+        self._scene_option = scene_option()
 
     def render(self, data: mujoco.MjData) -> np.ndarray:
         """``(height, width, 3)`` uint8 RGB frame of ``data``'s current state."""
         if self._renderer is None:
             raise RuntimeError("FrameRenderer is closed")
-        self._renderer.update_scene(data, camera=self.camera)
+        self._renderer.update_scene(data, camera=self.camera, scene_option=self._scene_option)
         return self._renderer.render().copy()
 
     def close(self) -> None:

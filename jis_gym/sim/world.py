@@ -2,26 +2,31 @@
 
 The robot comes from the same URDF that Pinocchio reads (:func:`description.urdf_path`);
 :class:`mujoco.MjSpec` adds what a URDF cannot say: the free joint on the root link, the
-floor, the position servos, joint armature, contact filtering and a tracking camera.
+floor, the position servos, joint armature, contact filtering, a tracking camera, and what
+the robot and the scene look like (:mod:`jis_gym.sim.visuals`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import mujoco
 import numpy as np
 
 from jis_gym.robot import description as desc
+from jis_gym.sim import visuals
 
 #: Contact bits: the floor collides with every robot geom, robot geoms not with each other.
 _FLOOR_BIT, _ROBOT_BIT = 1, 2
 
 #: How the joints are driven (:class:`WorldConfig`).
-ACTUATION_MODES = ("position", "acceleration")
+Actuation = Literal["position", "acceleration"]
+ACTUATION_MODES: tuple[Actuation, ...] = get_args(Actuation)
 
 #: How the soles meet the floor (:class:`WorldConfig`).
-CONTACT_MODELS = ("soft", "rigid")
+ContactModel = Literal["soft", "rigid"]
+CONTACT_MODELS: tuple[ContactModel, ...] = get_args(ContactModel)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -53,8 +58,8 @@ class WorldConfig:
     servo_kp: float = desc.SERVO_KP
     servo_kv: float = desc.SERVO_KV
     armature: float = desc.ARMATURE
-    actuation: str = "position"
-    contact: str = "soft"
+    actuation: Actuation = "position"
+    contact: ContactModel = "soft"
 
     def __post_init__(self) -> None:
         if self.actuation not in ACTUATION_MODES:
@@ -99,8 +104,8 @@ def build_spec(config: WorldConfig) -> mujoco.MjSpec:
     """The world as an editable :class:`mujoco.MjSpec`."""
     spec = mujoco.MjSpec.from_file(str(desc.urdf_path()))
     # The description's <mujoco><compiler discardvisual="true"/> would drop every geom that
-    # collides with nothing (the ankle boxes below) and the floor's unreferenced-by-robot
-    # material and texture; the world wants both visible.
+    # collides with nothing (the drawn robot of visuals.add_robot_visuals, the ankle boxes
+    # below) and the materials and textures no robot geom references (the floor's).
     spec.compiler.discardvisual = False
     spec.option.timestep = config.physics_dt_s
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
@@ -128,21 +133,13 @@ def build_spec(config: WorldConfig) -> mujoco.MjSpec:
         if config.contact == "rigid":  # the soles' contacts are stepped outside MuJoCo
             spec.geom(name).contype = spec.geom(name).conaffinity = 0
 
-    texture = spec.add_texture(
-        name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
-        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-        rgb1=[0.35, 0.4, 0.45], rgb2=[0.25, 0.3, 0.35], width=512, height=512,
-    )  # fmt: skip
-    material = spec.add_material(name="grid", texrepeat=[8, 8])
-    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = texture.name
+    visuals.add_robot_visuals(spec)
+    visuals.light_scene(spec)
     spec.worldbody.add_geom(
-        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], material="grid",
-        contype=_FLOOR_BIT, conaffinity=_FLOOR_BIT | _ROBOT_BIT,
+        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
+        material=visuals.FLOOR_MATERIAL, contype=_FLOOR_BIT, conaffinity=_FLOOR_BIT | _ROBOT_BIT,
         friction=[config.friction, 0.005, 0.0001], solref=list(config.contact_solref), condim=3,
     )  # fmt: skip
-    spec.worldbody.add_light(
-        pos=[0, 0, 4], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8], castshadow=True
-    )
 
     # Tracking camera: follows the robot's CoM from the front-right, looking at it.
     eye = np.array([1.3, -2.6, 0.35])
