@@ -1,20 +1,24 @@
 """Timing of JIS-MPC in the closed loop.
 
 Run: ``python benchmarks/bench_mpc.py [--ticks N] [--gait standard] [--solver osqp]
-[--full-qp] [--setup paper]``. Walks the gait in MuJoCo for N control ticks (default 300,
-i.e. 3 s) and prints median and p95 [ms] of one MPC iteration (``ControlOutput.mpc_time_s``: QP
-preparation + solve), of a full control tick (controller + simulator), the breakdown of
-``ControlOutput.timings``, and the real-time factor (simulated time / wall time of the
-ticks), with the machine it ran on. ``--full-qp`` solves the QP with all its equality rows
-(``JisMpc.reduce_equalities = False``), for comparison. If the robot falls before N ticks,
-the ticks up to the fall are reported (and said so). ``--setup`` closes the loop as
-:data:`jis_gym.setups.LOOP_SETUPS` names it (default ``servo``).
+[--full-qp] [--setup {paper,servo}] [--adapt-steps] [--mpc.FIELD VALUE] [--world.FIELD VALUE]``.
+Walks the gait in MuJoCo for N control ticks (default 300, i.e. 3 s) and prints median and
+p95 [ms] of one MPC iteration (``ControlOutput.mpc_time_s``: QP preparation + solve), of a
+full control tick (controller + simulator), the breakdown of ``ControlOutput.timings``, and
+the real-time factor (simulated time / wall time of the ticks), with the machine it ran on.
+``--full-qp`` solves the QP with all its equality rows (``JisMpc.reduce_equalities =
+False``), for comparison. If the robot falls before N ticks, the ticks up to the fall are
+reported (and said so). ``--setup`` closes the loop as :data:`jis_gym.setups.LOOP_SETUPS`
+names it (default ``paper``: acceleration-actuated joints, 5-ms physics, soft contacts);
+``--gait.*``, ``--mpc.*`` and ``--world.*`` change the gait's and the setup's settings field
+by field, as in ``jis-eval gait`` (``--solver``, ``--zmp-height``, ``--contact`` and
+``--physics-dt`` are short names of ``--mpc.solver``, ``--mpc.zmp-height``,
+``--world.contact`` and ``--world.physics-dt-s``; rigid contacts need the paper setup).
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 import time
 
@@ -22,13 +26,19 @@ import numpy as np
 from machine import describe
 
 import jis_gym  # noqa: F401 - headless MUJOCO_GL before mujoco loads
+from jis_gym.cli import CONFIG_ALIASES
+from jis_gym.config import add_config_arguments, config_changes
 from jis_gym.evaluation.scenario import ScenarioConfig, plan_for
-from jis_gym.gait.config import GAIT_PRESETS
-from jis_gym.mpc.config import ZMP_HEIGHTS
+from jis_gym.gait.config import GAIT_NAMES, GaitConfig
+from jis_gym.mpc.config import MPCConfig
 from jis_gym.mpc.controller import JisMpc
 from jis_gym.robot.model import RobotModel
-from jis_gym.setups import LOOP_SETUPS
+from jis_gym.setups import DEFAULT_SETUP, SETUP_NAMES
 from jis_gym.sim.simulator import SimulationDiverged, Simulator
+from jis_gym.sim.world import WorldConfig
+
+#: Short names of settings: ``jis-eval``'s, and the QP backend and ZMP height model.
+ALIASES = CONFIG_ALIASES | {"mpc.solver": "--solver", "mpc.zmp_height": "--zmp-height"}
 
 
 def _stats(values_s: list[float]) -> str:
@@ -42,49 +52,44 @@ def _stats(values_s: list[float]) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--ticks", type=int, default=300, help="control ticks (default 300)")
-    parser.add_argument("--gait", default="standard", choices=list(GAIT_PRESETS))
+    parser.add_argument("--gait", default="standard", choices=GAIT_NAMES)
     parser.add_argument("--warmup", type=int, default=5, help="ticks left out of the stats")
-    parser.add_argument("--solver", default=None, help="QP backend (default: MPCConfig's)")
     parser.add_argument(
         "--full-qp", action="store_true",
         help="solve the full QP (JisMpc.reduce_equalities = False), for comparison",
     )  # fmt: skip
-    parser.add_argument("--setup", default="servo", choices=list(LOOP_SETUPS))
     parser.add_argument(
-        "--zmp-height", default=None, choices=list(ZMP_HEIGHTS),
-        help="MPCConfig.zmp_height (default: the setup's)",
+        "--setup", default=DEFAULT_SETUP, choices=SETUP_NAMES,
+        help=f"how the loop is closed (default {DEFAULT_SETUP!r}: acceleration-actuated joints, "
+        "5-ms physics, soft contacts, the MPC from the measured state; 'servo': position "
+        "servos, 1-ms physics, soft contacts, the MPC from its own state)",
     )  # fmt: skip
-    parser.add_argument(
-        "--contact", default=None, choices=("soft", "rigid"),
-        help="sole contact model (default: soft; rigid with --setup paper)",
-    )  # fmt: skip
-    parser.add_argument("--physics-dt", type=float, default=None, metavar="S",
-                        help="physics step [s] (default: the setup's)")  # fmt: skip
     parser.add_argument("--adapt-steps", action="store_true",
                         help="with the feasibility-driven step adaptation (its per-tick check "
                         "counts in the MPC iteration)")  # fmt: skip
+    for prefix, cls in (("gait", GaitConfig), ("mpc", MPCConfig), ("world", WorldConfig)):
+        add_config_arguments(
+            parser, cls, prefix, aliases=ALIASES,
+            title=f"{cls.__name__} changes ({prefix}.*; default: the gait's / setup's)",
+        )  # fmt: skip
     args = parser.parse_args(argv)
     if args.ticks <= args.warmup:
         parser.error("--ticks must exceed --warmup")
 
+    mpc_changes = config_changes(args, "mpc")
+    if args.adapt_steps:
+        mpc_changes.setdefault("step_adaptation", {})
     try:
         scenario = ScenarioConfig(
-            gait=args.gait,
-            setup=args.setup,
-            contact=args.contact,
-            physics_dt_s=args.physics_dt,
-            step_adaptation=args.adapt_steps,
-        )
+            gait=args.gait, setup=args.setup, gait_config=config_changes(args, "gait"),
+            mpc=mpc_changes, world=config_changes(args, "world"),
+        )  # fmt: skip
     except ValueError as error:
         parser.error(str(error))
-    sim = Simulator(scenario.world_config())
+    sim = Simulator(scenario.world)
     m = sim.measure()
     plan = plan_for(scenario, m)
-    config = scenario.mpc_config()
-    if args.solver is not None:
-        config = dataclasses.replace(config, solver=args.solver)
-    if args.zmp_height is not None:
-        config = dataclasses.replace(config, zmp_height=args.zmp_height)
+    config = scenario.mpc
     mpc = JisMpc(RobotModel(), plan, config, m.q, sim.dt)
     mpc.reduce_equalities = not args.full_qp
 
@@ -119,7 +124,9 @@ def main(argv: list[str] | None = None) -> int:
           f"{config.solver}, {'full' if args.full_qp else 'reduced'} QP, setup "
           f"{args.setup!r}, ZMP height {config.zmp_height!r}, {sim.config.contact} contact, "
           f"physics step {sim.config.physics_dt_s * 1e3:g} ms"
-          f"{', step adaptation' if args.adapt_steps else ''}")  # fmt: skip
+          f"{', step adaptation' if config.step_adaptation is not None else ''}")  # fmt: skip
+    changes = ", ".join(f"{k} = {v}" for k, v in scenario.changes().items()) or "none"
+    print(f"settings changed: {changes}")
     print(f"machine: {describe()}")
     if fell is not None:
         print(f"note: the robot fell at t = {fell[0]:.2f} s ({fell[1]}); stats cover the ticks "

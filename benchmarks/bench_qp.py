@@ -7,7 +7,11 @@ Synthetic, slowly varying sequence with the structure of the condensed JIS-MPC Q
   60 x 26, decaying with the block distance), W diagonal with weights spread over
   1e-3 .. 1e2;
 * 62 equality rows (full rank, block lower triangular), switching to 122 rows every
-  30 ticks (single <-> double support);
+  30 ticks: the contact rows (17) of one sole and of both soles at every sample, plus the
+  stability constraint. Over the first 4 s of the standard gait (on the MPC's own model)
+  the full QP has 62-71 of them in the paper setup ((17) on the support sole alone in
+  double support, the touch-down rows) and 86-122 in the servo setup ((17) on both soles
+  in double support);
 * 220 two-sided inequality rows (200 "joint-limit" rows: block lower triangular,
   20 "ZMP" rows), with ~10-13 active at the solution;
 * every tick all data are perturbed by ~1 % (mean-reverting random walk); a strictly

@@ -3,8 +3,10 @@ contact stiffness.
 
 The `paper` setup (acceleration-actuated joints, MPC from the measured state; README,
 Deviations 1) is run for each gait over a grid of sole-floor friction coefficients and
-contact time constants (``ScenarioConfig.friction``, ``contact_time_constant_s``; ``jis-eval
-gait --friction --contact-time-constant``), everything else as the setup has it. The paper's
+contact time constants (``WorldConfig.friction`` and the time constant of
+``WorldConfig.contact_solref``, the setup's damping ratio kept: ``ScenarioConfig(world=...)``,
+``jis-eval gait --friction MU --world.contact-solref TC 1``), everything else as the setup
+has it. The paper's
 DART simulation has rigid contacts and does not state its friction (DART's default is 1.0).
 In MuJoCo's pyramidal friction cones the friction coefficient also softens the normal
 contact (a standing robot sinks 0.09 mm at friction 0.6, 0.32 mm at 1.0, 0.47 mm at 1.2),
@@ -27,12 +29,17 @@ import multiprocessing
 from pathlib import Path
 
 from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
+from jis_gym.setups import loop_setup
 
 
 def config_for(gait: str, steps: int | None, friction: float, time_constant: float):
-    """The run of ``gait`` in the `paper` setup with the given floor contact."""
-    return ScenarioConfig(gait=gait, num_steps=steps, setup="paper", friction=friction,
-                          contact_time_constant_s=time_constant)  # fmt: skip
+    """The run of ``gait`` in the `paper` setup with the given floor contact (the contact
+    time constant changed, the setup's damping ratio kept)."""
+    damping = loop_setup("paper").world.contact_solref[1]
+    return ScenarioConfig(
+        gait=gait, setup="paper", gait_config={} if steps is None else {"num_steps": steps},
+        world={"friction": friction, "contact_solref": (time_constant, damping)},
+    )  # fmt: skip
 
 
 def run_one(job: tuple[str, int | None, float, float]) -> dict:

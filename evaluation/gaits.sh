@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
 # The paper's gait experiments (Section VII-A/B) and the ablations; outputs in ${OUT:-results/gaits}.
+# In the paper setup; extra arguments are passed on, e.g. --setup servo or --mpc.* / --world.*.
 set -u
 OUT=${OUT:-results/gaits}
 mkdir -p "$OUT"

@@ -32,6 +32,7 @@ from jis_gym.evaluation.scenario import (
     plan_for,
     start_closed_loop,
 )
+from jis_gym.setups import DEFAULT_SETUP, SETUP_NAMES
 from jis_gym.sim.simulator import Simulator
 
 
@@ -75,7 +76,7 @@ def walk(config: ScenarioConfig, t_mujoco: float, t_model: float = 0.0):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--setup", choices=("servo", "paper"), default="paper")
+    parser.add_argument("--setup", choices=SETUP_NAMES, default=DEFAULT_SETUP)
     parser.add_argument("--steps", type=int, default=6, help="footsteps of the long-step plan")
     parser.add_argument("--branch", type=float, nargs="+", default=[2.5, 2.75, 3.0],
                         help="times [s] at which to continue on the prediction model")  # fmt: skip
@@ -83,15 +84,19 @@ def main() -> None:
     args = parser.parse_args()
     if not 0.05 <= args.window <= 5.0:
         parser.error(f"--window must be in [0.05, 5] s, got {args.window}")
-    config = ScenarioConfig(gait="long-step", num_steps=args.steps, setup=args.setup)
-    end = plan_for(config, Simulator(config.world_config()).measure()).end_time
+    try:
+        config = ScenarioConfig(gait="long-step", gait_config={"num_steps": args.steps},
+                                setup=args.setup)  # fmt: skip
+    except ValueError as error:
+        parser.error(str(error))
+    end = plan_for(config, Simulator(config.world).measure()).end_time
     for t_b in args.branch:
         if not 0.0 < t_b < end:
             parser.error(f"--branch times must be in (0, {end:g}) s, got {t_b}")
 
     times, rolls, l_x, fell = walk(config, t_mujoco=end)
     print(f"MuJoCo, {config.label}: fell at {fell} s")
-    step = config.gait_config().step_duration_s
+    step = config.gait_config.step_duration_s
     for k in range(int(times[-1] // step) + 1):
         window = (times >= k * step) & (times < (k + 1) * step)
         if window.any():

@@ -17,7 +17,7 @@ ZMP box (0.1 m, centred on the sole frame, as the paper sets it) and for the phy
 edge is 1 cm short of the box's). What JIS-MPC itself absorbs with its angular momentum, on
 its own model, is measured by ``evaluation/push_on_model.py``.
 
-    python evaluation/push_capture_bound.py [--setup paper] [--friction MU]
+    python evaluation/push_capture_bound.py [--setup {paper,servo}] [--friction MU]
 """
 
 from __future__ import annotations
@@ -31,7 +31,12 @@ from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
 from jis_gym.gait.config import GRAVITY_MPS2
 from jis_gym.robot import description as desc
 from jis_gym.robot.model import RobotModel
+from jis_gym.setups import DEFAULT_SETUP, SETUP_NAMES
 from jis_gym.sim.world import build_model
+
+#: The paper's push (Section VII-C): at t = 3 s, for 0.1 s.
+PUSH_TIME_S = 3.0
+PUSH_DURATION_S = 0.1
 
 
 def lateral_capture_bound(
@@ -51,31 +56,32 @@ def lateral_capture_bound(
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--setup", choices=("servo", "paper"), default="paper")
+    parser.add_argument("--setup", choices=SETUP_NAMES, default=DEFAULT_SETUP)
     parser.add_argument("--friction", type=float, default=None,
                         help="sole-floor friction in [0.1, 3]; default: the setup's")  # fmt: skip
     args = parser.parse_args()
 
-    try:
+    world = {} if args.friction is None else {"friction": args.friction}
+    try:  # the unpushed gait, to the push and a little beyond
         config = ScenarioConfig(
-            gait="push-recovery", num_steps=8, setup=args.setup, max_duration_s=3.3,
-            friction=args.friction,
+            gait="push-recovery", gait_config={"num_steps": 8}, setup=args.setup,
+            world=world, max_duration_s=PUSH_TIME_S + 0.3,
         )  # fmt: skip
     except ValueError as error:
         parser.error(str(error))
     result = run_scenario(config)
     log, t = result.log, result.log.time
-    k = int(np.searchsorted(t, config.push_time_s - 1e-9))
+    k = int(np.searchsorted(t, PUSH_TIME_S - 1e-9))
     y0 = float(log.com[k, 1])
     vy0 = float((log.com[k + 1, 1] - log.com[k - 1, 1]) / (t[k + 1] - t[k - 1]))
-    gait = config.gait_config()
+    gait = config.gait_config
     plan_y = log.sole_positions[k, :, 1]  # left, right sole frames
     half = 0.5 * gait.zmp_box_m[1]
     print(
         f"setup {args.setup}: at t = {t[k]:.2f} s the CoM is at y = {y0:+.4f} m moving at "
         f"{vy0:+.3f} m/s; left (stance) sole y = {plan_y[0]:+.3f}, right y = {plan_y[1]:+.3f}"
     )
-    mj_model = build_model(config.world_config())
+    mj_model = build_model(config.world)
     left, right = (mj_model.geom(name) for name in desc.SOLE_GEOMS)
     edges = {  # (stance inner edge, landing far edge): the left sole's -y side, the right's
         f"the MPC's ZMP box ({2 * half:.2f} m)": (plan_y[0] - half, plan_y[1] - half),
@@ -87,7 +93,7 @@ def main() -> None:
         bound = lateral_capture_bound(
             y0=y0, vy0=vy0, stance_inner_edge=float(inner), landing_far_edge=float(far),
             time_to_landing_s=gait.single_support_s, com_height_m=gait.com_height_m,
-            mass_kg=RobotModel().mass, push_duration_s=config.push_duration_s,
+            mass_kg=RobotModel().mass, push_duration_s=PUSH_DURATION_S,
         )  # fmt: skip
         print(
             f"largest push from the left a fixed plan can absorb (LIP), ZMP within {name}: "

@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 
 from jis_gym.evaluation.scenario import PUSH_START_STATES, ScenarioConfig, push_on_model
+from jis_gym.sim.simulator import Push
 
 
 def main() -> None:
@@ -41,10 +42,13 @@ def main() -> None:
     if forces[0] <= 0 or forces[-1] > 1000:
         parser.error(f"--forces must be in (0, 1000] N, got {args.forces}")
 
+    world = {} if args.friction is None else {"friction": args.friction}
+
     def config(force: float, angle: float) -> ScenarioConfig:
         return ScenarioConfig(
-            gait="push-recovery", num_steps=args.steps, setup="paper", push_force_n=force,
-            push_angle_deg=angle, friction=args.friction,
+            gait="push-recovery", gait_config={"num_steps": args.steps}, setup="paper",
+            push=Push(angle_deg=angle, magnitude_n=force, start_s=3.0, duration_s=0.1),
+            world=world,
         )  # fmt: skip
 
     try:  # bad settings (steps, a push outside the plan) fail on the first run

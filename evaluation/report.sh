@@ -4,7 +4,8 @@
 # compared with the paper's claims in ${OUT:-results/report}/report.md.
 # Resumable: rerun the same command after an interruption (finished runs are reused).
 # Extra arguments are passed on, e.g. --quick (push grid every 90 deg, 30..180 N every 30 N),
-# --workers 4, --controller jis ismpc, --no-videos, --setup paper (the paper's loop:
-# acceleration-actuated joints, MPC from the measured state; see jis_gym/setups.py).
+# --workers 4, --controller jis ismpc, --no-videos, --setup servo (the position-controlled
+# variant; the default is the paper's loop: acceleration-actuated joints, MPC from the
+# measured state; see jis_gym/setups.py).
 set -eu
 exec jis-eval report --out "${OUT:-results/report}" "$@"

@@ -9,8 +9,13 @@ well below this: solutions of the rigid-contact step that differ by 3.5e-6 m/s c
 time a gait fell at (README, Deviations 9).
 
     python evaluation/robustness.py --out DIR [--gaits standard long-step short-step]
-        [--setup paper] [--friction MU] [--contact rigid] [--physics-dt S]
+        [--setup {paper,servo}] [--friction MU] [--contact rigid] [--physics-dt S]
+        [--mpc.FIELD VALUE ...] [--world.FIELD VALUE ...]
         [--directions 0 45 ... 315] [--force 2] [--time 1.5] [--workers 2]
+
+``--mpc.*`` and ``--world.*`` change the setup's MPC and world field by field, as in
+``jis-eval gait`` (``--friction``, ``--contact`` and ``--physics-dt`` are its short names
+of ``--world.friction``, ``--world.contact`` and ``--world.physics-dt-s``).
 
 Resumable: the runs are a campaign in ``DIR`` (``jis_gym.evaluation.campaign``; rerunning
 skips those done). Prints a table: runs that walk the plan to the end out of all, and the
@@ -22,25 +27,32 @@ from __future__ import annotations
 import argparse
 from collections import defaultdict
 
-from jis_gym.evaluation.campaign import run_campaign
+from jis_gym.cli import CONFIG_ALIASES
+from jis_gym.config import add_config_arguments, config_changes
+from jis_gym.evaluation.campaign import row_push, run_campaign
 from jis_gym.evaluation.scenario import ScenarioConfig
+from jis_gym.mpc.config import MPCConfig
+from jis_gym.setups import DEFAULT_SETUP, SETUP_NAMES
+from jis_gym.sim.simulator import Push
+from jis_gym.sim.world import WorldConfig
 
 NUDGE_DIRECTIONS_DEG = (0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0)
 
 
 def robustness_configs(
     gaits, *, directions_deg=NUDGE_DIRECTIONS_DEG, force_n: float = 2.0, time_s: float = 1.5,
-    **overrides,
+    **settings,
 ) -> list[ScenarioConfig]:  # fmt: skip
-    """Per gait: the unperturbed run, then one nudge per direction (validated)."""
+    """Per gait: the unperturbed run, then one nudge per direction (validated).
+
+    ``settings`` are further :class:`ScenarioConfig` fields shared by every run (``setup``,
+    ``mpc`` and ``world`` changes, ...)."""
     configs = []
     for gait in gaits:
-        configs.append(ScenarioConfig(gait=gait, **overrides))
+        configs.append(ScenarioConfig(gait=gait, **settings))
         for angle in directions_deg:
-            configs.append(ScenarioConfig(
-                gait=gait, push_force_n=float(force_n), push_angle_deg=float(angle),
-                push_time_s=float(time_s), **overrides,
-            ))  # fmt: skip
+            push = Push(angle_deg=float(angle), magnitude_n=float(force_n), start_s=float(time_s))
+            configs.append(ScenarioConfig(gait=gait, push=push, **settings))
     return configs
 
 
@@ -54,11 +66,8 @@ def summarise(rows: list[dict], gaits: list[str], keys: set[str]) -> str:
              "| --- | --- | --- | --- |"]  # fmt: skip
     for gait in gaits:
         runs = by_gait.get(gait, [])
-        plain = [r for r in runs if r["config"]["push_force_n"] == 0.0]
-        nudged = sorted(
-            (r for r in runs if r["config"]["push_force_n"] > 0.0),
-            key=lambda r: r["config"]["push_angle_deg"],
-        )
+        plain = [r for r in runs if row_push(r) is None]
+        nudged = sorted((r for r in runs if row_push(r) is not None), key=lambda r: row_push(r)[1])
 
         def outcome(r: dict) -> str:  # noqa: E306
             if r.get("status") != "ok":
@@ -80,14 +89,20 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", required=True, help="campaign folder (resumable)")
     parser.add_argument("--gaits", nargs="+", default=["standard", "long-step", "short-step"])
-    parser.add_argument("--setup", default="paper", help="loop setup (default: paper)")
-    parser.add_argument("--friction", type=float, default=None)
-    parser.add_argument("--contact", choices=("soft", "rigid"), default=None)
-    parser.add_argument("--physics-dt", type=float, default=None, metavar="S")
+    parser.add_argument("--setup", choices=SETUP_NAMES, default=DEFAULT_SETUP,
+                        help=f"loop setup (default: {DEFAULT_SETUP})")  # fmt: skip
     parser.add_argument("--directions", type=float, nargs="+", default=list(NUDGE_DIRECTIONS_DEG))
     parser.add_argument("--force", type=float, default=2.0, help="nudge force [N] (> 0)")
     parser.add_argument("--time", type=float, default=1.5, help="nudge start [s]")
     parser.add_argument("--workers", type=int, default=2)
+    for prefix, cls in (("mpc", MPCConfig), ("world", WorldConfig)):
+        add_config_arguments(
+            parser,
+            cls,
+            prefix,
+            aliases=CONFIG_ALIASES,
+            title=f"{cls.__name__} changes ({prefix}.*; default: the setup's)",
+        )
     args = parser.parse_args(argv)
     if args.force <= 0:
         parser.error(f"--force must be > 0 N, got {args.force}")
@@ -96,8 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         configs = robustness_configs(
             args.gaits, directions_deg=args.directions, force_n=args.force, time_s=args.time,
-            setup=args.setup, friction=args.friction, contact=args.contact,
-            physics_dt_s=args.physics_dt,
+            setup=args.setup, mpc=config_changes(args, "mpc"),
+            world=config_changes(args, "world"),
         )  # fmt: skip
     except ValueError as error:
         parser.error(str(error))

@@ -6,6 +6,7 @@ import argparse
 import math
 import sys
 import time
+from typing import Any
 
 import numpy as np
 
@@ -127,45 +128,88 @@ def demo_main(argv: list[str] | None = None) -> int:
     raise AssertionError(f"unhandled command {args.command}")  # argparse rejects others
 
 
-def _add_floor_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--friction``, ``--contact-time-constant``, ``--contact`` and ``--physics-dt``
-    (ScenarioConfig's world overrides)."""
-    parser.add_argument(
-        "--friction", type=_positive_float, default=None, metavar="MU",
-        help="sole-floor friction coefficient in [0.1, 3]; default: the setup's (1.0)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--contact-time-constant", type=_positive_float, default=None, metavar="S",
-        help="floor contact time constant [s] (MuJoCo solref), at least two physics steps; "
-        "default: the setup's (0.01)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--contact", choices=("soft", "rigid"), default=None,
-        help="sole contact model: MuJoCo's soft contacts, or rigid ones as DART's in the "
-        "paper's simulation (--setup paper only); default: soft",
-    )  # fmt: skip
-    parser.add_argument(
-        "--physics-dt", type=_positive_float, default=None, metavar="S",
-        help="physics step [s], up to 0.005 (0.01 with --contact rigid); default: the "
-        "setup's (servo 0.001, paper 0.005)",
-    )  # fmt: skip
+#: Short names of the most used settings (``jis-eval gait --help`` lists every one).
+CONFIG_ALIASES: dict[str, str] = {
+    "gait.num_steps": "--steps",
+    "gait.velocity_mps": "--speed",
+    "gait.lateral_velocity_mps": "--lateral-speed",
+    "gait.yaw_rate_rps": "--yaw-rate",
+    "mpc.tracking": "--track",
+    "mpc.joint_limits": "--joint-limits",
+    "world.friction": "--friction",
+    "world.contact": "--contact",
+    "world.physics_dt_s": "--physics-dt",
+}
 
 
 def _add_setup_argument(parser: argparse.ArgumentParser) -> None:
     """``--setup``: how the loop is closed (:data:`jis_gym.setups.LOOP_SETUPS`)."""
-    from jis_gym.setups import LOOP_SETUPS
+    from jis_gym.setups import DEFAULT_SETUP, SETUP_NAMES
 
     parser.add_argument(
-        "--setup", choices=list(LOOP_SETUPS), default="servo",
-        help="closed loop: position servos with the MPC on its own state (default), or "
-        "'paper', the paper's acceleration-actuated joints with measured-state feedback",
+        "--setup", choices=SETUP_NAMES, default=DEFAULT_SETUP,
+        help="how the loop is closed: 'paper' (default), the paper's acceleration-actuated "
+        "joints with the MPC from the measured state, or 'servo', the position-controlled "
+        "variant (position servos, MPC from its own state)",
     )  # fmt: skip
+
+
+def _add_settings_arguments(parser: argparse.ArgumentParser, *, gait: bool = True) -> None:
+    """Every field of GaitConfig (``--gait.*``), MPCConfig (``--mpc.*``) and WorldConfig
+    (``--world.*``), as changes of the gait's and the setup's own, and ``--adapt-steps``."""
+    from jis_gym.config import add_config_arguments
+    from jis_gym.gait.config import GaitConfig
+    from jis_gym.mpc.config import MPCConfig
+    from jis_gym.sim.world import WorldConfig
+
+    _add_setup_argument(parser)
+    parser.add_argument(
+        "--adapt-steps", action="store_true",
+        help="JIS-MPC with the feasibility-driven step adaptation (MPCConfig.step_adaptation "
+        "at its defaults; not in the paper's experiments; --controller jis only)",
+    )  # fmt: skip
+    classes = ((("gait", GaitConfig),) if gait else ()) + (
+        ("mpc", MPCConfig), ("world", WorldConfig),
+    )  # fmt: skip
+    for prefix, cls in classes:
+        add_config_arguments(
+            parser, cls, prefix, aliases=CONFIG_ALIASES,
+            title=f"{cls.__name__} changes ({prefix}.*; default: the gait's / setup's)",
+        )  # fmt: skip
+
+
+def _settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The ScenarioConfig fields ``_add_settings_arguments``'s options give."""
+    from jis_gym.config import config_changes
+
+    mpc = config_changes(args, "mpc")
+    if args.adapt_steps:
+        mpc.setdefault("step_adaptation", {})
+    fields = {"setup": args.setup, "mpc": mpc, "world": config_changes(args, "world")}
+    gait = config_changes(args, "gait")
+    return fields | ({"gait_config": gait} if gait else {})
+
+
+def _add_push_arguments(parser: argparse.ArgumentParser, *, push_time: bool) -> None:
+    """The push on the torso (:class:`~jis_gym.sim.simulator.Push`); a campaign gives the
+    force and the direction as grids."""
+    if push_time:
+        parser.add_argument("--push-force", type=_nonnegative_float, default=0.0,
+                            help="push on the torso [N] (0 = none)")  # fmt: skip
+        parser.add_argument(
+            "--push-angle", type=_finite_float, default=0.0,
+            help="direction the push comes from [deg], 0 front, 90 left",
+        )  # fmt: skip
+    parser.add_argument("--push-time", type=_nonnegative_float, default=3.0,
+                        help="push start [s] (default 3)")  # fmt: skip
+    parser.add_argument("--push-duration", type=_positive_float, default=0.1,
+                        help="push duration [s] (default 0.1)")  # fmt: skip
 
 
 def _eval_parser() -> argparse.ArgumentParser:
     from jis_gym.evaluation.campaign import PAPER_PUSH_DIRECTIONS_DEG, PAPER_PUSH_FORCES_N
     from jis_gym.evaluation.controllers import controller_names
-    from jis_gym.mpc.config import CONTACT_SAMPLINGS, ZMP_HEIGHTS
+    from jis_gym.gait.config import GAIT_NAMES
 
     names = controller_names()
     parser = argparse.ArgumentParser(
@@ -173,86 +217,23 @@ def _eval_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command")
     gait = sub.add_parser(
-        "gait", help="walk one of the paper's gaits and print its metrics",
+        "gait", help="walk a gait and print its metrics",
         description="Walk a gait in closed loop (MuJoCo, 100 Hz) until the plan ends + 1 s "
-        "or a fall; exit code 0 on success, 1 on a fall.",
+        "or a fall; exit code 0 on success, 1 on a fall, 2 on bad input. The paper's gaits "
+        "by name, or 'velocity': the standard gait's timing at the commanded --speed, "
+        "--lateral-speed and --yaw-rate.",
     )  # fmt: skip
-    gait.add_argument("gait", choices=["standard", "long-step", "short-step", "push-recovery"])
+    gait.add_argument("gait", choices=GAIT_NAMES)
     gait.add_argument("--controller", default="jis", choices=names)
-    gait.add_argument(
-        "--track",
-        choices=["feasibility", "zmp"],
-        default="feasibility",
-        help="MPC tracking: the feasibility-region centre (paper) or the ZMP box",
-    )
-    gait.add_argument(
-        "--no-joint-limits", action="store_true", help="drop the joint-limit constraints (ablation)"
-    )
-    gait.add_argument(
-        "--contact-sampling",
-        choices=list(CONTACT_SAMPLINGS),
-        default=None,
-        help="contact constraint (17) at t_{k+j} held over the interval or sampled as written"
-        " (MPCConfig.contact_sampling); default: the setup's ('sample' in 'paper')",
-    )
-    gait.add_argument(
-        "--relanding-tilt", type=_nonnegative_float, default=None, metavar="RAD",
-        help="land a held sole again when it is rolled or pitched by more than RAD "
-        "(MPCConfig.relanding_tilt_rad; 0: off); default: the setup's",
-    )  # fmt: skip
-    gait.add_argument(
-        "--zmp-height", choices=list(ZMP_HEIGHTS), default=None,
-        help="CoM height in the ZMP rows (12): constant z_c (eq. 10, the paper) or the "
-        "auxiliary trajectory's (eq. 6; MPCConfig.zmp_height); default: the setup's",
-    )  # fmt: skip
-    _add_floor_arguments(gait)
-    gait.add_argument("--steps", type=int, default=None, help="number of footsteps")
-    gait.add_argument(
-        "--swing-time-law", choices=["linear", "quintic"], default=None,
-        help="swing time law: linear (the paper, the default) or quintic (lands at rest)",
-    )  # fmt: skip
-    gait.add_argument(
-        "--stop-step-fraction", type=float, default=None, metavar="F",
-        help="length of the last advancing step over a full step's, in [0, 1]; default: "
-        "the preset's 0.5, as the reference implementation (1.0: stop from full speed)",
-    )  # fmt: skip
-    gait.add_argument(
-        "--touchdown", choices=["on", "off"], default=None,
-        help="the touch-down rows (contact condition (2) at a support phase's first sample); "
-        "default: the setup's (on in 'paper', off in 'servo')",
-    )  # fmt: skip
-    gait.add_argument("--speed", type=_finite_float, default=None, help="forward speed [m/s]")
-    gait.add_argument(
-        "--push-force",
-        type=_nonnegative_float,
-        default=0.0,
-        help="push on the torso [N] (0 = none)",
-    )
-    gait.add_argument(
-        "--push-angle",
-        type=_finite_float,
-        default=0.0,
-        help="direction the push comes from [deg], 0 front, 90 left",
-    )
-    gait.add_argument(
-        "--push-time", type=_nonnegative_float, default=3.0, help="push start [s] (default 3)"
-    )
-    gait.add_argument(
-        "--push-duration", type=_positive_float, default=0.1, help="push duration [s] (default 0.1)"
-    )
+    _add_push_arguments(gait, push_time=True)
     gait.add_argument(
         "--max-duration", type=_positive_float, default=None, help="cap on the simulated time [s]"
     )
-    gait.add_argument(
-        "--adapt-steps", action="store_true",
-        help="adapt the next footstep and its timing when f leaves the feasibility region "
-        "(not in the paper's experiments; jis only)",
-    )  # fmt: skip
-    _add_setup_argument(gait)
     gait.add_argument("--video", default=None, help="write an MP4 of the run")
     gait.add_argument("--json", default=None, help="write metrics, footsteps and the log (JSON)")
     gait.add_argument("--plot", default=None, help="footsteps/CoM/ZMP plot (PNG)")
     gait.add_argument("--progress", action="store_true", help="progress bar over the ticks")
+    _add_settings_arguments(gait)
 
     camp = sub.add_parser(
         "push-campaign", help="push-recovery grid (paper Section VII-C, Fig. 4)",
@@ -281,25 +262,14 @@ def _eval_parser() -> argparse.ArgumentParser:
         default=list(PAPER_PUSH_FORCES_N),
         help="push forces [N] (default: 30..180 every 10)",
     )
-    camp.add_argument("--push-time", type=_nonnegative_float, default=3.0, help="[s] (default 3)")
-    camp.add_argument(
-        "--push-duration", type=_positive_float, default=0.1, help="[s] (default 0.1)"
-    )
+    _add_push_arguments(camp, push_time=False)
     camp.add_argument("--speed", type=_finite_float, default=0.2, help="[m/s] (default 0.2)")
     camp.add_argument(
         "--steps", type=int, default=8, help="footsteps per run (default 8: plan ends at 10 s)"
     )
-    camp.add_argument("--track", choices=["feasibility", "zmp"], default="feasibility")
-    camp.add_argument("--no-joint-limits", action="store_true")
-    camp.add_argument(
-        "--adapt-steps", action="store_true",
-        help="JIS-MPC with the feasibility-driven step adaptation (not in the paper; "
-        "--controller jis only)",
-    )  # fmt: skip
-    _add_setup_argument(camp)
-    _add_floor_arguments(camp)
     camp.add_argument("--retry-errors", action="store_true", help="rerun runs that raised")
     camp.add_argument("--no-progress", action="store_true")
+    _add_settings_arguments(camp, gait=False)
 
     summ = sub.add_parser("summarize", help="rewrite a push campaign's summary and plot")
     summ.add_argument("out", help="campaign folder (holding results.jsonl)")
@@ -362,21 +332,16 @@ def _fmt(value, spec: str = ".3f", unit: str = "") -> str:
 def _eval_gait(args: argparse.Namespace) -> int:
     from jis_gym.evaluation.plots import plot_scenario
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
+    from jis_gym.sim.simulator import Push
 
     try:
+        push = None
+        if args.push_force > 0:
+            push = Push(angle_deg=args.push_angle, magnitude_n=args.push_force,
+                        start_s=args.push_time, duration_s=args.push_duration)  # fmt: skip
         config = ScenarioConfig(
-            gait=args.gait, num_steps=args.steps, velocity_mps=args.speed,
-            controller=args.controller, tracking=args.track,
-            joint_limits=not args.no_joint_limits, push_force_n=args.push_force,
-            push_angle_deg=args.push_angle, push_time_s=args.push_time,
-            push_duration_s=args.push_duration, max_duration_s=args.max_duration,
-            setup=args.setup, swing_time_law=args.swing_time_law,
-            stop_step_fraction=args.stop_step_fraction,
-            touchdown=None if args.touchdown is None else args.touchdown == "on",
-            contact_sampling=args.contact_sampling, relanding_tilt_rad=args.relanding_tilt,
-            zmp_height=args.zmp_height, friction=args.friction,
-            contact_time_constant_s=args.contact_time_constant, contact=args.contact,
-            physics_dt_s=args.physics_dt, step_adaptation=args.adapt_steps,
+            gait=args.gait, controller=args.controller, push=push,
+            max_duration_s=args.max_duration, **_settings(args),
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -392,11 +357,15 @@ def _eval_gait(args: argparse.Namespace) -> int:
     status = (
         "SUCCESS" if m["success"] else f"FELL at t = {m['fell_at_s']:.2f} s ({m['fall_reason']})"
     )
-    mpc = config.mpc_config()
-    print(f"jis-eval gait {args.gait}: controller {config.controller}, tracking {config.tracking}, "
-          f"joint limits {'on' if config.joint_limits else 'off'}, contact sampling "
-          f"{mpc.contact_sampling}, ZMP height {mpc.zmp_height}")  # fmt: skip
-    world = config.world_config()
+    mpc, world, gait = config.mpc, config.world, config.gait_config
+    limits = "on" if mpc.joint_limits else "off"
+    print(f"jis-eval gait {args.gait}: controller {config.controller}, setup {config.setup}, "
+          f"tracking {mpc.tracking}, joint limits {limits}")  # fmt: skip
+    changes = ", ".join(f"{k} = {v}" for k, v in config.changes().items()) or "none"
+    print(f"  settings changed   {changes}")
+    print(f"  command            v = {gait.velocity_mps:g} m/s, lateral "
+          f"{gait.lateral_velocity_mps:g} m/s, yaw rate {gait.yaw_rate_rps:g} rad/s, "
+          f"{gait.num_steps} steps")  # fmt: skip
     print(f"  floor              {world.contact} contact, friction {world.friction:g}, "
           f"contact time constant {world.contact_solref[0] * 1e3:g} ms, physics step "
           f"{world.physics_dt_s * 1e3:g} ms")  # fmt: skip
@@ -419,6 +388,8 @@ def _eval_gait(args: argparse.Namespace) -> int:
           f"p95 {_fmt(m['mpc_ms_p95'], '.1f')} ms; "
           f"tick median {_fmt(m['tick_ms_median'], '.1f')} ms; "
           f"real-time factor {_fmt(m['real_time_factor'], '.2f')}")  # fmt: skip
+    print(f"  heading            {m['heading_final_deg']:.1f} deg at the end, the plan's "
+          f"{m['heading_plan_deg']:.1f} deg (error {m['heading_error_deg']:+.1f} deg)")  # fmt: skip
     print(f"  torso pitch        max {m['torso_pitch_max_deg']:.1f} deg")
     print(f"  arm swing          amplitude {_fmt(m['arm_swing_amplitude_deg'], '.1f')} deg, "
           f"{m['arm_swing_phase']} with the same-side hip (corr "
@@ -449,14 +420,11 @@ def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
               file=sys.stderr)  # fmt: skip
         return 2
     try:
+        settings = _settings(args)
         configs = push_campaign_configs(
             args.controller, directions_deg=args.directions, forces_n=args.forces,
             push_time_s=args.push_time, push_duration_s=args.push_duration,
-            speed_mps=args.speed, num_steps=args.steps, tracking=args.track,
-            joint_limits=not args.no_joint_limits, setup=args.setup,
-            friction=args.friction, contact_time_constant_s=args.contact_time_constant,
-            contact=args.contact, physics_dt_s=args.physics_dt,
-            step_adaptation=args.adapt_steps,
+            speed_mps=args.speed, num_steps=args.steps, **settings,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -465,11 +433,7 @@ def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
         "campaign": "push-recovery", "controllers": args.controller,
         "directions_deg": args.directions, "forces_n": args.forces,
         "push_time_s": args.push_time, "push_duration_s": args.push_duration,
-        "speed_mps": args.speed, "num_steps": args.steps, "tracking": args.track,
-        "joint_limits": not args.no_joint_limits, "setup": args.setup,
-        "friction": args.friction, "contact_time_constant_s": args.contact_time_constant,
-        "contact": args.contact, "physics_dt_s": args.physics_dt,
-        "step_adaptation": args.adapt_steps,
+        "speed_mps": args.speed, "num_steps": args.steps, **settings,
     }  # fmt: skip
     cmd = ["jis-eval", *(sys.argv[1:] if argv is None else argv)]
     res = run_campaign(

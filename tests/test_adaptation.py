@@ -126,14 +126,19 @@ def test_step_adaptation_settings_are_validated() -> None:
 
     with pytest.raises(ValueError, match="step_adaptation"):
         MPCConfig(step_adaptation=True)
-    with pytest.raises(ValueError, match="step_adaptation"):
-        ScenarioConfig(controller="ismpc", step_adaptation=True)
-    with pytest.raises(ValueError, match="step_adaptation"):
-        ScenarioConfig(step_adaptation="yes")
-    plain, adapted = ScenarioConfig(), ScenarioConfig(step_adaptation=True)
-    assert plain.mpc_config().step_adaptation is None
-    assert adapted.mpc_config().step_adaptation == StepAdaptationConfig()
-    assert plain.key() != adapted.key() and "adapt-steps" in adapted.label
+    with pytest.raises(ValueError, match="mpc.step_adaptation"):
+        ScenarioConfig(controller="ismpc", mpc={"step_adaptation": {}})
+    with pytest.raises(ValueError, match="mpc.step_adaptation"):
+        ScenarioConfig(mpc={"step_adaptation": "yes"})
+    with pytest.raises(ValueError, match="mpc.step_adaptation.*trigger_margin"):
+        ScenarioConfig(mpc={"step_adaptation": {"trigger_margin": 1.0}})
+    plain, adapted = ScenarioConfig(), ScenarioConfig(mpc={"step_adaptation": {}})
+    assert plain.mpc.step_adaptation is None
+    assert adapted.mpc.step_adaptation == StepAdaptationConfig()
+    assert plain.key() != adapted.key() and "mpc.step_adaptation=" in adapted.label
+    tuned = ScenarioConfig(mpc={"step_adaptation": {"max_advance_s": 0.1}})
+    assert tuned.mpc.step_adaptation == StepAdaptationConfig(max_advance_s=0.1)
+    assert tuned.key() != adapted.key()
 
 
 @pytest.mark.slow
@@ -144,10 +149,12 @@ def test_paper_loop_with_step_adaptation_recovers_from_60_n_pushes(angle) -> Non
     walked to its end without a failed QP. From the left, where the fixed plan falls
     (tests/test_closed_loop.py), the swing in progress lands earlier and further out."""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
+    from jis_gym.sim.simulator import Push
 
     config = ScenarioConfig(
-        gait="push-recovery", num_steps=8, push_force_n=60.0, push_angle_deg=angle,
-        setup="paper", step_adaptation=True,
+        gait="push-recovery", gait_config={"num_steps": 8}, setup="paper",
+        push=Push(angle_deg=angle, magnitude_n=60.0, start_s=3.0),
+        mpc={"step_adaptation": {}},
     )  # fmt: skip
     result = run_scenario(config)
     m = result.metrics

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -14,7 +12,13 @@ from jis_gym.mpc.config import MPCConfig
 from jis_gym.mpc.controller import JisMpc
 from jis_gym.robot import description as desc
 from jis_gym.robot.model import RobotModel
-from jis_gym.sim.simulator import Simulator
+from jis_gym.setups import loop_setup
+from jis_gym.sim.simulator import Push, Simulator
+
+
+def _push(angle_deg: float, magnitude_n: float = 60.0) -> Push:
+    """The paper's push (Section VII-C): 0.1 s at t = 3 s."""
+    return Push(angle_deg=angle_deg, magnitude_n=magnitude_n, start_s=3.0, duration_s=0.1)
 
 
 def _sole_xy_yaw(meas, side: int) -> tuple[float, float, float]:
@@ -25,7 +29,8 @@ def _sole_xy_yaw(meas, side: int) -> tuple[float, float, float]:
 
 @pytest.fixture(scope="module")
 def start():
-    sim = Simulator()
+    """The servo setup's world at rest and the 4-step standard plan from its soles."""
+    sim = Simulator(loop_setup("servo").world)
     meas = sim.reset()
     gait = gait_preset("standard", num_steps=4)
     plan = plan_from_velocity(gait, _sole_xy_yaw(meas, 0), _sole_xy_yaw(meas, 1))
@@ -37,7 +42,7 @@ def test_walks_on_its_own_prediction_model(start) -> None:
     """Integrating the MPC's own accelerations, it walks 4 steps: QPs solved, ZMP in the box."""
     _, meas, plan = start
     model = RobotModel()
-    ctrl = JisMpc(model, plan, MPCConfig(feedback="measured"), meas.q)
+    ctrl = JisMpc(model, plan, MPCConfig(), meas.q)
     q, v, h = meas.q.copy(), meas.v.copy(), ctrl.control_dt
     ticks = int(4.0 / h)
     zmp_ok = 0
@@ -58,14 +63,14 @@ def test_walks_on_its_own_prediction_model(start) -> None:
 
 def _long_step_on_the_model(start, until_s: float, **config) -> tuple[JisMpc, float | None, float]:
     """The long-step gait (1-m swings) on the MPC's own prediction model, from the measured
-    start, in the paper setup's contact set. Returns the controller, the time of the first QP
-    failure (None) and the smallest knee angle reached before it."""
+    start, in the paper setup's contact set (``MPCConfig()``'s; ``config`` changes it).
+    Returns the controller, the time of the first QP failure (None) and the smallest knee
+    angle reached before it."""
     sim, meas, _ = start
     gait = gait_preset("long-step", num_steps=6)
     plan = plan_from_velocity(gait, _sole_xy_yaw(meas, 0), _sole_xy_yaw(meas, 1))
     model = RobotModel()
-    cfg = MPCConfig(feedback="measured", double_support_contact="support",
-                    com_height=gait.com_height_m, **config)  # fmt: skip
+    cfg = loop_setup("paper").mpc_config(com_height=gait.com_height_m, **config)
     ctrl = JisMpc(model, plan, cfg, meas.q)
     knees = [7 + desc.ACTUATED_JOINTS.index(n) for n in ("L_KNEE_P", "R_KNEE_P")]
     q, v, h = meas.q.copy(), meas.v.copy(), ctrl.control_dt
@@ -101,10 +106,11 @@ def test_long_step_on_the_model_needs_the_contact_sampled_as_written(start) -> N
 
 
 def test_holds_the_initial_double_support_in_mujoco(start) -> None:
-    """In MuJoCo, the first second (ZMP moving to the first support foot) is tracked."""
+    """In MuJoCo, with the servo setup's loop (position servos, the MPC from its own state),
+    the first second (ZMP moving to the first support foot) is tracked."""
     sim, meas, plan = start
     sim.reset()
-    ctrl = JisMpc(RobotModel(), plan, MPCConfig(), meas.q)
+    ctrl = JisMpc(RobotModel(), plan, loop_setup("servo").mpc, meas.q)
     y_com = []
     for _ in range(100):
         out = ctrl.step(meas.q, meas.v, meas.time_s)
@@ -121,10 +127,13 @@ def test_holds_the_initial_double_support_in_mujoco(start) -> None:
 
 @pytest.mark.slow
 def test_walks_four_steps_in_mujoco() -> None:
-    """Closed loop in MuJoCo: the standard gait's 4-step plan is walked to its end."""
+    """Closed loop in MuJoCo through the position servos (setup="servo", the MPC from its
+    own state): the standard gait's 4-step plan is walked to its end."""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
 
-    result = run_scenario(ScenarioConfig(gait="standard", num_steps=4))
+    result = run_scenario(
+        ScenarioConfig(gait="standard", gait_config={"num_steps": 4}, setup="servo")
+    )
     m = result.metrics
     assert m["success"], m
     assert m["fell_at_s"] is None
@@ -142,7 +151,9 @@ def test_paper_loop_walks_on_the_measured_state_in_mujoco() -> None:
     its end without a QP failure."""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
 
-    result = run_scenario(ScenarioConfig(gait="standard", num_steps=4, setup="paper"))
+    config = ScenarioConfig(gait="standard", gait_config={"num_steps": 4}, setup="paper")
+    assert config.mpc.feedback == "measured" and config.world.actuation == "acceleration"
+    result = run_scenario(config)
     m = result.metrics
     assert m["success"], m
     assert m["qp_failures"] == 0
@@ -158,18 +169,11 @@ def test_paper_loop_with_both_feet_held_in_double_support_falls() -> None:
     that carries no load. (Measured with (17) held over the sampling interval; sampled as
     written, the same loop walks these 4 steps and falls at 7.05 s in the 15-step gait.)"""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
-    from jis_gym.setups import LOOP_SETUPS
 
-    paper = LOOP_SETUPS["paper"]
-    both = dataclasses.replace(
-        paper, double_support_contact="both", touchdown_constraint=False,
-        contact_sampling="interval", relanding_tilt_rad=0.0,
-    )  # fmt: skip
-    LOOP_SETUPS["paper-both"] = both
-    try:
-        result = run_scenario(ScenarioConfig(gait="standard", num_steps=4, setup="paper-both"))
-    finally:
-        del LOOP_SETUPS["paper-both"]
+    both = {"double_support_contact": "both", "touchdown_constraint": False,
+            "contact_sampling": "interval", "relanding_tilt_rad": 0.0}  # fmt: skip
+    result = run_scenario(ScenarioConfig(gait="standard", gait_config={"num_steps": 4},
+                                         setup="paper", mpc=both))  # fmt: skip
     assert not result.metrics["success"]
     assert result.metrics["fell_at_s"] < 4.5 and result.metrics["steps_completed"] <= 3
 
@@ -183,22 +187,15 @@ def test_paper_loop_walks_the_short_step_gait_with_the_touchdown_rows() -> None:
     with (17) held over the sampling interval; sampled as written, the setup's default, these
     6 steps are walked without the touch-down rows too.)"""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
-    from jis_gym.setups import LOOP_SETUPS
 
-    walk = run_scenario(ScenarioConfig(gait="short-step", num_steps=6, setup="paper")).metrics
+    base = {"gait": "short-step", "gait_config": {"num_steps": 6}, "setup": "paper"}
+    walk = run_scenario(ScenarioConfig(**base)).metrics
     assert walk["success"], walk
     assert walk["qp_failures"] == 0
     assert walk["torso_pitch_max_deg"] < 30.0
-    LOOP_SETUPS["paper-no-touchdown"] = dataclasses.replace(
-        LOOP_SETUPS["paper"], touchdown_constraint=False, contact_sampling="interval",
-        relanding_tilt_rad=0.0,
-    )  # fmt: skip
-    try:
-        fall = run_scenario(
-            ScenarioConfig(gait="short-step", num_steps=6, setup="paper-no-touchdown")
-        ).metrics
-    finally:
-        del LOOP_SETUPS["paper-no-touchdown"]
+    no_touchdown = {"touchdown_constraint": False, "contact_sampling": "interval",
+                    "relanding_tilt_rad": 0.0}  # fmt: skip
+    fall = run_scenario(ScenarioConfig(**base, mpc=no_touchdown)).metrics
     assert not fall["success"]
 
 
@@ -210,11 +207,12 @@ def test_paper_loop_walks_long_steps_with_tilted_soles_landed_again() -> None:
     swing); with the edge left to (17) it falls in the second swing (README, Deviations 1)."""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
 
-    base = {"gait": "long-step", "num_steps": 6, "setup": "paper", "max_duration_s": 4.0}
+    base = {"gait": "long-step", "gait_config": {"num_steps": 6}, "setup": "paper",
+            "max_duration_s": 4.0}  # fmt: skip
     walk = run_scenario(ScenarioConfig(**base)).metrics
     assert walk["success"], walk
     assert walk["qp_failures"] == 0
-    fall = run_scenario(ScenarioConfig(**base, relanding_tilt_rad=0.0)).metrics
+    fall = run_scenario(ScenarioConfig(**base, mpc={"relanding_tilt_rad": 0.0})).metrics
     assert not fall["success"] and fall["fell_at_s"] < 3.0
 
 
@@ -232,10 +230,10 @@ def test_paper_loop_walks_the_long_step_and_fails_without_joint_limits() -> None
     assert walk["success"] and walk["completed_plan"], walk
     assert walk["qp_failures"] == 0 and walk["steps_completed"] == 15
     assert walk["max_joint_limit_violation_rad"] == 0.0
-    base = {"gait": "long-step", "num_steps": 6, "setup": "paper"}
-    ablation = run_scenario(ScenarioConfig(**base, joint_limits=False)).metrics
+    base = {"gait": "long-step", "gait_config": {"num_steps": 6}, "setup": "paper"}
+    ablation = run_scenario(ScenarioConfig(**base, mpc={"joint_limits": False})).metrics
     assert not ablation["success"] and ablation["fell_at_s"] < 3.0
-    floor = run_scenario(ScenarioConfig(**base, friction=0.8)).metrics
+    floor = run_scenario(ScenarioConfig(**base, world={"friction": 0.8})).metrics
     assert floor["success"] and floor["qp_failures"] == 0 and floor["steps_completed"] == 6
 
 
@@ -310,10 +308,8 @@ def test_paper_loop_recovers_from_60_n_pushes(angle) -> None:
     disturbance, falls from behind at 7.2 s). From the left see the next test."""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
 
-    config = ScenarioConfig(
-        gait="push-recovery", num_steps=8, push_force_n=60.0, push_angle_deg=angle,
-        setup="paper",
-    )  # fmt: skip
+    config = ScenarioConfig(gait="push-recovery", gait_config={"num_steps": 8}, setup="paper",
+                            push=_push(angle))  # fmt: skip
     m = run_scenario(config).metrics
     assert m["success"], m
     assert m["steps_completed"] == 8
@@ -328,10 +324,8 @@ def test_60_n_from_the_left_holds_on_the_model_not_from_the_measured_state() -> 
     Deviations 9), it does not, and the MuJoCo loop falls."""
     from jis_gym.evaluation.scenario import ScenarioConfig, push_on_model, run_scenario
 
-    config = ScenarioConfig(
-        gait="push-recovery", num_steps=8, push_force_n=60.0, push_angle_deg=90.0,
-        setup="paper",
-    )  # fmt: skip
+    config = ScenarioConfig(gait="push-recovery", gait_config={"num_steps": 8}, setup="paper",
+                            push=_push(90.0))  # fmt: skip
     assert push_on_model(config, "model") is None
     failed = push_on_model(config, "mujoco")
     assert failed is not None and failed < 3.5
@@ -347,13 +341,14 @@ def test_on_rigid_contacts_the_paper_loop_walks_and_still_falls_from_the_left() 
     compliance (README Deviations 9)."""
     from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
 
-    rigid = {"setup": "paper", "contact": "rigid", "physics_dt_s": 0.01}
-    walk = run_scenario(ScenarioConfig(gait="standard", num_steps=6, **rigid)).metrics
+    rigid = {"setup": "paper", "world": {"contact": "rigid", "physics_dt_s": 0.01}}
+    walk = run_scenario(
+        ScenarioConfig(gait="standard", gait_config={"num_steps": 6}, **rigid)
+    ).metrics
     assert walk["success"] and walk["qp_failures"] == 0, walk
     for angle, survives in ((180.0, True), (90.0, False)):
-        push = ScenarioConfig(
-            gait="push-recovery", num_steps=8, push_force_n=60.0, push_angle_deg=angle, **rigid
-        )  # fmt: skip
+        push = ScenarioConfig(gait="push-recovery", gait_config={"num_steps": 8},
+                              push=_push(angle), **rigid)  # fmt: skip
         m = run_scenario(push).metrics
         assert m["success"] is survives, (angle, m)
     assert m["fell_at_s"] < 4.0, m
@@ -362,3 +357,24 @@ def test_on_rigid_contacts_the_paper_loop_walks_and_still_falls_from_the_left() 
 def test_contact_sampling_is_validated() -> None:
     with pytest.raises(ValueError, match="contact_sampling"):
         MPCConfig(contact_sampling="both-ends")
+
+
+def test_mpc_defaults_are_the_paper_loop() -> None:
+    """``MPCConfig()`` closes the paper's loop; the servo setup changes exactly its loop
+    settings (feedback and contact handling)."""
+    from jis_gym.config import changed_fields
+
+    paper = MPCConfig()
+    assert paper == loop_setup("paper").mpc
+    assert paper.feedback == "measured" and paper.double_support_contact == "support"
+    assert paper.touchdown_constraint and paper.contact_sampling == "sample"
+    assert paper.relanding_tilt_rad == pytest.approx(0.007) and paper.zmp_height == "constant"
+    assert changed_fields(loop_setup("servo").mpc, paper) == {
+        "feedback": "internal", "touchdown_constraint": False, "double_support_contact": "both",
+        "contact_sampling": "interval", "relanding_tilt_rad": 0.0,
+    }  # fmt: skip
+    for removed in ("lag_compensation_s", "servo_lead_s"):
+        with pytest.raises(TypeError):
+            MPCConfig(**{removed: 0.0})
+    with pytest.raises(ValueError, match="feedback"):
+        MPCConfig(feedback="hybrid")

@@ -554,7 +554,10 @@ def test_a_tilted_sole_is_landed_again_without_sliding():
 
 
 def test_relanding_tilt_is_validated():
-    assert MPCConfig().relanding_tilt_rad == 0.0
+    from jis_gym.setups import loop_setup
+
+    assert MPCConfig().relanding_tilt_rad == pytest.approx(0.007)  # the paper setup's
+    assert loop_setup("servo").mpc.relanding_tilt_rad == 0.0
     with pytest.raises(ValueError, match="relanding_tilt_rad"):
         MPCConfig(relanding_tilt_rad=-0.01)
     with pytest.raises(ValueError, match="relanding_tilt_rad"):

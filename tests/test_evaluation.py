@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -23,16 +24,24 @@ from jis_gym.evaluation.campaign import (
     load_results,
     max_sustained_force,
     push_campaign_configs,
+    row_push,
     run_campaign,
     summarize_push_campaign,
     write_push_summary,
 )
 from jis_gym.evaluation.metrics import convex_hull, point_in_convex_polygon
+from jis_gym.gait.config import gait_preset
+from jis_gym.mpc.adaptation import StepAdaptationConfig
+from jis_gym.mpc.config import MPCConfig, MPCWeights
 from jis_gym.robot import description as desc
+from jis_gym.setups import DEFAULT_SETUP, loop_setup
+from jis_gym.sim.simulator import Push
 
 
 class HoldController:
-    """Holds the initial joint angles: stands still (a fast stand-in for a walker)."""
+    """Holds the initial joint angles with the position servos: stands still (a fast
+    stand-in for a walker). It commands no joint accelerations, so it runs in the servo
+    setup (:data:`HOLD`)."""
 
     name = "test-hold"
 
@@ -47,6 +56,10 @@ class HoldController:
                                 status="n/a", compute_time_s=1e-4)  # fmt: skip
 
 
+#: The settings of a short run of the hold controller: the servo setup, a 2-step plan.
+HOLD = {"controller": "test-hold", "setup": "servo", "gait_config": {"num_steps": 2}}
+
+
 @pytest.fixture(autouse=True)
 def hold_controller():
     register_controller("test-hold", HoldController, replace=True)
@@ -55,36 +68,86 @@ def hold_controller():
 
 
 # ----------------------------------------------------------------------------- config
+def _push(magnitude_n: float = 30.0, angle_deg: float = 0.0, start_s: float = 3.0,
+          duration_s: float = 0.1) -> Push:  # fmt: skip
+    return Push(angle_deg=angle_deg, magnitude_n=magnitude_n, start_s=start_s,
+                duration_s=duration_s)  # fmt: skip
+
+
+#: A bad setting (as ScenarioConfig fields, JSON-like) and what its message must name.
+_BAD_SETTINGS = [
+    ({"gait": "moonwalk"}, "gait"),
+    ({"gait_config": {"num_steps": 0}}, "gait_config: num_steps"),
+    ({"gait_config": {"num_steps": 2.5}}, "gait_config: num_steps"),
+    ({"controller": "lqr"}, "controller"),
+    ({"mpc": {"tracking": "com"}}, "mpc.tracking"),
+    ({"push": {"angle_deg": 0.0, "magnitude_n": -5.0, "start_s": 3.0}}, "magnitude_n"),
+    ({"push": {"angle_deg": 0.0, "magnitude_n": 30.0, "start_s": 3.0, "duration_s": 0.0}},
+     "duration_s"),
+    ({"push": {"angle_deg": math.nan, "magnitude_n": 30.0, "start_s": 3.0}}, "angle_deg"),
+    ({"push": {"magnitude_n": 30.0}}, "push"),  # angle and start missing
+    ({"max_duration_s": -1.0}, "max_duration_s"),
+    ({"settle_after_s": -1.0}, "settle_after_s"),
+    ({"mpc": {"joint_limits": "yes"}}, "mpc.joint_limits"),
+    ({"gait_config": {"velocity_mps": 3.0}}, "gait_config: velocity_mps"),
+    ({"setup": "dart"}, "setup"),
+    ({"gait_config": {"swing_time_law": "cubic"}}, "gait_config: swing_time_law"),
+    ({"mpc": {"touchdown_constraint": "on"}}, "mpc.touchdown_constraint"),
+    ({"mpc": {"contact_sampling": "both"}}, "mpc.contact_sampling"),
+    ({"mpc": {"relanding_tilt_rad": 0.5}}, "mpc.relanding_tilt_rad"),
+    ({"mpc": {"zmp_height": "measured"}}, "mpc.zmp_height"),
+    ({"mpc": {"feedback": "hybrid"}}, "mpc.feedback"),  # removed
+    ({"mpc": {"weights": {"feasibility": -1.0}}}, "weights.feasibility"),
+    ({"mpc": {"step_adaptation": True}}, "mpc.step_adaptation"),
+    ({"mpc": {"step_adaptation": {"trigger_margin": 1.0}}}, "trigger_margin"),
+    ({"controller": "ismpc", "mpc": {"step_adaptation": {}}}, "mpc.step_adaptation"),
+    ({"mpc": {"com_height": 0.8}}, "mpc.com_height"),  # not the gait's
+    ({"mpc": 3}, "mpc must be"),
+    ({"world": {"friction": 5.0}}, "world.friction"),
+    ({"world": {"friction": "high"}}, "world.friction"),
+    ({"world": {"contact_solref": (0.0005, 1.0)}}, "world.contact_solref"),
+    ({"world": {"contact": "hard"}}, "world.contact"),
+    ({"setup": "servo", "world": {"contact": "rigid"}}, "world.contact"),  # position servos
+    ({"world": {"physics_dt_s": 0.01}}, "world.physics_dt_s"),  # 5 ms at most, soft contacts
+    ({"world": {"physics_dt_s": "fast"}}, "world.physics_dt_s"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("settings", "field"), _BAD_SETTINGS)
+def test_scenario_config_rejects_bad_input(settings, field) -> None:
+    """A bad value, at any depth, raises ValueError naming its field: from JSON
+    (:meth:`ScenarioConfig.from_dict`) and from the constructor."""
+    with pytest.raises(ValueError, match=re.escape(field)):
+        ScenarioConfig.from_dict(settings)
+    if "push" not in settings:  # the constructor takes a Push, not a mapping
+        with pytest.raises(ValueError, match=re.escape(field)):
+            ScenarioConfig(**settings)
+
+
 @pytest.mark.parametrize(
-    ("kwargs", "field"),
+    ("settings", "unknown", "valid"),
     [
-        ({"gait": "moonwalk"}, "gait"),
-        ({"num_steps": 0}, "num_steps"),
-        ({"controller": "lqr"}, "controller"),
-        ({"tracking": "com"}, "tracking"),
-        ({"push_force_n": -5.0}, "push_force_n"),
-        ({"push_duration_s": 0.0}, "push_duration_s"),
-        ({"push_angle_deg": math.nan}, "push_angle_deg"),
-        ({"max_duration_s": -1.0}, "max_duration_s"),
-        ({"joint_limits": "yes"}, "joint_limits"),
-        ({"velocity_mps": 3.0}, "velocity_mps"),
-        ({"setup": "dart"}, "setup"),
-        ({"swing_time_law": "cubic"}, "swing_time_law"),
-        ({"touchdown": "on"}, "touchdown"),
-        ({"contact_sampling": "both"}, "contact_sampling"),
-        ({"relanding_tilt_rad": 0.5}, "relanding_tilt_rad"),
-        ({"friction": 5.0}, "friction"),
-        ({"friction": "high"}, "friction"),
-        ({"contact_time_constant_s": 0.0005}, "contact_time_constant_s"),
-        ({"contact": "hard"}, "contact"),
-        ({"contact": "rigid"}, "contact"),  # the servo setup's position actuation
-        ({"setup": "paper", "physics_dt_s": 0.01}, "physics_dt_s"),
-        ({"setup": "paper", "physics_dt_s": "fast"}, "physics_dt_s"),
+        ({"num_steps": 6}, "num_steps", "gait_config"),  # a flat field of the old config
+        ({"push_force_n": 30.0}, "push_force_n", "push"),
+        ({"gait_config": {"steps": 6}}, "steps", "num_steps"),
+        ({"mpc": {"lag_compensation_s": 0.05}}, "lag_compensation_s", "feedback"),  # removed
+        ({"mpc": {"servo_lead_s": 0.01}}, "servo_lead_s", "heading_feedback_s"),  # removed
+        ({"mpc": {"weights": {"W_f": 1.0}}}, "W_f", "feasibility"),
+        ({"mpc": {"step_adaptation": {"margin": 0.5}}}, "margin", "trigger_margin"),
+        ({"world": {"contact_time_constant_s": 0.02}}, "contact_time_constant_s",
+         "contact_solref"),
     ],
-)
-def test_scenario_config_rejects_bad_input(kwargs, field) -> None:
-    with pytest.raises(ValueError, match=field):
-        ScenarioConfig(**kwargs)
+)  # fmt: skip
+def test_unknown_fields_are_listed_with_the_valid_ones(settings, unknown, valid) -> None:
+    with pytest.raises(ValueError, match="unknown field") as info:
+        ScenarioConfig.from_dict(settings)
+    assert unknown in str(info.value) and valid in str(info.value)
+    if len(settings) == 1 and next(iter(settings)) in {"gait_config", "mpc", "world"}:
+        with pytest.raises(ValueError, match=unknown):
+            ScenarioConfig(**settings)
+    else:
+        with pytest.raises(TypeError):  # not a field of the dataclass
+            ScenarioConfig(**settings)
 
 
 def test_unknown_controller_lists_valid_names() -> None:
@@ -94,91 +157,371 @@ def test_unknown_controller_lists_valid_names() -> None:
         make_controller("lqr")
 
 
+def test_scenario_config_defaults_are_the_paper_setup() -> None:
+    """``ScenarioConfig()`` is the standard gait in the paper setup: the setup's world and
+    its MPC (``MPCConfig()``'s defaults) at the gait's CoM height, nothing changed."""
+    config = ScenarioConfig()
+    assert config.setup == "paper" == DEFAULT_SETUP and config.push is None
+    assert config.gait_config == gait_preset("standard")
+    assert config.mpc == MPCConfig() == loop_setup("paper").mpc_config(com_height=0.77)
+    assert config.world == loop_setup("paper").world
+    assert config.world.actuation == "acceleration" and config.world.physics_dt_s == 0.005
+    mpc = config.mpc
+    assert mpc.feedback == "measured" and mpc.double_support_contact == "support"
+    assert mpc.touchdown_constraint and mpc.contact_sampling == "sample"
+    assert mpc.relanding_tilt_rad == pytest.approx(0.007) and mpc.zmp_height == "constant"
+    assert mpc.tracking == "feasibility" and mpc.joint_limits and mpc.step_adaptation is None
+    assert config.changes() == {} and config.label == "standard/jis/paper"
+    # The servo setup: position servos, 1-ms physics, the MPC from its own state, (17) on
+    # both soles over the interval, no touch-down rows, no re-landing.
+    servo = ScenarioConfig(setup="servo")
+    assert servo.world == loop_setup("servo").world and servo.world.actuation == "position"
+    assert servo.mpc == loop_setup("servo").mpc_config(com_height=0.77)
+    assert servo.mpc.feedback == "internal" and servo.mpc.double_support_contact == "both"
+    assert not servo.mpc.touchdown_constraint and servo.mpc.contact_sampling == "interval"
+    assert servo.mpc.relanding_tilt_rad == 0.0
+    assert servo.changes() == {} and servo.label == "standard/jis/servo"
+    assert servo.key() != config.key()
+
+
+def test_scenario_key_takes_30_and_30_0_as_the_same_setting() -> None:
+    a = ScenarioConfig(gait="push-recovery", push=_push(30, 90))
+    b = ScenarioConfig(gait="push-recovery", push=_push(30.0, 90.0))
+    assert a == b and a.key() == b.key()
+    weights = {"angular_momentum": (1e-4, 1e-4, 1)}  # the default, its last value an int
+    assert ScenarioConfig(mpc={"weights": weights}).key() == ScenarioConfig().key()
+    assert ScenarioConfig(world={"friction": 1}).key() == ScenarioConfig().key()
+
+
 def test_scenario_config_key_and_roundtrip() -> None:
-    a = ScenarioConfig(gait="push-recovery", push_force_n=30, push_angle_deg=90)
-    b = ScenarioConfig(gait="push-recovery", push_force_n=30.0, push_angle_deg=90.0, name="x")
-    c = ScenarioConfig(gait="push-recovery", push_force_n=40.0, push_angle_deg=90.0)
+    a = ScenarioConfig(gait="push-recovery", push=_push(30.0, 90.0))
+    b = ScenarioConfig(gait="push-recovery", push=_push(30.0, 90.0), name="x")
+    c = ScenarioConfig(gait="push-recovery", push=_push(40.0, 90.0))
     assert a.key() == b.key() != c.key()
     assert ScenarioConfig.from_dict(a.to_dict()) == a
-    assert a.push().magnitude_n == 30.0 and ScenarioConfig().push() is None
-    assert a.mpc_config().tracking == "feasibility"
-    assert ScenarioConfig(tracking="zmp", joint_limits=False).mpc_config().joint_limits is False
-    paper = ScenarioConfig(setup="paper").mpc_config()
-    assert paper.feedback == "measured" and paper.double_support_contact == "support"
-    assert paper.touchdown_constraint and not ScenarioConfig().mpc_config().touchdown_constraint
-    assert ScenarioConfig().mpc_config().feedback == "internal"
-    assert ScenarioConfig(setup="paper").key() != ScenarioConfig().key()
-    # The paper setup's touch-down rows (on since they were added) are in its key.
-    paper_key = ScenarioConfig(setup="paper").key()
-    assert paper_key == ScenarioConfig(setup="paper", touchdown=True).key()
-    assert paper_key != ScenarioConfig(setup="paper", touchdown=False).key()
-    # Overrides of the gait's swing time law and of the setup's touch-down rows.
-    q = ScenarioConfig(gait="short-step", swing_time_law="quintic", touchdown=False, setup="paper")
-    assert q.gait_config().swing_time_law == "quintic"
-    assert q.mpc_config().touchdown_constraint is False
-    assert ScenarioConfig(touchdown=True).mpc_config().touchdown_constraint is True
-    assert q.key() != ScenarioConfig(gait="short-step", setup="paper").key()
-    assert "quintic-swing" in q.label and "touchdown-off" in q.label
-    sampled = ScenarioConfig(contact_sampling="sample")
-    assert sampled.mpc_config().contact_sampling == "sample"
-    assert sampled.key() != ScenarioConfig().key() and "contact-sample" in sampled.label
-    with pytest.raises(ValueError, match="contact_sampling"):
-        ScenarioConfig(contact_sampling="both")
-    # The paper setup samples (17) as written and lands tilted soles again; servo does not.
-    assert paper.contact_sampling == "sample" and paper.relanding_tilt_rad == pytest.approx(0.007)
-    servo = ScenarioConfig().mpc_config()
-    assert servo.contact_sampling == "interval" and servo.relanding_tilt_rad == 0.0
-    held = ScenarioConfig(setup="paper", contact_sampling="interval", relanding_tilt_rad=0.0)
-    assert held.mpc_config().contact_sampling == "interval"
-    assert held.mpc_config().relanding_tilt_rad == 0.0
-    assert held.key() != paper_key and "reland0rad" in held.label
-    assert ScenarioConfig(setup="paper", contact_sampling="sample").key() == paper_key
-    # The ZMP height model: constant z_c (eq. 10) keeps the old keys; eq. (6) is a new run.
-    assert paper.zmp_height == "constant"
-    assert ScenarioConfig(setup="paper", zmp_height="constant").key() == paper_key
-    aux = ScenarioConfig(setup="paper", zmp_height="auxiliary")
-    assert aux.mpc_config().zmp_height == "auxiliary"
-    assert aux.key() != paper_key and "zmp-height-auxiliary" in aux.label
-    with pytest.raises(ValueError, match="zmp_height"):
-        ScenarioConfig(zmp_height="measured")
+    assert a.push.magnitude_n == 30.0 and ScenarioConfig().push is None
+    assert a.mpc.tracking == "feasibility" and a.label.endswith("/push30N@90deg")
+    assert ScenarioConfig(mpc={"tracking": "zmp", "joint_limits": False}).mpc.joint_limits is False
+    paper_key = ScenarioConfig().key()
+    assert ScenarioConfig(setup="paper").key() == paper_key
+    assert ScenarioConfig(setup="servo").key() != paper_key
+    # A change to the setup's own value is the same run; any other is a new one.
+    assert ScenarioConfig(mpc={"touchdown_constraint": True}).key() == paper_key
+    off = ScenarioConfig(mpc={"touchdown_constraint": False})
+    assert off.key() != paper_key and "mpc.touchdown_constraint=False" in off.label
+    # Changes of the gait's swing time law and of the setup's touch-down rows.
+    q = ScenarioConfig(gait="short-step", gait_config={"swing_time_law": "quintic"},
+                       mpc={"touchdown_constraint": False})  # fmt: skip
+    assert q.gait_config.swing_time_law == "quintic"
+    assert q.gait_config.single_support_s == gait_preset("short-step").single_support_s
+    assert q.mpc.touchdown_constraint is False
+    assert q.key() != ScenarioConfig(gait="short-step").key()
+    assert "gait_config.swing_time_law=quintic" in q.label
+    assert "mpc.touchdown_constraint=False" in q.label
+    assert q.label.startswith("short-step/jis/paper/")
+    servo_touchdown = ScenarioConfig(setup="servo", mpc={"touchdown_constraint": True}).mpc
+    assert servo_touchdown.touchdown_constraint is True and servo_touchdown.feedback == "internal"
+    sampled = ScenarioConfig(setup="servo", mpc={"contact_sampling": "sample"})
+    assert sampled.mpc.contact_sampling == "sample"
+    assert sampled.key() != ScenarioConfig(setup="servo").key()
+    assert "mpc.contact_sampling=sample" in sampled.label
+    # The paper setup samples (17) as written and lands tilted soles again: held over the
+    # interval with no re-landing is a new run, labelled by what it changes.
+    held = ScenarioConfig(mpc={"contact_sampling": "interval", "relanding_tilt_rad": 0.0})
+    assert held.mpc.contact_sampling == "interval" and held.mpc.relanding_tilt_rad == 0.0
+    assert held.changes() == {"mpc.contact_sampling": "interval", "mpc.relanding_tilt_rad": 0.0}
+    assert held.key() != paper_key and "mpc.relanding_tilt_rad=0.0" in held.label
+    assert ScenarioConfig(mpc={"contact_sampling": "sample"}).key() == paper_key
+    # The ZMP height model: constant z_c (eq. 10) is the default; eq. (6) is a new run.
+    assert ScenarioConfig(mpc={"zmp_height": "constant"}).key() == paper_key
+    aux = ScenarioConfig(mpc={"zmp_height": "auxiliary"})
+    assert aux.mpc.zmp_height == "auxiliary"
+    assert aux.key() != paper_key and "mpc.zmp_height=auxiliary" in aux.label
 
 
-#: Three runs of the push campaign of 2026-12-14 (left foot first, before ``setup`` existed)
-#: and their keys.
-_OLD_RUNS = [
-    (0.0, 30.0, "03a10753dec6075f"),
-    (180.0, 70.0, "5cbcd05cdb94ca4a"),
-    (330.0, 180.0, "0988a390faa30478"),
-]
+def _every_kind_of_setting() -> ScenarioConfig:
+    """A run that changes something at every level of the nesting."""
+    return ScenarioConfig(
+        gait="long-step", setup="servo", controller="jis",
+        gait_config={"num_steps": 6, "swing_time_law": "quintic", "zmp_box_m": (0.08, 0.1)},
+        mpc={"joint_limits": False, "tracking": "zmp",
+             "weights": {"feasibility": 1.0, "angular_momentum": (1e-3, 1e-3, 2.0)},
+             "step_adaptation": {"trigger_margin": 0.3, "max_shift_m": (0.1, 0.15)}},
+        world={"friction": 0.8, "contact_solref": (0.02, 1.0)},
+        push=_push(40.0, 90.0, start_s=2.5, duration_s=0.2),
+        max_duration_s=4.0, settle_after_s=0.5, name="every setting",
+    )  # fmt: skip
 
 
-def test_scenario_keys_follow_the_plan(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Settings added since (setup) leave the identity of older runs alone, so their results
-    files still resume; a changed plan does not: the push gait now swings the right foot
-    first and stops with a half step, and the runs written with the earlier plan no longer
-    match."""
+def test_scenario_config_round_trips_through_json() -> None:
+    """``from_dict(to_dict())`` is the same run, also through JSON (tuples become lists
+    there and tuples again): nested dataclasses, tuples, the push, and for both setups."""
+    for config in (ScenarioConfig(), ScenarioConfig(setup="servo"), _every_kind_of_setting()):
+        data = config.to_dict()
+        assert ScenarioConfig.from_dict(data) == config
+        parsed = json.loads(json.dumps(data, allow_nan=False))
+        again = ScenarioConfig.from_dict(parsed)
+        assert again == config and again.key() == config.key() and again.label == config.label
+        assert isinstance(again.world.contact_solref, tuple)
+        assert isinstance(again.mpc.weights.joint_position, tuple)
+    config = _every_kind_of_setting()
+    data = config.to_dict()  # nested, JSON-ready
+    assert data["gait_config"]["num_steps"] == 6 and data["gait_config"]["zmp_box_m"] == [0.08, 0.1]
+    assert data["mpc"]["weights"]["feasibility"] == 1.0 and data["mpc"]["joint_limits"] is False
+    assert data["mpc"]["step_adaptation"]["max_shift_m"] == [0.1, 0.15]
+    assert data["world"]["contact_solref"] == [0.02, 1.0]
+    assert data["push"] == {"angle_deg": 90.0, "magnitude_n": 40.0, "start_s": 2.5,
+                            "duration_s": 0.2}  # fmt: skip
+    assert ScenarioConfig().to_dict()["push"] is None
+    assert config.mpc.step_adaptation == StepAdaptationConfig(
+        trigger_margin=0.3, max_shift_m=(0.1, 0.15)
+    )
+
+
+def test_scenario_key_changes_iff_a_setting_changes(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The key hashes every resolved setting, nested (the name aside): one changed setting
+    at any level is a new run, a change to the reference's own value or of the name is not,
+    and neither is the way the settings are given (changes or whole instances)."""
+    base = ScenarioConfig(gait="push-recovery", push=_push(30.0, 90.0))
+    same = [
+        ScenarioConfig(gait="push-recovery", push=_push(30.0, 90.0), name="renamed"),
+        ScenarioConfig(gait="push-recovery", push=_push(30.0, 90.0), setup="paper",
+                       controller="jis", max_duration_s=None, settle_after_s=1.0),
+        ScenarioConfig(gait="push-recovery", push=_push(30.0, 90.0),
+                       gait_config={"num_steps": gait_preset("push-recovery").num_steps},
+                       mpc={"joint_limits": True, "weights": {"feasibility": 0.5}},
+                       world={"friction": 1.0}),
+        ScenarioConfig(gait="push-recovery", push=_push(30.0, 90.0),
+                       gait_config=gait_preset("push-recovery"),
+                       mpc=MPCConfig(com_height=gait_preset("push-recovery").com_height_m),
+                       world=loop_setup("paper").world),
+        ScenarioConfig.from_dict(base.to_dict()),
+    ]  # fmt: skip
+    assert all(c.key() == base.key() for c in same), [c.label for c in same]
+    changed = {
+        "setup": {"setup": "servo"},
+        "controller": {"controller": "ismpc"},
+        "gait": {"gait": "standard"},
+        "gait_config": {"gait_config": {"num_steps": 6}},
+        "gait_config.swing_time_law": {"gait_config": {"swing_time_law": "quintic"}},
+        "mpc.joint_limits": {"mpc": {"joint_limits": False}},
+        "mpc.weights": {"mpc": {"weights": {"feasibility": 1.0}}},
+        "mpc.step_adaptation": {"mpc": {"step_adaptation": {}}},
+        "mpc.step_adaptation.trigger_margin": {"mpc": {"step_adaptation": {"trigger_margin": 0.3}}},
+        "world.friction": {"world": {"friction": 0.8}},
+        "world.contact_solref": {"world": {"contact_solref": (0.02, 1.0)}},
+        "push.magnitude_n": {"push": _push(40.0, 90.0)},
+        "push.angle_deg": {"push": _push(30.0, 180.0)},
+        "push.start_s": {"push": _push(30.0, 90.0, start_s=2.0)},
+        "push.duration_s": {"push": _push(30.0, 90.0, duration_s=0.2)},
+        "push": {"push": None},
+        "max_duration_s": {"max_duration_s": 5.0},
+        "settle_after_s": {"settle_after_s": 2.0},
+    }  # fmt: skip
+    keys = {"base": base.key()}
+    for what, change in changed.items():
+        settings = {"gait": "push-recovery", "push": _push(30.0, 90.0)} | change
+        keys[what] = ScenarioConfig(**settings).key()
+    assert len(set(keys.values())) == len(keys), keys
+    # A gait changed in its preset is a new run too: the key holds the resolved plan.
     from jis_gym.gait import config as gait_config
 
-    for angle, force, key in _OLD_RUNS:
-        old = {
-            "gait": "push-recovery", "num_steps": 8, "velocity_mps": 0.2, "controller": "jis",
-            "tracking": "feasibility", "joint_limits": True, "push_force_n": force,
-            "push_angle_deg": angle, "push_time_s": 3.0, "push_duration_s": 0.1,
-            "max_duration_s": None, "settle_after_s": 1.0, "name": "",
-        }  # fmt: skip
-        now = ScenarioConfig.from_dict(old).key()
-        assert now != key
-        assert ScenarioConfig.from_dict(old | {"setup": "servo"}).key() == now
-        defaults = {"swing_time_law": None, "touchdown": None, "contact_sampling": None,
-                    "relanding_tilt_rad": None}  # fmt: skip
-        assert ScenarioConfig.from_dict(old | defaults).key() == now
-        assert ScenarioConfig.from_dict(old | {"setup": "paper"}).key() != now
-        with monkeypatch.context() as m:  # the plan of those runs: their key again
-            m.setitem(gait_config.GAIT_PRESETS, "push-recovery",
-                      gait_config.GaitConfig(velocity_mps=0.2, stop_step_fraction=1.0))  # fmt: skip
-            assert ScenarioConfig.from_dict(old).key() == key
-        assert ScenarioConfig.from_dict(old | {"contact_sampling": "interval"}).key() == now
-        assert ScenarioConfig.from_dict(old | {"relanding_tilt_rad": 0.0}).key() == now
+    with monkeypatch.context() as m:
+        m.setitem(gait_config.GAIT_PRESETS, "push-recovery",
+                  gait_preset("push-recovery", stop_step_fraction=1.0))  # fmt: skip
+        assert ScenarioConfig(gait="push-recovery", push=_push(30.0, 90.0)).key() != base.key()
+    assert ScenarioConfig(gait="push-recovery", push=_push(30.0, 90.0)).key() == base.key()
+
+
+def test_changes_are_resolved_against_the_gait_and_the_setup() -> None:
+    """A mapping of changes applies to its reference: ``gait_config`` to the named gait's
+    preset, ``mpc`` to the setup's MPC at the gait's CoM height, ``world`` to the setup's
+    world; a whole instance is taken as it is."""
+    ablation = ScenarioConfig(gait="long-step", mpc={"joint_limits": False})
+    assert ablation.mpc.com_height == 0.76 == ablation.gait_config.com_height_m
+    assert ablation.mpc == dataclasses.replace(MPCConfig(), com_height=0.76, joint_limits=False)
+    assert ablation.reference_mpc() == MPCConfig(com_height=0.76)
+    assert ablation.changes() == {"mpc.joint_limits": False}
+    assert ablation.label == "long-step/jis/paper/mpc.joint_limits=False"
+    six = ScenarioConfig(gait="long-step", gait_config={"num_steps": 6})
+    assert six.gait_config == gait_preset("long-step", num_steps=6)
+    assert six.gait_config.velocity_mps == gait_preset("long-step").velocity_mps == 0.5
+    servo = ScenarioConfig(gait="long-step", setup="servo", mpc={"joint_limits": False},
+                           world={"friction": 0.6})  # fmt: skip
+    assert servo.mpc == loop_setup("servo").mpc_config(com_height=0.76, joint_limits=False)
+    assert servo.world == dataclasses.replace(loop_setup("servo").world, friction=0.6)
+    paper_world = ScenarioConfig(world={"friction": 0.6}).world
+    assert paper_world.friction == 0.6 and paper_world.physics_dt_s == 0.005
+    assert paper_world.actuation == "acceleration"
+    # The MPC's CoM height follows a changed gait height.
+    higher = ScenarioConfig(gait_config={"com_height_m": 0.8})
+    assert higher.mpc.com_height == 0.8 and higher.changes() == {"gait_config.com_height_m": 0.8}
+    # Nested changes: the MPC's weights and the step adaptation, over the setup's.
+    nested = ScenarioConfig(
+        setup="servo",
+        mpc={"weights": {"feasibility": 1.0}, "step_adaptation": {"trigger_margin": 0.3}},
+    )
+    assert nested.mpc.weights == MPCWeights(feasibility=1.0)
+    assert nested.mpc.step_adaptation == StepAdaptationConfig(trigger_margin=0.3)
+    assert nested.mpc.feedback == "internal"
+    assert nested.changes()["mpc.weights.feasibility"] == 1.0
+    # A whole instance is used as given, not merged with the setup's.
+    own = MPCConfig(contact_sampling="interval")
+    assert ScenarioConfig(setup="servo", mpc=own).mpc == own
+    assert ScenarioConfig(setup="servo", mpc=own).mpc.feedback == "measured"
+    # The velocity gait: the commanded velocity, the first step towards a sideways motion.
+    sideways = ScenarioConfig(gait="velocity", gait_config={"lateral_velocity_mps": -0.1})
+    assert sideways.gait_config.lateral_velocity_mps == -0.1
+    assert sideways.gait_config.first_support == "left"
+    assert sideways.gait_config.single_support_s == gait_preset("standard").single_support_s
+    assert ScenarioConfig(gait="velocity").gait_config == gait_preset("velocity")
+
+
+def test_replace_nested_changes_nested_dataclasses() -> None:
+    from jis_gym.config import changed_fields, replace_nested
+
+    base = MPCConfig()
+    new = replace_nested(base, {"weights": {"feasibility": 1.0, "angular_momentum": [0, 0, 2]},
+                                "step_adaptation": {"max_shift_m": [0.1, 0.1]}})  # fmt: skip
+    assert base == MPCConfig()  # a copy
+    assert new.weights == MPCWeights(feasibility=1.0, angular_momentum=(0, 0, 2))
+    assert isinstance(new.weights.angular_momentum, tuple)  # a list becomes a tuple
+    assert new.step_adaptation == StepAdaptationConfig(max_shift_m=(0.1, 0.1))  # from None
+    assert new.tracking == base.tracking and new.feedback == base.feedback
+    assert changed_fields(new, base) == {
+        "weights.feasibility": 1.0, "weights.angular_momentum": (0, 0, 2),
+        "step_adaptation": StepAdaptationConfig(max_shift_m=(0.1, 0.1)),
+    }  # fmt: skip
+    # Changes of an existing nested value keep its other fields; None removes it.
+    newer = replace_nested(new, {"step_adaptation": {"trigger_margin": 0.3}})
+    assert newer.step_adaptation == StepAdaptationConfig(trigger_margin=0.3, max_shift_m=(0.1, 0.1))
+    assert changed_fields(newer, new) == {"step_adaptation.trigger_margin": 0.3}
+    assert replace_nested(newer, {"step_adaptation": None}).step_adaptation is None
+    assert replace_nested(base, {"step_adaptation": {}}).step_adaptation == StepAdaptationConfig()
+    whole = MPCWeights(foot_pose=100.0)
+    assert replace_nested(base, {"weights": whole}).weights is whole
+    assert replace_nested(base, {}) == base
+    # Errors name the field's path and list the valid fields.
+    with pytest.raises(ValueError, match="weights.feasibility"):
+        replace_nested(base, {"weights": {"feasibility": -1.0}})
+    with pytest.raises(ValueError, match="trigger_margin"):
+        replace_nested(base, {"step_adaptation": {"trigger_margin": 1.0}})
+    with pytest.raises(ValueError, match=r"unknown field\(s\) W_f; valid fields: acceleration, "
+                                         r"feasibility"):  # fmt: skip
+        replace_nested(base, {"weights": {"W_f": 1.0}})
+    with pytest.raises(ValueError, match="unknown field.*margin.*trigger_margin"):
+        replace_nested(base, {"step_adaptation": {"margin": 0.5}})
+    with pytest.raises(ValueError, match="expected a mapping"):
+        replace_nested(base, [("tracking", "zmp")])
+
+
+# ----------------------------------------------------------------------------- CLI options
+def test_cli_lists_every_setting(capsys) -> None:
+    """``jis-eval gait --help`` has an option per field (nested ones too) and the aliases."""
+    from jis_gym.cli import _eval_parser
+
+    with pytest.raises(SystemExit) as info:
+        _eval_parser().parse_args(["gait", "--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    for option in ("--mpc.contact-sampling", "--mpc.touchdown-constraint",
+                   "--no-mpc.touchdown-constraint", "--mpc.relanding-tilt-rad", "--mpc.zmp-height",
+                   "--mpc.weights.feasibility", "--mpc.step-adaptation.trigger-margin",
+                   "--world.contact-solref", "--world.friction", "--gait.swing-time-law",
+                   "--gait.stop-step-fraction", "--setup", "--adapt-steps", "--steps", "--speed",
+                   "--lateral-speed", "--yaw-rate", "--track", "--joint-limits",
+                   "--no-joint-limits", "--friction", "--contact", "--physics-dt"):  # fmt: skip
+        assert re.search(rf"(^|[\s,]){re.escape(option)}\b", out), option
+    assert "{sample,interval}" in out  # the choices of a Literal
+    for gone in ("--contact-time-constant", "--touchdown ", "--relanding-tilt ", "--lag"):
+        assert gone not in out
+
+
+def test_cli_options_give_nested_changes() -> None:
+    from jis_gym.cli import _eval_parser, _settings
+
+    parser = _eval_parser()
+    args = parser.parse_args(["gait", "long-step", "--no-joint-limits"])
+    assert _settings(args) == {"setup": "paper", "mpc": {"joint_limits": False}, "world": {}}
+    assert ScenarioConfig(gait="long-step", **_settings(args)).mpc.joint_limits is False
+    assert _settings(parser.parse_args(["gait", "standard", "--joint-limits"]))["mpc"] == {
+        "joint_limits": True
+    }
+    assert _settings(parser.parse_args(["gait", "standard"])) == {"setup": "paper", "mpc": {},
+                                                                   "world": {}}  # fmt: skip
+    args = parser.parse_args([
+        "gait", "velocity", "--setup", "servo", "--steps", "6", "--speed", "0.2",
+        "--lateral-speed", "-0.1", "--gait.swing-time-law", "quintic", "--track", "zmp",
+        "--mpc.contact-sampling", "sample", "--no-mpc.touchdown-constraint",
+        "--mpc.weights.feasibility", "1", "--mpc.weights.angular-momentum", "0", "0", "2",
+        "--adapt-steps", "--friction", "0.8", "--world.contact-solref", "0.02", "1",
+        "--physics-dt", "0.002",
+    ])  # fmt: skip
+    settings = _settings(args)
+    assert settings == {
+        "setup": "servo",
+        "gait_config": {"num_steps": 6, "velocity_mps": 0.2, "lateral_velocity_mps": -0.1,
+                        "swing_time_law": "quintic"},
+        "mpc": {"tracking": "zmp", "contact_sampling": "sample", "touchdown_constraint": False,
+                "weights": {"feasibility": 1.0, "angular_momentum": (0.0, 0.0, 2.0)},
+                "step_adaptation": {}},
+        "world": {"friction": 0.8, "contact_solref": (0.02, 1.0), "physics_dt_s": 0.002},
+    }  # fmt: skip
+    config = ScenarioConfig(gait="velocity", **settings)
+    assert config.gait_config.first_support == "left" and config.gait_config.num_steps == 6
+    assert config.mpc.weights.angular_momentum == (0.0, 0.0, 2.0)
+    assert config.mpc.step_adaptation == StepAdaptationConfig()
+    assert config.mpc.feedback == "internal" and config.world.contact_solref == (0.02, 1.0)
+    # push-campaign: the MPC and the world, no gait fields (its --speed and --steps instead).
+    args = parser.parse_args(["push-campaign", "--setup", "servo", "--mpc.contact-sampling",
+                              "sample", "--friction", "0.8", "--steps", "3"])  # fmt: skip
+    assert _settings(args) == {"setup": "servo", "mpc": {"contact_sampling": "sample"},
+                               "world": {"friction": 0.8}}  # fmt: skip
+    assert args.steps == 3
+
+
+@pytest.mark.parametrize(
+    ("argv", "field"),
+    [
+        (["gait", "standard", "--mpc.contact-sampling", "both"], "--mpc.contact-sampling"),
+        (["gait", "standard", "--gait.swing-time-law", "cubic"], "--gait.swing-time-law"),
+        (["gait", "standard", "--world.friction", "high"], "--world.friction"),
+        (["gait", "standard", "--world.contact-solref", "0.02"], "--world.contact-solref"),
+        (["gait", "standard", "--setup", "dart"], "--setup"),
+        (["push-campaign", "--gait.num-steps", "3"], "--gait.num-steps"),  # not an option there
+        (["gait", "standard", "--contact-time-constant", "0.02"], "--contact-time-constant"),
+    ],
+)
+def test_cli_rejects_a_bad_option_naming_it(argv, field, capsys) -> None:
+    from jis_gym.cli import eval_main
+
+    with pytest.raises(SystemExit) as info:
+        eval_main(argv)
+    assert info.value.code == 2
+    assert field in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("options", "field"),
+    [
+        (["--world.friction", "7"], "world.friction"),
+        (["--friction", "0.05"], "world.friction"),
+        (["--world.contact-solref", "0.001", "1"], "world.contact_solref"),
+        (["--mpc.relanding-tilt-rad", "0.5"], "mpc.relanding_tilt_rad"),
+        (["--steps", "0"], "num_steps"),
+        (["--physics-dt", "0.01"], "world.physics_dt_s"),
+        (["--contact", "rigid", "--setup", "servo"], "world.contact"),
+        (["--controller", "ismpc", "--adapt-steps"], "mpc.step_adaptation"),
+    ],
+)
+def test_cli_rejects_a_bad_setting_with_exit_code_2(options, field, capsys) -> None:
+    """A value the option accepts but the config rejects: exit code 2, the field on stderr,
+    nothing run."""
+    from jis_gym.cli import eval_main
+
+    assert eval_main(["gait", "standard", *options]) == 2
+    captured = capsys.readouterr()
+    assert field in captured.err and captured.out == ""
 
 
 # ----------------------------------------------------------------------------- metrics
@@ -242,7 +585,7 @@ def test_arm_swing_phase_sign() -> None:
 
 # ----------------------------------------------------------------------------- runs
 def test_run_scenario_with_a_registered_controller(tmp_path) -> None:
-    res = run_scenario(ScenarioConfig(controller="test-hold", num_steps=2, max_duration_s=0.3))
+    res = run_scenario(ScenarioConfig(**HOLD, max_duration_s=0.3))
     m = res.metrics
     assert m["ticks"] == 30 and m["success"] and not m["completed_plan"]
     assert m["zmp_inside_fraction"] == 1.0 and m["steps_completed"] == 0
@@ -270,27 +613,35 @@ def _strict_json(text: str):
     return json.loads(text, parse_constant=refuse)
 
 
-def test_floor_contact_overrides_reach_the_simulated_world() -> None:
-    """``friction`` and ``contact_time_constant_s`` change the setup's world (and only then
-    the run's key and label); the servo setup's hold controller stands on the softer floor
-    deeper, as MuJoCo's pyramidal cones soften the normal contact with friction."""
-    base = ScenarioConfig(controller="test-hold", num_steps=2, max_duration_s=0.3)
-    assert base.world_config().friction == 1.0
-    slippery = ScenarioConfig(controller="test-hold", num_steps=2, max_duration_s=0.3,
-                              friction=0.6, contact_time_constant_s=0.012)  # fmt: skip
-    world = slippery.world_config()
+def test_floor_contact_changes_reach_the_simulated_world() -> None:
+    """``world.friction`` and ``world.contact_solref`` change the setup's world (and only
+    then the run's key and label); the servo setup's hold controller stands on the softer
+    floor deeper, as MuJoCo's pyramidal cones soften the normal contact with friction."""
+    base = ScenarioConfig(**HOLD, max_duration_s=0.3)
+    assert base.world.friction == 1.0 and base.world.contact_solref == (0.01, 1.0)
+    slippery = ScenarioConfig(**HOLD, max_duration_s=0.3,
+                              world={"friction": 0.6, "contact_solref": (0.012, 1.0)})  # fmt: skip
+    world = slippery.world
     assert world.friction == 0.6 and world.contact_solref == (0.012, 1.0)
-    assert slippery.key() != base.key() and "friction0.6" in slippery.label
-    assert ScenarioConfig(friction=None).key() == ScenarioConfig().key()
+    assert world.actuation == "position" and world.physics_dt_s == 0.001  # the servo setup's
+    assert slippery.key() != base.key() and "world.friction=0.6" in slippery.label
+    assert "world.contact_solref=(0.012, 1.0)" in slippery.label
+    assert ScenarioConfig(world={"friction": 1.0}).key() == ScenarioConfig().key()
     sole_z = [float(np.mean(run_scenario(c).log.sole_positions[-10:, :, 2])) for c in (
-        ScenarioConfig(controller="test-hold", num_steps=2, max_duration_s=0.3, friction=mu)
+        ScenarioConfig(**HOLD, max_duration_s=0.3, world={"friction": mu})
         for mu in (0.6, 1.2))]  # fmt: skip
     assert sole_z[1] < sole_z[0]
 
 
-def test_real_jis_mpc_closed_loop_half_second() -> None:
-    """The real controller in the loop for 0.5 s of the standard gait (initial double support)."""
-    res = run_scenario(ScenarioConfig(gait="standard", num_steps=2, max_duration_s=0.5))
+@pytest.mark.parametrize("setup", ["paper", "servo"])
+def test_real_jis_mpc_closed_loop_half_second(setup) -> None:
+    """The real controller in the loop for 0.5 s of the standard gait (initial double
+    support), in either setup."""
+    res = run_scenario(
+        ScenarioConfig(
+            gait="standard", setup=setup, gait_config={"num_steps": 2}, max_duration_s=0.5
+        )
+    )
     m = res.metrics
     assert m["ticks"] == 50, m
     assert m["success"], m  # no fall while both feet are down
@@ -302,8 +653,8 @@ def test_real_jis_mpc_closed_loop_half_second() -> None:
 
 def test_fall_is_reported() -> None:
     """A push far beyond what standing can take ends the run as a fall."""
-    cfg = ScenarioConfig(controller="test-hold", num_steps=2, push_force_n=1500.0,
-                         push_time_s=0.05, push_duration_s=0.2, max_duration_s=3.0)  # fmt: skip
+    cfg = ScenarioConfig(**HOLD, push=_push(1500.0, start_s=0.05, duration_s=0.2),
+                         max_duration_s=3.0)  # fmt: skip
     m = run_scenario(cfg).metrics
     assert not m["success"] and m["fell_at_s"] is not None and m["fell_at_s"] < 3.0
     assert m["fall_reason"]
@@ -315,9 +666,10 @@ CALLS: list[str] = []
 
 def fake_run(config: ScenarioConfig) -> dict:
     CALLS.append(config.key())
-    if config.push_force_n == 60.0:
+    if config.push.magnitude_n == 60.0:
         raise RuntimeError("solver exploded")
-    return {"scenario": config.label, "success": config.push_force_n < 50.0, "fell_at_s": None}
+    return {"scenario": config.label, "success": config.push.magnitude_n < 50.0,
+            "fell_at_s": None}  # fmt: skip
 
 
 def interrupting_run(config: ScenarioConfig) -> dict:
@@ -329,6 +681,46 @@ def interrupting_run(config: ScenarioConfig) -> dict:
 def _four_configs():
     return push_campaign_configs(["test-hold"], directions_deg=[0.0],
                                  forces_n=[30.0, 40.0, 50.0, 60.0])  # fmt: skip
+
+
+def test_push_campaign_configs_share_the_settings() -> None:
+    """The grid: controllers × directions × forces, each with the campaign's push and gait
+    (speed, steps) and the shared ScenarioConfig settings (setup, MPC, world, gait)."""
+    configs = push_campaign_configs(
+        ["jis", "ismpc"], directions_deg=[0.0, 90.0], forces_n=[30.0, 40.0, 50.0],
+        push_time_s=2.5, push_duration_s=0.2, speed_mps=0.3, num_steps=6, setup="servo",
+        mpc={"joint_limits": False}, world={"friction": 0.8},
+        gait_config={"swing_time_law": "quintic"},
+    )  # fmt: skip
+    assert len(configs) == 12 and len({c.key() for c in configs}) == 12
+    assert [(c.controller, c.push.angle_deg, c.push.magnitude_n) for c in configs[:4]] == [
+        ("jis", 0.0, 30.0), ("jis", 0.0, 40.0), ("jis", 0.0, 50.0), ("jis", 90.0, 30.0)
+    ]  # fmt: skip
+    for c in configs:
+        assert c.gait == "push-recovery" and c.setup == "servo"
+        assert (c.push.start_s, c.push.duration_s) == (2.5, 0.2)
+        g = c.gait_config
+        assert (g.velocity_mps, g.num_steps, g.swing_time_law) == (0.3, 6, "quintic")
+        assert c.mpc.joint_limits is False and c.mpc.feedback == "internal"
+        assert c.world.friction == 0.8
+    # The defaults: Section VII-C's push gait at 0.2 m/s, 8 steps, in the paper setup.
+    (plain,) = push_campaign_configs(["jis"], directions_deg=[180.0], forces_n=[60.0])
+    assert plain.setup == "paper" and plain.push == _push(60.0, 180.0, start_s=3.0)
+    assert plain.gait_config == gait_preset("push-recovery", num_steps=8, velocity_mps=0.2)
+    assert plain.changes() == {"gait_config.num_steps": 8}  # the preset's plan is longer
+    with pytest.raises(ValueError, match="mpc.contact_sampling"):
+        push_campaign_configs(["jis"], directions_deg=[0.0], forces_n=[30.0],
+                              mpc={"contact_sampling": "both"})  # fmt: skip
+
+
+def test_row_push_reads_a_result_row() -> None:
+    def row(push):
+        return {"config": ScenarioConfig(gait="push-recovery", push=push).to_dict()}
+
+    assert row_push(row(_push(60.0, 90.0))) == (60.0, 90.0)
+    assert row_push(row(_push(60.0, -90.0))) == (60.0, 270.0)  # direction in [0, 360)
+    assert row_push(row(_push(60.0, 720.0))) == (60.0, 0.0)
+    assert row_push(row(None)) is None and row_push(row(_push(0.0, 90.0))) is None
 
 
 def test_campaign_writes_resumes_and_records_errors(tmp_path) -> None:
@@ -349,7 +741,7 @@ def test_campaign_writes_resumes_and_records_errors(tmp_path) -> None:
     assert len(rows) == 4 and len({r["key"] for r in rows}) == 4
     err = [r for r in rows if r["status"] == "error"]
     assert len(err) == 1 and "solver exploded" in err[0]["error"]
-    assert err[0]["config"]["push_force_n"] == 60.0
+    assert err[0]["config"]["push"]["magnitude_n"] == 60.0 and row_push(err[0]) == (60.0, 0.0)
     meta = json.loads((tmp_path / "campaign.json").read_text())
     assert meta["command_line"] == ["jis-eval", "test"] and meta["version"]
     assert len(meta["configs"]) == 4
@@ -381,8 +773,7 @@ def test_max_sustained_force() -> None:
 
 
 def _row(ctrl, angle, force, ok, status="ok"):
-    cfg = ScenarioConfig(gait="push-recovery", controller=ctrl, push_angle_deg=angle,
-                         push_force_n=force)  # fmt: skip
+    cfg = ScenarioConfig(gait="push-recovery", controller=ctrl, push=_push(force, angle))
     return {"key": cfg.key(), "config": cfg.to_dict(), "status": status,
             "metrics": {"success": ok}}  # fmt: skip
 
@@ -413,12 +804,13 @@ def test_push_summary_and_radial_plot(tmp_path) -> None:
 def test_cli_gait(tmp_path, capsys) -> None:
     from jis_gym.cli import eval_main
 
-    argv = ["gait", "standard", "--controller", "test-hold", "--steps", "2",
-            "--max-duration", "0.2", "--json", str(tmp_path / "r.json"),
-            "--plot", str(tmp_path / "p.png")]  # fmt: skip
+    hold = ["--controller", "test-hold", "--setup", "servo", "--steps", "2"]
+    argv = ["gait", "standard", *hold, "--max-duration", "0.2", "--json",
+            str(tmp_path / "r.json"), "--plot", str(tmp_path / "p.png")]  # fmt: skip
     assert eval_main(argv) == 0
     out = capsys.readouterr().out
     assert "SUCCESS" in out and "ZMP in support" in out and "arm swing" in out
+    assert "setup servo" in out and "settings changed   gait_config.num_steps = 2" in out
     assert (tmp_path / "p.png").exists() and (tmp_path / "r.json").exists()
     run = _strict_json((tmp_path / "r.json").read_text())
     m = run["metrics"]
@@ -429,19 +821,20 @@ def test_cli_gait(tmp_path, capsys) -> None:
     )  # fmt: skip
     assert set(issue_keys) <= set(m)
     assert m["success"] is True and m["fell_at_s"] is None and m["scenario"].startswith("standard")
-    assert ScenarioConfig.from_dict(run["config"]).key() == run["key"]
+    config = ScenarioConfig.from_dict(run["config"])
+    assert config.key() == run["key"] and config.setup == "servo"
+    assert run["config"]["gait_config"]["num_steps"] == 2 and run["config"]["push"] is None
     assert len(run["log"]["time"]) == 20 and len(run["footsteps"]) >= 2
-    fall = ["gait", "standard", "--controller", "test-hold", "--steps", "2", "--push-force",
-            "1500", "--push-time", "0.05", "--push-duration", "0.2",
-            "--max-duration", "3"]  # fmt: skip
+    fall = ["gait", "standard", *hold, "--push-force", "1500", "--push-time", "0.05",
+            "--push-duration", "0.2", "--max-duration", "3"]  # fmt: skip
     assert eval_main(fall) == 1
     assert "FELL" in capsys.readouterr().out
-    floor = ["gait", "standard", "--controller", "test-hold", "--steps", "2", "--max-duration",
-             "0.1", "--friction", "0.8", "--contact-time-constant", "0.02"]  # fmt: skip
+    floor = ["gait", "standard", *hold, "--max-duration", "0.1", "--friction", "0.8",
+             "--world.contact-solref", "0.02", "1"]  # fmt: skip
     assert eval_main(floor) == 0
     assert "friction 0.8, contact time constant 20 ms" in capsys.readouterr().out
-    assert eval_main(floor[:-2] + ["--contact-time-constant", "0.001"]) == 2
-    assert "contact_time_constant_s" in capsys.readouterr().err
+    assert eval_main(floor[:-3] + ["--world.contact-solref", "0.001", "1"]) == 2
+    assert "world.contact_solref" in capsys.readouterr().err
 
 
 def test_cli_push_campaign(tmp_path, capsys) -> None:
@@ -449,13 +842,21 @@ def test_cli_push_campaign(tmp_path, capsys) -> None:
 
     assert eval_main(["push-campaign", "--controller", "lqr", "--out", str(tmp_path)]) == 2
     assert "valid names" in capsys.readouterr().err
-    argv = ["push-campaign", "--controller", "test-hold", "--workers", "2", "--out",
-            str(tmp_path), "--directions", "0", "180", "--forces", "30", "--steps", "1",
-            "--push-time", "0.2", "--no-progress"]  # fmt: skip
+    argv = ["push-campaign", "--controller", "test-hold", "--setup", "servo", "--workers", "2",
+            "--out", str(tmp_path), "--directions", "0", "180", "--forces", "30", "--steps",
+            "1", "--push-time", "0.2", "--friction", "0.8", "--no-progress"]  # fmt: skip
     assert eval_main(argv) == 0
     out = capsys.readouterr().out
     assert "2 runs" in out and "maximum sustained push force" in out
-    assert len(load_results(tmp_path)) == 2 and (tmp_path / "push_radial.png").exists()
+    rows = load_results(tmp_path)
+    assert len(rows) == 2 and (tmp_path / "push_radial.png").exists()
+    assert sorted(row_push(r) for r in rows) == [(30.0, 0.0), (30.0, 180.0)]
+    for r in rows:
+        config = ScenarioConfig.from_dict(r["config"])
+        assert config.setup == "servo" and config.world.friction == 0.8
+        assert config.gait_config.num_steps == 1 and config.push.start_s == 0.2
+    meta = json.loads((tmp_path / "campaign.json").read_text())
+    assert meta["setup"] == "servo" and meta["world"] == {"friction": 0.8}
     assert eval_main(argv) == 0  # resumed: nothing to do
     assert "2 already done, 0 computed" in capsys.readouterr().out
 
@@ -463,12 +864,14 @@ def test_cli_push_campaign(tmp_path, capsys) -> None:
 def test_push_on_model_rejects_bad_input() -> None:
     from jis_gym.evaluation.scenario import push_on_model
 
-    pushed = ScenarioConfig(gait="push-recovery", num_steps=4, setup="paper", push_force_n=50.0)
+    pushed = ScenarioConfig(gait="push-recovery", gait_config={"num_steps": 4}, setup="paper",
+                            push=_push(50.0))  # fmt: skip
     with pytest.raises(ValueError, match="start must be one of"):
         push_on_model(pushed, "dart")
-    with pytest.raises(ValueError, match="push_force_n must be > 0"):
-        push_on_model(dataclasses.replace(pushed, push_force_n=0.0))
+    for no_push in (None, _push(0.0)):
+        with pytest.raises(ValueError, match="push must be a push of more than 0 N"):
+            push_on_model(dataclasses.replace(pushed, push=no_push))
     with pytest.raises(ValueError, match="controller must be 'jis'"):
         push_on_model(dataclasses.replace(pushed, controller="ismpc"))
-    with pytest.raises(ValueError, match="push_time_s must be within the plan"):
-        push_on_model(dataclasses.replace(pushed, push_time_s=60.0))
+    with pytest.raises(ValueError, match="push.start_s must be within the plan"):
+        push_on_model(dataclasses.replace(pushed, push=_push(50.0, start_s=60.0)))

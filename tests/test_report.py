@@ -19,7 +19,7 @@ from jis_gym.evaluation import (
 )
 from jis_gym.evaluation import scenario as scenario_mod
 from jis_gym.evaluation.campaign import load_results
-from jis_gym.evaluation.gait_table import gait_table_configs, run_gait_table
+from jis_gym.evaluation.gait_table import GAITS, gait_table_configs, run_gait_table
 from jis_gym.evaluation.report import (
     QUICK_PUSH_DIRECTIONS_DEG,
     QUICK_PUSH_FORCES_N,
@@ -27,7 +27,9 @@ from jis_gym.evaluation.report import (
     pick_push_examples,
     run_report,
 )
+from jis_gym.gait.config import gait_preset
 from jis_gym.robot import description as desc
+from jis_gym.sim.simulator import Push
 
 
 class FakeController:
@@ -67,7 +69,7 @@ def _fake_result(config: ScenarioConfig, success: bool) -> ScenarioResult:
             hip = sign * 0.3 * math.sin(2 * math.pi * t)
             joints[desc.joint_index(f"{side}_HIP_P")] = hip
             joints[desc.joint_index(f"{side}_SHOULDER_P")] = -0.5 * hip
-        tilt_back = config.tracking == "zmp"
+        tilt_back = config.mpc.tracking == "zmp"
         rows.append({
             "time": t, "com": np.array([0.3 * t, 0.0, 0.8]), "zmp": np.array([0.3 * t, 0.0]),
             "contact": np.array([True, True]), "zmp_inside": True,
@@ -96,11 +98,12 @@ def fake_run_scenario(config: ScenarioConfig, *, video_path=None, **_: object) -
     if config.gait == "short-step" and config.controller == "test-fake":
         raise RuntimeError("QP blew up")  # a crash row
     limit = LIMITS.get(config.controller)
-    success = config.joint_limits is not False
-    if config.push_force_n > 0:
-        success = limit is None or config.push_force_n <= limit
-        if config.controller == "jis" and 180 <= config.push_angle_deg <= 270:
-            success = success or config.push_force_n <= 150.0
+    success = config.mpc.joint_limits
+    push = config.push
+    if push is not None and push.magnitude_n > 0:
+        success = limit is None or push.magnitude_n <= limit
+        if config.controller == "jis" and 180 <= push.angle_deg <= 270:
+            success = success or push.magnitude_n <= 150.0
     if video_path is not None:
         from pathlib import Path
 
@@ -115,17 +118,45 @@ def fake_runs(monkeypatch):
     yield CALLS
 
 
+#: The gait table of ``jis`` and ``test-fake``: (controller, gait, tracking, joint limits).
+GAIT_TABLE = [
+    ("jis", "standard", "feasibility", True), ("jis", "long-step", "feasibility", True),
+    ("jis", "short-step", "feasibility", True), ("jis", "long-step", "feasibility", False),
+    ("jis", "short-step", "zmp", True), ("test-fake", "standard", "feasibility", True),
+    ("test-fake", "long-step", "feasibility", True),
+    ("test-fake", "short-step", "feasibility", True),
+]  # fmt: skip
+
+
+def _runs(configs) -> list[tuple[str, str, str, bool]]:
+    return [(c.controller, c.gait, c.mpc.tracking, c.mpc.joint_limits) for c in configs]
+
+
 def test_gait_table_configs() -> None:
     configs = gait_table_configs(["jis", "test-fake"], num_steps=2)
-    labels = [(c.controller, c.gait, c.tracking, c.joint_limits) for c in configs]
-    assert labels == [
-        ("jis", "standard", "feasibility", True), ("jis", "long-step", "feasibility", True),
-        ("jis", "short-step", "feasibility", True), ("jis", "long-step", "feasibility", False),
-        ("jis", "short-step", "zmp", True), ("test-fake", "standard", "feasibility", True),
-        ("test-fake", "long-step", "feasibility", True),
-        ("test-fake", "short-step", "feasibility", True),
-    ]  # fmt: skip
-    assert all(c.num_steps == 2 for c in configs)
+    assert sorted(_runs(configs)) == sorted(GAIT_TABLE)
+    assert all(c.gait_config.num_steps == 2 for c in configs)
+    # In the paper setup unless told otherwise; the ablations change the MPC alone.
+    assert all(c.setup == "paper" and c.mpc.feedback == "measured" for c in configs)
+    ablations = {c.name: c.changes() for c in configs if c.mpc != c.reference_mpc()}
+    assert ablations == {
+        "jis: long-step, no joint limits": {"gait_config.num_steps": 2, "mpc.joint_limits": False},
+        "jis: short-step, ZMP-centre tracking": {"gait_config.num_steps": 2, "mpc.tracking": "zmp"},
+    }  # fmt: skip
+    assert len({c.key() for c in configs}) == len(configs)
+    servo = gait_table_configs(["jis"], setup="servo")
+    assert len(servo) == 5 and all(c.setup == "servo" for c in servo)
+    assert all(c.mpc.feedback == "internal" for c in servo)
+    assert [c.gait_config for c in servo[:3]] == [gait_preset(g) for g in GAITS]
+
+
+def test_gait_table_lists_the_ablations_after_their_controller() -> None:
+    assert _runs(gait_table_configs(["jis", "test-fake"], num_steps=2)) == GAIT_TABLE
+
+
+def test_gait_table_configs_take_any_iterable() -> None:
+    configs = gait_table_configs(iter(["jis", "test-fake"]), num_steps=2)
+    assert sorted(_runs(configs)) == sorted(GAIT_TABLE)
 
 
 def test_gait_table_cli_writes_table_plots_and_resumes(tmp_path, fake_runs, capsys) -> None:
@@ -179,8 +210,8 @@ def test_report_end_to_end(tmp_path, fake_runs, capsys) -> None:
     assert "| jis | 4.00 | 4.00 |" in report  # MPC median/p95 from the fake 4-ms iterations
     videos = json.loads((tmp_path / "videos" / "videos.json").read_text())
     assert set(videos) == {"standard-gait", "push-survived", "push-failed"}
-    assert videos["push-survived"]["config"]["push_force_n"] == 150.0  # largest survived
-    assert videos["push-failed"]["config"]["push_force_n"] == 150.0  # smallest failed (0/90)
+    assert videos["push-survived"]["config"]["push"]["magnitude_n"] == 150.0  # largest survived
+    assert videos["push-failed"]["config"]["push"]["magnitude_n"] == 150.0  # smallest failed
     assert "videos/push-failed.mp4" in report
     n_before = len(fake_runs)
     assert eval_main(argv) == 0  # everything resumed, videos reused
@@ -210,15 +241,15 @@ def test_report_without_failed_or_survived_push(tmp_path, fake_runs, monkeypatch
 
 def test_pick_and_compare_helpers() -> None:
     def row(ctrl, a, f, ok, status="ok"):
-        c = ScenarioConfig(gait="push-recovery", controller=ctrl, push_angle_deg=a,
-                           push_force_n=f)  # fmt: skip
+        c = ScenarioConfig(gait="push-recovery", controller=ctrl,
+                           push=Push(angle_deg=a, magnitude_n=f, start_s=3.0))  # fmt: skip
         return {"key": c.key(), "config": c.to_dict(), "status": status,
                 "metrics": {"success": ok}}  # fmt: skip
 
     rows = [row("jis", 0, 30, True), row("jis", 0, 40, False), row("jis", 90, 50, True),
             row("jis", 90, 60, False, status="error")]  # fmt: skip
     s, f = pick_push_examples(rows, "jis")
-    assert s["config"]["push_force_n"] == 50.0 and f["config"]["push_force_n"] == 40.0
+    assert s["config"]["push"]["magnitude_n"] == 50.0 and f["config"]["push"]["magnitude_n"] == 40.0
     assert pick_push_examples(rows, "ismpc") == (None, None)
     summary = {"max_force": {"jis": {"0": 60.0, "210": 150.0}, "ismpc": {"0": 60.0, "210": None}}}
     cmp = compare_push(summary, "jis", "ismpc")

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from jis_gym.evaluation.scenario import ScenarioConfig, json_safe
+from jis_gym.sim.simulator import Push
 
 __all__ = [
     "PAPER_PUSH_DIRECTIONS_DEG",
@@ -33,6 +34,7 @@ __all__ = [
     "load_results",
     "max_sustained_force",
     "push_campaign_configs",
+    "row_push",
     "run_campaign",
     "summarize_push_campaign",
     "write_push_summary",
@@ -233,27 +235,35 @@ def push_campaign_configs(
     push_time_s: float = 3.0,
     push_duration_s: float = 0.1,
     speed_mps: float = 0.2,
-    num_steps: int | None = 8,
+    num_steps: int = 8,
     gait: str = "push-recovery",
-    **overrides: Any,
+    **settings: Any,
 ) -> list[ScenarioConfig]:
-    """The push-recovery grid (Section VII-C defaults): controllers × directions × forces."""
+    """The push-recovery grid (Section VII-C defaults): controllers × directions × forces.
+
+    ``settings`` are further :class:`ScenarioConfig` fields shared by every run (``setup``,
+    ``mpc`` and ``world`` changes; ``gait_config`` changes beside the speed and steps)."""
+    gait_changes = {"velocity_mps": float(speed_mps), "num_steps": num_steps}
+    gait_changes |= dict(settings.pop("gait_config", None) or {})
     return [
         ScenarioConfig(
-            gait=gait,
-            num_steps=num_steps,
-            velocity_mps=float(speed_mps),
-            controller=ctrl,
-            push_force_n=float(f),
-            push_angle_deg=float(a),
-            push_time_s=float(push_time_s),
-            push_duration_s=float(push_duration_s),
-            **overrides,
+            gait=gait, controller=ctrl, gait_config=gait_changes,
+            push=Push(angle_deg=float(a), magnitude_n=float(f), start_s=float(push_time_s),
+                      duration_s=float(push_duration_s)),
+            **settings,
         )  # fmt: skip
         for ctrl in controllers
         for a in directions_deg
         for f in forces_n
     ]
+
+
+def row_push(row: dict[str, Any]) -> tuple[float, float] | None:
+    """``(force [N], direction [deg] in [0, 360))`` of a result row's push, None without."""
+    push = row["config"].get("push")
+    if not push or float(push["magnitude_n"]) <= 0:
+        return None
+    return float(push["magnitude_n"]), float(push["angle_deg"]) % 360.0
 
 
 def max_sustained_force(forces: list[float], successes: list[bool | None]) -> float | None:
@@ -287,10 +297,10 @@ def summarize_push_campaign(rows: list[dict[str, Any]]) -> dict[str, Any]:
     dirs_all: set[float] = set()
     cells: dict[tuple[str, str, str], dict[str, Any]] = {}
     for r in rows:
-        c = r["config"]
-        if float(c.get("push_force_n", 0.0)) <= 0:
+        push = row_push(r)
+        if push is None:
             continue
-        ctrl, a, f = c["controller"], float(c["push_angle_deg"]) % 360.0, float(c["push_force_n"])
+        ctrl, (f, a) = r["config"]["controller"], push
         forces_all.add(f)
         dirs_all.add(a)
         ok = r.get("status") == "ok" and bool(r.get("metrics", {}).get("success"))

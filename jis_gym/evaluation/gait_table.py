@@ -10,6 +10,7 @@ rows for runs that raised); each run also writes its footsteps/CoM/ZMP plot.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import re
@@ -22,6 +23,7 @@ import numpy as np
 from jis_gym.evaluation import scenario as _scenario
 from jis_gym.evaluation.campaign import load_results, run_campaign
 from jis_gym.evaluation.scenario import ScenarioConfig
+from jis_gym.setups import DEFAULT_SETUP, SetupName
 
 __all__ = [
     "GAIT_TABLE_FILE",
@@ -40,46 +42,42 @@ GAITS: tuple[str, ...] = ("standard", "long-step", "short-step")
 ABLATIONS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("long-step", {"joint_limits": False}),
     ("short-step", {"tracking": "zmp"}),
-)
+)  # (gait, MPCConfig changes)
 ABLATION_CONTROLLER = "jis"
 
 
 def scenario_label(config: dict[str, Any] | ScenarioConfig) -> str:
     """``"long-step, no joint limits"`` etc. from the settings (without the controller)."""
-    c = config.to_dict() if isinstance(config, ScenarioConfig) else config
-    parts = [str(c.get("gait", "?"))]
-    if c.get("tracking", "feasibility") != "feasibility":
-        parts.append(f"{c['tracking'].upper()}-centre tracking")
-    if not c.get("joint_limits", True):
+    c = config if isinstance(config, ScenarioConfig) else ScenarioConfig.from_dict(config)
+    parts = [c.gait]
+    if c.mpc.tracking != "feasibility":
+        parts.append(f"{c.mpc.tracking.upper()}-centre tracking")
+    if not c.mpc.joint_limits:
         parts.append("no joint limits")
-    if float(c.get("push_force_n", 0.0) or 0.0) > 0:
-        parts.append(f"push {float(c['push_force_n']):g} N from {float(c['push_angle_deg']):g}°")
+    if c.push is not None:
+        parts.append(f"push {c.push.magnitude_n:g} N from {c.push.angle_deg:g}°")
     return ", ".join(parts)
 
 
 def gait_table_configs(
     controllers: Iterable[str] = ("jis", "ismpc"), *, num_steps: int | None = None,
-    setup: str = "servo",
+    setup: SetupName = DEFAULT_SETUP,
 ) -> list[ScenarioConfig]:  # fmt: skip
     """The gait-table runs: every controller × :data:`GAITS`, then JIS-MPC's ablations,
     all in the loop ``setup``."""
-    controllers = list(controllers)
-    configs: list[ScenarioConfig] = []
-    for ctrl in controllers:
-        for gait in GAITS:
-            configs.append(
-                ScenarioConfig(gait=gait, num_steps=num_steps, controller=ctrl, setup=setup)
-            )
+    gait_changes = {} if num_steps is None else {"num_steps": num_steps}
+    runs = []
+    for ctrl in controllers:  # each controller's gaits, JIS-MPC's ablations after its own
+        runs += [(ctrl, gait, {}) for gait in GAITS]
         if ctrl == ABLATION_CONTROLLER:
-            for gait, overrides in ABLATIONS:
-                configs.append(
-                    ScenarioConfig(
-                        gait=gait, num_steps=num_steps, controller=ctrl, setup=setup, **overrides
-                    )
-                )
+            runs += [(ctrl, gait, mpc) for gait, mpc in ABLATIONS]
+    configs = [
+        ScenarioConfig(gait=gait, controller=ctrl, setup=setup, gait_config=gait_changes,
+                       mpc=mpc)  # fmt: skip
+        for ctrl, gait, mpc in runs
+    ]
     return [
-        ScenarioConfig.from_dict(c.to_dict() | {"name": f"{c.controller}: {scenario_label(c)}"})
-        for c in configs
+        dataclasses.replace(c, name=f"{c.controller}: {scenario_label(c)}") for c in configs
     ]
 
 
@@ -241,7 +239,7 @@ def run_gait_table(
     retry_errors: bool = False,
     command_line: list[str] | None = None,
     run_fn: Callable[[ScenarioConfig], dict[str, Any]] | None = None,
-    setup: str = "servo",
+    setup: SetupName = DEFAULT_SETUP,
 ) -> tuple[list[dict[str, Any]], list[ScenarioConfig], Path]:
     """Run (or resume) the gait table in ``out_dir``; returns its rows, configs and the .md."""
     out = Path(out_dir)

@@ -24,6 +24,7 @@ from jis_gym.evaluation.campaign import (
     PAPER_PUSH_DIRECTIONS_DEG,
     PAPER_PUSH_FORCES_N,
     push_campaign_configs,
+    row_push,
     run_campaign,
     summarize_push_campaign,
     write_push_summary,
@@ -35,6 +36,7 @@ from jis_gym.evaluation.gait_table import (
     scenario_label,
 )
 from jis_gym.evaluation.scenario import ScenarioConfig, json_safe
+from jis_gym.setups import DEFAULT_SETUP, SetupName
 
 __all__ = [
     "QUICK_PUSH_DIRECTIONS_DEG",
@@ -67,14 +69,16 @@ def _fmt(value: Any, spec: str = ".1f", unit: str = "") -> str:
     return f"{value:{spec}}{unit}" if isinstance(value, (int, float)) else str(value)
 
 
-def _find(rows: list[dict], controller: str, gait: str, **cfg: Any) -> dict | None:
-    defaults = {"tracking": "feasibility", "joint_limits": True} | cfg
+def _find(rows: list[dict], controller: str, gait: str, **mpc: Any) -> dict | None:
+    """The row of ``controller`` walking ``gait`` with the MPC settings ``mpc`` (the others:
+    feasibility tracking, joint limits on)."""
+    wanted = {"tracking": "feasibility", "joint_limits": True} | mpc
     for r in rows:
         c = r["config"]
         if (
             c["controller"] == controller
             and c["gait"] == gait
-            and all(c.get(k) == v for k, v in defaults.items())
+            and all(c["mpc"].get(k) == v for k, v in wanted.items())
         ):
             return r
     return None
@@ -119,13 +123,13 @@ def pick_push_examples(
     pushes = [
         r for r in rows
         if r["config"]["controller"] == controller and r.get("status") == "ok"
-        and float(r["config"].get("push_force_n", 0.0)) > 0
+        and row_push(r) is not None
     ]  # fmt: skip
     survived = [r for r in pushes if r.get("metrics", {}).get("success")]
     failed = [r for r in pushes if not r.get("metrics", {}).get("success")]
 
     def force(r):
-        return (float(r["config"]["push_force_n"]), float(r["config"]["push_angle_deg"]) % 360)
+        return row_push(r)
 
     s = max(survived, key=force) if survived else None
     f = min(failed, key=force) if failed else None
@@ -398,7 +402,7 @@ def videos_markdown(entries: list[dict[str, Any]]) -> str:
 def report_push_configs(
     controllers: Iterable[str], *, quick: bool = False,
     directions: Iterable[float] | None = None, forces: Iterable[float] | None = None,
-    num_steps: int | None = 8, setup: str = "servo",
+    num_steps: int = 8, setup: SetupName = DEFAULT_SETUP,
 ) -> list[ScenarioConfig]:  # fmt: skip
     dirs = (
         directions
@@ -418,7 +422,7 @@ def run_report(
     quick: bool = False,
     workers: int | None = None,
     gait_steps: int | None = None,
-    push_steps: int | None = 8,
+    push_steps: int = 8,
     directions: Iterable[float] | None = None,
     forces: Iterable[float] | None = None,
     videos: bool = True,
@@ -427,7 +431,7 @@ def run_report(
     command_line: list[str] | None = None,
     push_run_fn: Callable[[ScenarioConfig], dict[str, Any]] | None = None,
     log: Callable[[str], None] | None = print,
-    setup: str = "servo",
+    setup: SetupName = DEFAULT_SETUP,
 ) -> Path:
     """Run (or resume) every stage in ``out_dir`` and write ``out_dir/report.md``; every run
     closes the loop as the named ``setup`` (:data:`jis_gym.setups.LOOP_SETUPS`)."""
@@ -441,8 +445,8 @@ def run_report(
     push_configs = report_push_configs(controllers, quick=quick, directions=directions,
                                        forces=forces, num_steps=push_steps,
                                        setup=setup)  # fmt: skip
-    dirs = sorted({c.push_angle_deg for c in push_configs})
-    fs = sorted({c.push_force_n for c in push_configs})
+    dirs = sorted({c.push.angle_deg for c in push_configs})
+    fs = sorted({c.push.magnitude_n for c in push_configs})
     _say(log, f"[1/4] push campaign: {len(push_configs)} runs ({len(controllers)} controllers × "
               f"{len(dirs)} directions × {len(fs)} forces) in {out / PUSH_DIR}")  # fmt: skip
     info = {"campaign": "push-recovery", "controllers": controllers, "directions_deg": dirs,
@@ -482,7 +486,7 @@ def run_report(
     if videos:
         _say(log, f"[4/4] videos in {out / VIDEO_DIR}")
         std = next((c for c in gait_configs if c.controller == ref and c.gait == "standard"
-                    and c.tracking == "feasibility" and c.joint_limits), None)  # fmt: skip
+                    and c.mpc.tracking == "feasibility" and c.mpc.joint_limits), None)  # fmt: skip
         survived, failed = pick_push_examples(push_rows, ref)
         jobs: list[tuple[str, ScenarioConfig | None, str]] = [
             ("standard-gait", std, f"The standard gait with {ref}."),
@@ -491,10 +495,9 @@ def run_report(
         def push_job(name, row, what, none_note):
             if row is None:
                 return (name, None, none_note)
-            c = row["config"]
+            force, angle = row_push(row)
             return (name, _video_config(row),
-                    f"{what}: {float(c['push_force_n']):g} N from {float(c['push_angle_deg']):g}°"
-                    " (chosen from the campaign results).")  # fmt: skip
+                    f"{what}: {force:g} N from {angle:g}° (chosen from the campaign results).")
 
         jobs.append(push_job("push-survived", survived, "Largest survived push",
                              f"no push survived by {ref} in the campaign"))  # fmt: skip
@@ -565,9 +568,10 @@ def _report_markdown(**k: Any) -> str:
         "",
         "## 1. Push recovery (Section VII-C, Fig. 4)",
         "",
-        f"Push-recovery gait (0.2 m/s, {k['push_configs'][0].num_steps} steps), a 0.1-s "
-        "push on the torso at t = 3 s from each direction (0° = front, 90° = left, 180° = "
-        "rear, 270° = right) and force; one independent run each. Maximum sustained force: "
+        f"Push-recovery gait (0.2 m/s, {k['push_configs'][0].gait_config.num_steps} "
+        "steps), a 0.1-s push on the torso at t = 3 s from each direction (0° = front, "
+        "90° = left, 180° = rear, 270° = right) and force; one independent run each. "
+        "Maximum sustained force: "
         "the largest tested force such that every tested force up to it succeeded "
         "('–' = even the smallest failed, '\\*' = incomplete).",
         "",

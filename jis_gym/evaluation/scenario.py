@@ -13,12 +13,14 @@ import hashlib
 import json
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from jis_gym.config import changed_fields, replace_nested
 from jis_gym.evaluation.controllers import check_controller_name, make_controller
 from jis_gym.evaluation.metrics import (
     ScenarioLog,
@@ -26,12 +28,16 @@ from jis_gym.evaluation.metrics import (
     convex_hull,
     point_in_convex_polygon,
 )
+from jis_gym.gait.config import GAIT_NAMES, GaitConfig, GaitName, gait_preset
+from jis_gym.mpc.config import MPCConfig
+from jis_gym.setups import DEFAULT_SETUP, SetupName, loop_setup
+from jis_gym.sim.simulator import Push
+from jis_gym.sim.world import WorldConfig
 
 if TYPE_CHECKING:
     from jis_gym.evaluation.controllers import Controller
     from jis_gym.gait.footsteps import FootstepPlan
     from jis_gym.sim.simulator import Measurement, Simulator
-    from jis_gym.sim.world import WorldConfig
 
 __all__ = [
     "FALL_COM_HEIGHT_M",
@@ -68,21 +74,17 @@ def json_safe(x: Any) -> Any:
 
 FALL_COM_HEIGHT_M = 0.5
 FALL_TILT_DEG = 45.0
-TRACKING_MODES = ("feasibility", "zmp")
 
 
-#: What the resolved settings of :meth:`ScenarioConfig.key` were in the first results files.
-_RESOLVED_AS_FIRST_RUN: dict[str, Any] = {
-    "first_support": "right", "swing_time_law": "linear", "stop_step_fraction": 1.0,
-    "touchdown": False,
-    "contact_sampling": "interval", "relanding_tilt_rad": 0.0, "zmp_height": "constant",
-}  # fmt: skip
-
-
-#: ScenarioConfig's numeric overrides of the setup's world (None: the setup's).
-_NUMERIC_OVERRIDES: tuple[str, ...] = ("friction", "contact_time_constant_s", "physics_dt_s")
-#: All of its world overrides; a run's identity holds those that are set.
-_WORLD_OVERRIDES: tuple[str, ...] = (*_NUMERIC_OVERRIDES, "contact")
+def _same_numbers(x: Any) -> Any:
+    """``x`` (JSON data) with every number a float: 30 and 30.0 are the same setting."""
+    if isinstance(x, dict):
+        return {k: _same_numbers(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_same_numbers(v) for v in x]
+    if isinstance(x, int) and not isinstance(x, bool):
+        return float(x)
+    return x
 
 
 def _is_number(x: Any) -> bool:
@@ -91,155 +93,76 @@ def _is_number(x: Any) -> bool:
 
 @dataclass(frozen=True, kw_only=True)
 class ScenarioConfig:
-    """Settings of one closed-loop run (validated; ``ValueError`` names the field).
+    """Settings of one closed-loop run: what to walk, with which controller, in which world,
+    pushed how (validated; ``ValueError`` names the field).
+
+    The nested settings (``gait_config``, ``mpc``, ``world``) are whole frozen dataclasses,
+    resolved on construction. Each may be given as a mapping of changes instead, applied to
+    its reference: the gait's preset (:func:`~jis_gym.gait.config.gait_preset`), the setup's
+    MPC settings with the gait's CoM height, the setup's world
+    (:data:`~jis_gym.setups.LOOP_SETUPS`). So ``ScenarioConfig(gait="long-step",
+    mpc={"joint_limits": False})`` is the joint-limit ablation in the paper setup, and
+    :meth:`from_dict` of :meth:`to_dict` is the same run.
 
     Attributes:
-        gait: gait preset name (:data:`jis_gym.gait.config.GAIT_PRESETS`).
-        num_steps: number of footsteps; None keeps the preset's.
-        velocity_mps: forward speed overriding the preset's; None keeps it.
+        gait: the gait's name (:data:`~jis_gym.gait.config.GAIT_NAMES`).
+        setup: how the loop is closed (:data:`~jis_gym.setups.SETUP_NAMES`; default
+            ``"paper"``).
         controller: registered controller name (:func:`make_controller`).
-        tracking: MPC tracking mode override, ``"feasibility"`` or ``"zmp"``.
-        joint_limits: MPC joint-limit constraints on/off.
-        push_force_n: push magnitude [N]; 0 means no push.
-        push_angle_deg: direction the push comes from (0 front, 90 left) [deg].
-        push_time_s: push start [s]; push_duration_s: its duration [s].
-        setup: how the loop is closed, ``"servo"`` (default) or ``"paper"``
-            (:data:`jis_gym.setups.LOOP_SETUPS`).
-        swing_time_law: ``GaitConfig.swing_time_law`` override, ``"linear"`` (the paper) or
-            ``"quintic"``; None keeps the preset's (linear).
-        stop_step_fraction: ``GaitConfig.stop_step_fraction`` override in [0, 1], the last
-            advancing step's length over a full step's; None keeps the preset's (0.5, as
-            the reference implementation; results before it were run with 1.0).
-        touchdown: ``MPCConfig.touchdown_constraint`` override (the contact condition (2)
-            at a support phase's first sample); None keeps the setup's (on in ``"paper"``).
-        contact_sampling: ``MPCConfig.contact_sampling`` override, ``"interval"`` or
-            ``"sample"`` (the contact constraint (17) as written); None keeps the setup's
-            (``"sample"`` in ``"paper"``, ``"interval"`` in ``"servo"``).
-        relanding_tilt_rad: ``MPCConfig.relanding_tilt_rad`` override [rad] in [0, 0.2]
-            (0: off); None keeps the setup's.
-        zmp_height: ``MPCConfig.zmp_height`` override, ``"constant"`` (eq. 10) or
-            ``"auxiliary"`` (eq. 6 about the auxiliary trajectory); None keeps the setup's.
-        friction: sole-floor friction coefficient override, in [0.1, 3]; None keeps the
-            setup's world (``WorldConfig.friction``, 1.0).
-        contact_time_constant_s: floor contact time constant override [s] (MuJoCo ``solref``,
-            damping ratio kept), at least two physics steps; None keeps the setup's (0.01).
-        contact: ``WorldConfig.contact`` override, ``"soft"`` (MuJoCo's contacts) or
-            ``"rigid"`` (rigid sole contacts, as DART's in the paper's simulation; with the
-            ``"paper"`` setup only); None keeps the setup's (soft).
-        physics_dt_s: physics step override [s] (up to 5 ms, 10 ms with rigid contacts);
-            None keeps the setup's.
-        step_adaptation: adapt the next footstep and its timing when ``f`` leaves the
-            feasibility region (``MPCConfig.step_adaptation``, :mod:`jis_gym.mpc.adaptation`;
-            not in the paper's experiments; ``jis`` controller only).
+        gait_config: the gait's parameters (default: the named gait's).
+        mpc: JIS-MPC's settings (default: the setup's, with the gait's CoM height; IS-MPC
+            takes its horizons and height from it).
+        world: the simulated world (default: the setup's).
+        push: a push on the torso, or None.
         max_duration_s: cap on the simulated time [s]; None: plan end + settle_after_s.
         settle_after_s: simulated time after the plan's end [s].
-        name: label; derived from the settings when empty.
+        name: label; derived from the settings when empty (:attr:`label`).
     """
 
-    gait: str = "standard"
-    num_steps: int | None = None
-    velocity_mps: float | None = None
+    gait: GaitName = "standard"
+    setup: SetupName = DEFAULT_SETUP
     controller: str = "jis"
-    tracking: str = "feasibility"
-    joint_limits: bool = True
-    push_force_n: float = 0.0
-    push_angle_deg: float = 0.0
-    push_time_s: float = 3.0
-    push_duration_s: float = 0.1
-    setup: str = "servo"
-    swing_time_law: str | None = None
-    stop_step_fraction: float | None = None
-    touchdown: bool | None = None
-    contact_sampling: str | None = None
-    relanding_tilt_rad: float | None = None
-    zmp_height: str | None = None
-    friction: float | None = None
-    contact_time_constant_s: float | None = None
-    contact: str | None = None
-    physics_dt_s: float | None = None
-    step_adaptation: bool = False
+    gait_config: GaitConfig | Mapping[str, Any] = field(default_factory=dict)
+    mpc: MPCConfig | Mapping[str, Any] = field(default_factory=dict)
+    world: WorldConfig | Mapping[str, Any] = field(default_factory=dict)
+    push: Push | None = None
     max_duration_s: float | None = None
     settle_after_s: float = 1.0
     name: str = ""
 
     def __post_init__(self) -> None:
-        from jis_gym.gait.config import GAIT_PRESETS
-
-        if self.gait not in GAIT_PRESETS:
-            valid = ", ".join(repr(k) for k in GAIT_PRESETS)
-            raise ValueError(f"gait: unknown preset {self.gait!r}; valid names: {valid}")
-        if self.num_steps is not None and not (
-            isinstance(self.num_steps, int) and not isinstance(self.num_steps, bool)
-            and 1 <= self.num_steps <= 1000
-        ):  # fmt: skip
-            raise ValueError(f"num_steps must be an integer in [1, 1000] or None, got "
-                             f"{self.num_steps!r}")  # fmt: skip
-        if self.velocity_mps is not None and not (
-            _is_number(self.velocity_mps) and -1.0 <= self.velocity_mps <= 1.0
-        ):
-            raise ValueError(
-                f"velocity_mps must be in [-1, 1] m/s or None, got {self.velocity_mps!r}"
-            )
+        if self.gait not in GAIT_NAMES:
+            valid = ", ".join(repr(k) for k in GAIT_NAMES)
+            raise ValueError(f"gait: unknown gait {self.gait!r}; valid names: {valid}")
+        setup = loop_setup(self.setup)
         if not isinstance(self.controller, str):
             raise ValueError(f"controller must be a string, got {self.controller!r}")
         check_controller_name(self.controller, "controller")
-        if self.tracking not in TRACKING_MODES:
-            raise ValueError(f"tracking must be one of {TRACKING_MODES}, got {self.tracking!r}")
-        if not isinstance(self.joint_limits, bool):
-            raise ValueError(f"joint_limits must be a bool, got {self.joint_limits!r}")
-        if not (_is_number(self.push_force_n) and 0 <= self.push_force_n <= 5000):
-            raise ValueError(f"push_force_n must be in [0, 5000] N, got {self.push_force_n!r}")
-        if not _is_number(self.push_angle_deg):
-            raise ValueError(f"push_angle_deg must be a finite number, got {self.push_angle_deg!r}")
-        if not (_is_number(self.push_time_s) and self.push_time_s >= 0):
-            raise ValueError(f"push_time_s must be >= 0 s, got {self.push_time_s!r}")
-        if not (_is_number(self.push_duration_s) and 0 < self.push_duration_s <= 10):
-            raise ValueError(f"push_duration_s must be in (0, 10] s, got {self.push_duration_s!r}")
-        from jis_gym.setups import loop_setup
-
-        loop_setup(self.setup)
-        if self.swing_time_law not in (None, "linear", "quintic"):
-            raise ValueError(
-                f"swing_time_law must be 'linear', 'quintic' or None, got {self.swing_time_law!r}"
-            )
-        if self.touchdown is not None and not isinstance(self.touchdown, bool):
-            raise ValueError(f"touchdown must be a bool or None, got {self.touchdown!r}")
-        from jis_gym.mpc.config import CONTACT_SAMPLINGS
-
-        if self.contact_sampling is not None and self.contact_sampling not in CONTACT_SAMPLINGS:
-            raise ValueError(
-                f"contact_sampling must be one of {CONTACT_SAMPLINGS}, got "
-                f"{self.contact_sampling!r}"
-            )
-        if self.relanding_tilt_rad is not None and not (
-            _is_number(self.relanding_tilt_rad) and 0.0 <= self.relanding_tilt_rad <= 0.2
-        ):
-            raise ValueError(
-                f"relanding_tilt_rad must be in [0, 0.2] rad or None, got "
-                f"{self.relanding_tilt_rad!r}"
-            )
-        from jis_gym.mpc.config import ZMP_HEIGHTS
-
-        if self.zmp_height is not None and self.zmp_height not in ZMP_HEIGHTS:
-            raise ValueError(
-                f"zmp_height must be one of {ZMP_HEIGHTS} or None, got {self.zmp_height!r}"
-            )
-        for name in _NUMERIC_OVERRIDES:
+        if isinstance(self.gait_config, Mapping):
+            try:
+                gait = gait_preset(self.gait, **self.gait_config)
+            except ValueError as exc:
+                raise ValueError(f"gait_config: {exc}") from None
+            object.__setattr__(self, "gait_config", gait)
+        for name, reference in (("mpc", self.reference_mpc()), ("world", setup.world)):
             value = getattr(self, name)
-            if value is not None and not _is_number(value):
-                raise ValueError(f"{name} must be a finite number or None, got {value!r}")
-        try:
-            self.world_config()
-        except ValueError as exc:  # WorldConfig names its own fields; name ours
+            if isinstance(value, Mapping):
+                value = replace_nested(reference, value, path=f"{name}.")
+            if not isinstance(value, type(reference)):
+                raise ValueError(f"{name} must be a {type(reference).__name__} or a mapping of "
+                                 f"its fields, got {type(value).__name__}")  # fmt: skip
+            object.__setattr__(self, name, value)
+        if self.mpc.com_height != self.gait_config.com_height_m:
             raise ValueError(
-                f"friction / contact_time_constant_s / contact / physics_dt_s (setup "
-                f"{self.setup!r}): {exc}"
-            ) from None
-        if not isinstance(self.step_adaptation, bool):
-            raise ValueError(f"step_adaptation must be a bool, got {self.step_adaptation!r}")
-        if self.step_adaptation and self.controller != "jis":
+                f"mpc.com_height ({self.mpc.com_height} m) must be the gait's CoM height "
+                f"gait_config.com_height_m ({self.gait_config.com_height_m} m)"
+            )
+        if self.push is not None and not isinstance(self.push, Push):
+            raise ValueError(f"push must be a Push or None, got {type(self.push).__name__}")
+        if self.mpc.step_adaptation is not None and self.controller != "jis":
             raise ValueError(
-                f"step_adaptation: implemented for the 'jis' controller, not {self.controller!r}"
+                "mpc.step_adaptation: implemented for the 'jis' controller, not "
+                f"{self.controller!r}"
             )
         if self.max_duration_s is not None and not (
             _is_number(self.max_duration_s) and self.max_duration_s > 0
@@ -249,154 +172,60 @@ class ScenarioConfig:
             raise ValueError(f"settle_after_s must be in [0, 60] s, got {self.settle_after_s!r}")
         if not isinstance(self.name, str):
             raise ValueError(f"name must be a string, got {self.name!r}")
-        self.gait_config()  # the combined gait overrides must be valid too
 
     # ----------------------------------------------------------------- derived
+    def reference_mpc(self) -> MPCConfig:
+        """The setup's MPC settings at the gait's CoM height: what ``mpc`` changes."""
+        return loop_setup(self.setup).mpc_config(com_height=self.gait_config.com_height_m)
+
+    def changes(self) -> dict[str, Any]:
+        """What this run changes of its references (gait preset, setup), as dotted paths:
+        ``{"mpc.joint_limits": False, "world.friction": 0.8}``."""
+        out = {}
+        for name, reference in (
+            ("gait_config", gait_preset(self.gait)), ("mpc", self.reference_mpc()),
+            ("world", loop_setup(self.setup).world),
+        ):  # fmt: skip
+            out.update(changed_fields(getattr(self, name), reference, prefix=f"{name}."))
+        return out
+
     @property
     def label(self) -> str:
+        """``name``, or the gait, controller and setup with every change and the push:
+        ``"long-step/jis/paper/mpc.joint_limits=False"``."""
         if self.name:
             return self.name
-        parts = [self.gait, self.controller]
-        if self.tracking != "feasibility":
-            parts.append(f"track-{self.tracking}")
-        if not self.joint_limits:
-            parts.append("no-joint-limits")
-        if self.push_force_n > 0:
-            parts.append(f"push{self.push_force_n:g}N@{self.push_angle_deg:g}deg")
-        if self.setup != "servo":
-            parts.append(f"{self.setup}-setup")
-        if self.swing_time_law is not None:
-            parts.append(f"{self.swing_time_law}-swing")
-        if self.stop_step_fraction is not None:
-            parts.append(f"stop-step{self.stop_step_fraction:g}")
-        if self.touchdown is not None:
-            parts.append(f"touchdown-{'on' if self.touchdown else 'off'}")
-        if self.contact_sampling is not None:
-            parts.append(f"contact-{self.contact_sampling}")
-        if self.relanding_tilt_rad is not None:
-            parts.append(f"reland{self.relanding_tilt_rad:g}rad")
-        if self.zmp_height is not None:
-            parts.append(f"zmp-height-{self.zmp_height}")
-        if self.friction is not None:
-            parts.append(f"friction{self.friction:g}")
-        if self.contact_time_constant_s is not None:
-            parts.append(f"contact-tc{self.contact_time_constant_s * 1e3:g}ms")
-        if self.contact is not None:
-            parts.append(f"{self.contact}-contact")
-        if self.physics_dt_s is not None:
-            parts.append(f"physics{self.physics_dt_s * 1e3:g}ms")
-        if self.step_adaptation:
-            parts.append("adapt-steps")
+        parts = [self.gait, self.controller, self.setup]
+        parts += [f"{k}={v}" for k, v in self.changes().items()]
+        if self.push is not None:
+            parts.append(f"push{self.push.magnitude_n:g}N@{self.push.angle_deg:g}deg")
         return "/".join(parts)
 
-    def gait_config(self):
-        from jis_gym.gait.config import gait_preset
-
-        overrides: dict[str, Any] = {}
-        if self.num_steps is not None:
-            overrides["num_steps"] = self.num_steps
-        if self.velocity_mps is not None:
-            overrides["velocity_mps"] = float(self.velocity_mps)
-        if self.swing_time_law is not None:
-            overrides["swing_time_law"] = self.swing_time_law
-        if self.stop_step_fraction is not None:
-            overrides["stop_step_fraction"] = self.stop_step_fraction
-        try:
-            return gait_preset(self.gait, **overrides)
-        except ValueError as exc:
-            raise ValueError(f"gait overrides: {exc}") from None
-
-    def mpc_config(self):
-        from jis_gym.setups import loop_setup
-
-        extra = {} if self.touchdown is None else {"touchdown_constraint": self.touchdown}
-        if self.relanding_tilt_rad is not None:
-            extra["relanding_tilt_rad"] = float(self.relanding_tilt_rad)
-        if self.contact_sampling is not None:
-            extra["contact_sampling"] = self.contact_sampling
-        if self.zmp_height is not None:
-            extra["zmp_height"] = self.zmp_height
-        if self.step_adaptation:
-            from jis_gym.mpc.adaptation import StepAdaptationConfig
-
-            extra["step_adaptation"] = StepAdaptationConfig()
-        return loop_setup(self.setup).mpc_config(
-            tracking=self.tracking, joint_limits=self.joint_limits,
-            com_height=self.gait_config().com_height_m, **extra,
-        )  # fmt: skip
-
-    def world_config(self) -> WorldConfig:
-        """The setup's simulated world with this run's overrides (floor, contact model, step)."""
-        from jis_gym.setups import loop_setup
-
-        world = loop_setup(self.setup).world
-        overrides: dict[str, Any] = {}
-        if self.friction is not None:
-            overrides["friction"] = float(self.friction)
-        if self.contact_time_constant_s is not None:
-            damping = world.contact_solref[1]
-            overrides["contact_solref"] = (float(self.contact_time_constant_s), damping)
-        if self.contact is not None:
-            overrides["contact"] = self.contact
-        if self.physics_dt_s is not None:
-            overrides["physics_dt_s"] = float(self.physics_dt_s)
-        return dataclasses.replace(world, **overrides) if overrides else world
-
-    def push(self):
-        from jis_gym.sim.simulator import Push
-
-        if self.push_force_n <= 0:
-            return None
-        return Push(
-            angle_deg=float(self.push_angle_deg), magnitude_n=float(self.push_force_n),
-            start_s=float(self.push_time_s), duration_s=float(self.push_duration_s),
-        )  # fmt: skip
-
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """Every setting, nested, as JSON-ready data (:meth:`from_dict` reads it back)."""
+        return json_safe(dataclasses.asdict(self))
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> ScenarioConfig:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(data) - names
+    def from_dict(cls, data: Mapping[str, Any]) -> ScenarioConfig:
+        """The run :meth:`to_dict` describes (``ValueError`` names an unknown field)."""
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(data) - set(names))
         if unknown:
-            raise ValueError(f"unknown ScenarioConfig fields: {sorted(unknown)}")
+            raise ValueError(f"ScenarioConfig: unknown field(s) {', '.join(unknown)}; valid "
+                             f"fields: {', '.join(names)}")  # fmt: skip
+        data = dict(data)
+        if isinstance(data.get("push"), Mapping):
+            try:
+                data["push"] = Push(**data["push"])
+            except TypeError as exc:
+                raise ValueError(f"push: {exc}") from None
         return cls(**data)
 
     def key(self) -> str:
         """Stable hash of the settings (16 hex digits): the identity of a run."""
         d = self.to_dict()
         d.pop("name")
-        # Settings added later are part of the identity only when they are not the default,
-        # so that results files written before them still resume.
-        if d["setup"] == "servo":
-            d.pop("setup")
-        for name in _WORLD_OVERRIDES:
-            if d[name] is None:
-                d.pop(name)
-        if not d["step_adaptation"]:
-            d.pop("step_adaptation")
-        # Overrides count through what they resolve to, not as given: what the gait and the
-        # loop settings resolve to (preset, setup or override) is part of the identity where
-        # it differs from what the first results were run with. Those results still resume;
-        # results of a default that has changed since (the push gait's first support foot,
-        # the paper setup's touch-down rows, contact sampling and re-landing) do not.
-        for name in _RESOLVED_AS_FIRST_RUN:
-            d.pop(name, None)
-        gait, mpc = self.gait_config(), self.mpc_config()
-        resolved = {
-            "first_support": gait.first_support, "swing_time_law": gait.swing_time_law,
-            "stop_step_fraction": gait.stop_step_fraction,
-            "touchdown": mpc.touchdown_constraint, "contact_sampling": mpc.contact_sampling,
-            "relanding_tilt_rad": mpc.relanding_tilt_rad, "zmp_height": mpc.zmp_height,
-        }  # fmt: skip
-        for name, value in resolved.items():
-            if value != _RESOLVED_AS_FIRST_RUN[name]:
-                d[name] = value
-        for k, v in d.items():  # 30 and 30.0 are the same setting
-            if isinstance(v, int) and not isinstance(v, bool) and k != "num_steps":
-                d[k] = float(v)
-        text = json.dumps(d, sort_keys=True, separators=(",", ":"))
+        text = json.dumps(_same_numbers(d), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -449,6 +278,22 @@ def _yaw(R: np.ndarray) -> float:
     return math.atan2(R[1, 0], R[0, 0])
 
 
+def _mean_yaw(yaws) -> float:
+    return math.atan2(float(np.mean(np.sin(yaws))), float(np.mean(np.cos(yaws))))
+
+
+def _heading_metrics(plan: FootstepPlan, sole_yaws: np.ndarray) -> dict[str, float]:
+    """The robot's heading at the end of the run, the mean yaw of its soles (the feet side
+    by side once the plan has ended), against the plan's, the mean yaw of its last two
+    footprints, in degrees; the error wrapped to [-180, 180]."""
+    planned, final = _mean_yaw(plan.yaws[-2:]), _mean_yaw(sole_yaws)
+    error = math.remainder(final - planned, 2.0 * math.pi)
+    return {
+        "heading_final_deg": math.degrees(final), "heading_plan_deg": math.degrees(planned),
+        "heading_error_deg": math.degrees(error),
+    }  # fmt: skip
+
+
 class _SoleGeometry:
     """Corners of the sole boxes' bottom faces in the world, from the MuJoCo state."""
 
@@ -470,6 +315,10 @@ class _SoleGeometry:
         R = self.sim.data.geom_xmat[g].reshape(3, 3)
         return (self.sim.data.geom_xpos[g] + self.local[side] @ R.T)[:, :2]
 
+    def yaw(self, side: int) -> float:
+        """The sole box's yaw [rad] in the world."""
+        return _yaw(self.sim.data.geom_xmat[self.ids[side]].reshape(3, 3))
+
     def torso_rotation(self) -> np.ndarray:
         return self.sim.data.xmat[self.torso].reshape(3, 3).copy()
 
@@ -482,7 +331,7 @@ def plan_for(config: ScenarioConfig, measurement: Measurement) -> FootstepPlan:
     left = (*m.sole_positions[0, :2], _yaw(m.sole_rotations[0]))
     right = (*m.sole_positions[1, :2], _yaw(m.sole_rotations[1]))
     return plan_from_velocity(
-        config.gait_config(), left, right, sole_height_m=float(np.mean(m.sole_positions[:, 2]))
+        config.gait_config, left, right, sole_height_m=float(np.mean(m.sole_positions[:, 2]))
     )
 
 
@@ -501,11 +350,11 @@ def start_closed_loop(config: ScenarioConfig) -> ClosedLoopStart:
     import jis_gym  # noqa: F401 - headless MUJOCO_GL before mujoco loads
     from jis_gym.sim.simulator import Simulator
 
-    sim = Simulator(config.world_config())
+    sim = Simulator(config.world)
     measurement = sim.measure()
     plan = plan_for(config, measurement)
     controller = make_controller(
-        config.controller, mpc_config=config.mpc_config(), control_dt=sim.dt
+        config.controller, mpc_config=config.mpc, control_dt=sim.dt
     )
     controller.reset(measurement, plan)
     return ClosedLoopStart(sim, measurement, plan, controller)
@@ -518,7 +367,7 @@ PUSH_START_STATES: tuple[str, ...] = ("model", "mujoco")
 def push_on_model(config: ScenarioConfig, start: str = "model") -> float | None:
     """``config``'s push on JIS-MPC's own prediction model, the footstep plan fixed.
 
-    The gait is walked to ``config.push_time_s`` on the prediction model (``start="model"``)
+    The gait is walked to ``config.push.start_s`` on the prediction model (``start="model"``)
     or in MuJoCo (``"mujoco"``: the measured state then); the push enters the model as the
     rigid-body impulse ``F Δt`` on the torso with the soles in contact held
     (:meth:`RobotModel.impulse_response`), and the MPC runs on its model (its accelerations
@@ -537,15 +386,15 @@ def push_on_model(config: ScenarioConfig, start: str = "model") -> float | None:
         raise ValueError(
             f"controller must be 'jis' (the model is JIS-MPC's), got {config.controller!r}"
         )
-    push = config.push()
-    if push is None:
-        raise ValueError(f"push_force_n must be > 0 N, got {config.push_force_n}")
+    push = config.push
+    if push is None or push.magnitude_n <= 0:
+        raise ValueError(f"push must be a push of more than 0 N, got {push}")
     from jis_gym.robot import description as desc
 
     sim, measurement, plan, controller = start_closed_loop(config)
     if not plan.start_time < push.start_s < plan.end_time:
         raise ValueError(
-            f"push_time_s must be within the plan ({plan.start_time:g}, {plan.end_time:g}) s,"
+            f"push.start_s must be within the plan ({plan.start_time:g}, {plan.end_time:g}) s,"
             f" got {push.start_s}"
         )
     mpc, h = controller.mpc, sim.dt
@@ -591,7 +440,7 @@ def run_scenario(
 
     wall0 = time.perf_counter()
     sim, m, plan, controller = start_closed_loop(config)
-    push = config.push()
+    push = config.push
     if push is not None:
         sim.set_pushes([push])
     t_stop = plan.end_time + config.settle_after_s
@@ -690,10 +539,11 @@ def run_scenario(
     )  # fmt: skip
     metrics["wall_time_s"] = time.perf_counter() - wall0
     metrics["plan_end_s"] = float(plan.end_time)
+    metrics.update(_heading_metrics(plan, np.array([geometry.yaw(0), geometry.yaw(1)])))
     metrics["completed_plan"] = fell_at is None and metrics["duration_s"] >= plan.end_time - 1e-9
     if hasattr(controller, "qp_failures"):
         metrics["qp_failures"] = int(controller.qp_failures)
-    if config.step_adaptation:
+    if config.mpc.step_adaptation is not None:
         metrics["step_adaptations"] = int(controller.step_adaptations)
     if video_path is not None:
         metrics["video"] = str(video_path)

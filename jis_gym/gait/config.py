@@ -11,12 +11,32 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
-__all__ = ["GAIT_PRESETS", "GRAVITY_MPS2", "Foot", "GaitConfig", "gait_preset", "other_foot"]
+from jis_gym.config import replace_nested
+
+__all__ = [
+    "GAIT_NAMES",
+    "GAIT_PRESETS",
+    "GRAVITY_MPS2",
+    "Foot",
+    "GaitConfig",
+    "GaitName",
+    "SwingTimeLaw",
+    "gait_preset",
+    "other_foot",
+    "first_support_for",
+    "velocity_gait",
+]
 
 #: A foot name. Arrays indexed by foot always use the order ``("left", "right")``.
 Foot = Literal["left", "right"]
+#: How the swing foot moves along its path (:class:`GaitConfig`).
+SwingTimeLaw = Literal["linear", "quintic"]
+#: A gait by name: the paper's four (:data:`GAIT_PRESETS`) and ``"velocity"``, the standard
+#: gait's timing at a commanded velocity (:func:`velocity_gait`).
+GaitName = Literal["standard", "long-step", "short-step", "push-recovery", "velocity"]
+GAIT_NAMES: tuple[GaitName, ...] = get_args(GaitName)
 
 #: Standard gravity used for ``η`` [m/s²] (MuJoCo's default gravity).
 GRAVITY_MPS2 = 9.81
@@ -92,7 +112,7 @@ class GaitConfig:
     stop_step_fraction: float = 0.5
     foot_separation_m: float = 0.20
     swing_height_m: float = 0.06
-    swing_time_law: Literal["linear", "quintic"] = "linear"
+    swing_time_law: SwingTimeLaw = "linear"
     com_height_m: float = 0.77
     zmp_box_m: tuple[float, float] = (0.1, 0.1)
     initial_double_support_s: float = 1.0
@@ -115,9 +135,10 @@ class GaitConfig:
         _check_range("stop_step_fraction", self.stop_step_fraction, 0.0, 1.0)
         _check_range("foot_separation_m", self.foot_separation_m, 0.05, 0.5)
         _check_range("swing_height_m", self.swing_height_m, 0.0, 0.3, open_low=True)
-        if self.swing_time_law not in ("linear", "quintic"):
+        if self.swing_time_law not in get_args(SwingTimeLaw):
             raise ValueError(
-                f"swing_time_law must be 'linear' or 'quintic', got {self.swing_time_law!r}"
+                f"swing_time_law must be one of {get_args(SwingTimeLaw)}, got "
+                f"{self.swing_time_law!r}"
             )
         _check_range("com_height_m", self.com_height_m, 0.2, 1.5, open_low=True)
         box = self.zmp_box_m
@@ -182,11 +203,38 @@ GAIT_PRESETS: dict[str, GaitConfig] = {
 }
 
 
+def first_support_for(lateral_velocity_mps: float, yaw_rate_rps: float) -> Foot:
+    """The first support foot for a velocity command: the foot on the side of a sideways
+    motion swings first (walking left, the left foot: the right one supports), so that the
+    first step opens the feet instead of crossing them; without sideways motion the side of
+    the turn decides, and straight ahead the standard gait's (the left foot swings first)."""
+    sideways = lateral_velocity_mps if lateral_velocity_mps != 0.0 else yaw_rate_rps
+    return "left" if sideways < 0.0 else "right"
+
+
+def velocity_gait(
+    velocity_mps: float = 0.3,
+    lateral_velocity_mps: float = 0.0,
+    yaw_rate_rps: float = 0.0,
+    **overrides: Any,
+) -> GaitConfig:
+    """The standard gait's timing and sizes at the velocity command ``(v_x, v_y, ω_z)``,
+    starting on :func:`first_support_for` the command."""
+    fields = {
+        "velocity_mps": velocity_mps, "lateral_velocity_mps": lateral_velocity_mps,
+        "yaw_rate_rps": yaw_rate_rps,
+        "first_support": first_support_for(lateral_velocity_mps, yaw_rate_rps),
+    }  # fmt: skip
+    return replace_nested(GAIT_PRESETS["standard"], fields | overrides)
+
+
 def gait_preset(name: str, **overrides: Any) -> GaitConfig:
-    """One of the paper's gaits, optionally with some fields overridden.
+    """A gait by name (:data:`GAIT_NAMES`), optionally with some fields overridden.
 
     Args:
-        name: ``"standard"``, ``"long-step"``, ``"short-step"`` or ``"push-recovery"``.
+        name: ``"standard"``, ``"long-step"``, ``"short-step"``, ``"push-recovery"`` (the
+            paper's, :data:`GAIT_PRESETS`) or ``"velocity"`` (:func:`velocity_gait`; its
+            velocity fields among ``overrides``).
         **overrides: Fields of :class:`GaitConfig` to change, e.g. ``num_steps=8``.
 
     Returns:
@@ -196,9 +244,11 @@ def gait_preset(name: str, **overrides: Any) -> GaitConfig:
         ValueError: If ``name`` is not a preset (the message lists the valid names) or an
             override is out of range.
     """
+    if name == "velocity":
+        return velocity_gait(**overrides)
     try:
         config = GAIT_PRESETS[name]
-    except KeyError:
-        valid = ", ".join(repr(key) for key in GAIT_PRESETS)
-        raise ValueError(f"unknown gait preset {name!r}; valid names: {valid}") from None
-    return config.replace(**overrides) if overrides else config
+    except (KeyError, TypeError):
+        valid = ", ".join(repr(key) for key in GAIT_NAMES)
+        raise ValueError(f"gait: unknown gait {name!r}; valid names: {valid}") from None
+    return replace_nested(config, overrides) if overrides else config

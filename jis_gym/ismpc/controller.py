@@ -64,8 +64,8 @@ Closing the loop (where this differs from Scianca et al.)
       4.20 m); without any CoM feedback (K = 0, JIS-MPC's default) it also walks, but
       drifts 68 mm ahead of the model and ends at 4.272 m;
     * without the heading feedback the standard gait falls at 15.2 s, in the last step;
-      with ``feedback="hybrid"`` / ``"measured"`` at 2.7 / 2.4 s; without the smoothed
-      swing (``smooth_swing=False``) at 3.7 s.
+      with ``feedback="measured"`` at 2.4 s (a measured base with the model's joints: 2.7 s);
+      without the smoothed swing (``smooth_swing=False``) at 3.7 s.
 
     Neither K nor τ goes into the returned CoM, region or ``f``: they are those of the
     filtered measurement.
@@ -104,7 +104,7 @@ from jis_gym.ismpc.tracking import (
     TrackingWeights,
     WholeBodyTracker,
 )
-from jis_gym.mpc.config import FEEDBACK_MODES, MPCConfig
+from jis_gym.mpc.config import FEEDBACK_MODES, Feedback, MPCConfig
 from jis_gym.mpc.controller import (
     ControlOutput,
     FeasibilityRegion,
@@ -130,9 +130,8 @@ class IsMpcConfig:
         joint_limit_margin: joint limits shrunk by this much [rad].
         feedback: the state the tracking layer starts from: ``"internal"`` (default: the
             controller's own integrated configuration, i.e. kinematic control of the
-            position-controlled robot), ``"hybrid"`` (measured floating base, own joints) or
-            ``"measured"`` (see :class:`MPCConfig`). With the default CoM loop, the standard
-            gait falls at 2.7 s with "hybrid" and 2.4 s with "measured" (module
+            position-controlled robot) or ``"measured"`` (see :class:`MPCConfig`). With the
+            default CoM loop, the standard gait falls at 2.4 s with "measured" (module
             docstring). Not taken from an :class:`MPCConfig`.
         com_feedback_gain, com_feedback_time_constant_s: ``K`` and ``τ`` [s] of the CoM
             state the LIP starts from, ``c_own + K · LP_τ(c_meas − c_own)`` (module
@@ -159,7 +158,7 @@ class IsMpcConfig:
     gravity: float = 9.81
     solver: str = "daqp"
     joint_limit_margin: float = 0.01
-    feedback: str = "internal"
+    feedback: Feedback = "internal"
     gains: TrackingGains = field(default_factory=TrackingGains)
     weights: TrackingWeights = field(default_factory=TrackingWeights)
     smooth_swing: bool = True
@@ -338,10 +337,7 @@ class IsMpc(FootstepPlanHolder):
         t_prep = time.perf_counter()
 
         # 3. Tracking state, and the CoM state of the LIP.
-        if cfg.feedback == "hybrid":
-            qt = np.concatenate([q_meas[:7], self._q_int[7:]])
-            vt = np.concatenate([v_meas[:6], self._v_int[6:]])
-        elif cfg.feedback == "internal":
+        if cfg.feedback == "internal":
             if cfg.heading_feedback_s > 0.0:
                 self._correct_heading(q_meas, t)
             qt, vt = self._q_int, self._v_int

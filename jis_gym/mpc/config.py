@@ -4,23 +4,30 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, get_args
 
 from jis_gym.mpc.adaptation import StepAdaptationConfig
 from jis_gym.robot import description as desc
 
+#: What the cost tracks (see :class:`MPCConfig`).
 Tracking = Literal["feasibility", "zmp"]
-TRACKING_MODES: tuple[str, ...] = ("feasibility", "zmp")
-SOLVERS: tuple[str, ...] = ("daqp", "osqp", "proxsuite")
+#: QP backend (:mod:`jis_gym.mpc.qp`).
+Solver = Literal["daqp", "osqp", "proxsuite"]
 #: Which state the MPC starts each prediction from (see :class:`MPCConfig`).
-FEEDBACK_MODES: tuple[str, ...] = ("measured", "hybrid", "internal")
+Feedback = Literal["measured", "internal"]
 #: Which soles the contact constraint (17) holds in double support (see :class:`MPCConfig`).
-DOUBLE_SUPPORT_CONTACTS: tuple[str, ...] = ("both", "support")
+DoubleSupportContact = Literal["support", "both"]
 #: When the contact constraint (17) holds a sole at sample ``j`` (see :class:`MPCConfig`).
-CONTACT_SAMPLINGS: tuple[str, ...] = ("interval", "sample")
+ContactSampling = Literal["sample", "interval"]
 #: The CoM height in the ZMP rows (12) (see :class:`MPCConfig`).
-ZMP_HEIGHTS: tuple[str, ...] = ("constant", "auxiliary")
+ZmpHeight = Literal["constant", "auxiliary"]
 
+TRACKING_MODES: tuple[Tracking, ...] = get_args(Tracking)
+SOLVERS: tuple[Solver, ...] = get_args(Solver)
+FEEDBACK_MODES: tuple[Feedback, ...] = get_args(Feedback)
+DOUBLE_SUPPORT_CONTACTS: tuple[DoubleSupportContact, ...] = get_args(DoubleSupportContact)
+CONTACT_SAMPLINGS: tuple[ContactSampling, ...] = get_args(ContactSampling)
+ZMP_HEIGHTS: tuple[ZmpHeight, ...] = get_args(ZmpHeight)
 
 def _joint_regulation_weights() -> tuple[float, ...]:
     """``W_qj`` of Section VII in the joint order of :data:`ACTUATED_JOINTS`.
@@ -116,48 +123,45 @@ class MPCConfig:
         solver: QP backend.
         joint_limit_margin: the limits (16) are shrunk by this much [rad].
         com_height: desired CoM height ``z_c,d`` [m]; also sets ``η = √(g / z_c)``.
-        feedback: initial state of each prediction. ``"measured"``: the full measured state
-            (as in the paper's simulations, where joints are acceleration-controlled);
-            ``"hybrid"``: measured floating base with the controller's own joint state, so
-            that the position servos' tracking lag does not close a loop through the MPC;
-            ``"internal"``: the controller's own integrated state. The CoM is always the
-            measured one, through the Kalman filter.
+        feedback: initial state of each prediction. ``"measured"`` (default): the full
+            measured state, its CoM through the Kalman filter, as in the paper's simulations
+            (acceleration-actuated joints: the ``"paper"`` setup, :mod:`jis_gym.setups`).
+            ``"internal"``: the controller's own integrated state, for position-servoed
+            joints, whose tracking lag would otherwise close a loop through the MPC (the
+            ``"servo"`` setup; docs/deviations.md).
         com_feedback_gain, com_velocity_feedback_gain: with ``feedback="internal"``, the
             CoM state the MPC uses is ``c_model + K (c_filtered − c_model)`` (position and
-            velocity gains). 1 feeds the filtered measurement back as is, as the paper does;
-            see the README for why the default is lower on our position-servoed robot.
-        lag_compensation_s: servo lag [s] compensated by a Smith predictor (0: off).
+            velocity gains); 0 (default) leaves CoM disturbances to the servos.
         heading_feedback_s: with ``feedback="internal"``, time constant [s] with which the
             model's base yaw follows the measured (IMU) heading; 0 turns it off.
-        servo_lead_s: send the servos the reference this far ahead [s] (0: off).
         touchdown_constraint: also fix the height, roll and pitch of a sole at its first
-            contact sample (the position form (2) of the contact constraint; not in the
-            paper's (17), off by default; the ``paper`` loop setup turns it on: there a sole
-            that lands late is otherwise held by (17) wherever the next support phase finds
-            it, 1-2 mm up and rolled by 0.9° in the short-step gait).
-        double_support_contact: the soles (17) holds still in double support. ``"both"``
-            (default), as the paper states it. ``"support"``, as the paper's reference
-            implementation does it: only the foot that carried the preceding single support
-            (the next one's stance foot before the first step); the foot that has just
-            landed is held on its footprint by its pose task alone, so that a sole that
-            touches down late or tilted is still brought onto its footprint instead of being
-            frozen where it is.
-        contact_sampling: when (17) holds a sole still at ``t_{k+j}``. ``"interval"``
-            (default): where the plan has it in contact at ``t_{k+j}`` or ``t_{k+j−1}``, so a
-            sole never starts lifting before its lift-off time (README, Deviations 3).
-            ``"sample"``: where the plan has it in contact at ``t_{k+j}``, as (17) is written
+            contact sample (the position form (2) of the contact constraint, not in the
+            paper's (17); on by default): a sole that lands late is otherwise held by (17)
+            wherever the next support phase finds it (1-2 mm up and rolled by 0.9° in the
+            short-step gait, docs/deviations.md).
+        double_support_contact: the soles (17) holds still in double support.
+            ``"support"`` (default), as the paper's reference implementation does it: only
+            the foot that carried the preceding single support (the next one's stance foot
+            before the first step); the foot that has just landed is held on its footprint
+            by its pose task alone, so that a sole that touches down late or tilted is still
+            brought onto its footprint instead of being frozen where it is. ``"both"``, as
+            the paper states it.
+        contact_sampling: when (17) holds a sole still at ``t_{k+j}``. ``"sample"``
+            (default): where the plan has it in contact at ``t_{k+j}``, as (17) is written
             and as the paper's reference implementation samples it; a sole is then free to
-            start its swing up to ``δ_t`` before its lift-off. With a linear swing law the
-            swing reference starts at full speed (1.43 m/s in the long-step gait), which the
-            ``"interval"`` rule makes a sole catch up on within one sample from rest. Either
-            way a contact phase is closed: a sample on the lift-off instant holds the sole.
+            start its swing up to ``δ_t`` before its lift-off. ``"interval"``: where the plan
+            has it in contact at ``t_{k+j}`` or ``t_{k+j−1}``, so a sole never starts lifting
+            before its lift-off time; with a linear swing law the swing reference starts at
+            full speed (1.43 m/s in the long-step gait), which a sole must then catch up on
+            within one sample from rest (docs/deviations.md). Either way a contact phase is
+            closed: a sample on the lift-off instant holds the sole.
         relanding_tilt_rad: with ``touchdown_constraint``, a sole that (17) holds while it
             is rolled or pitched by more than this [rad] w.r.t. its footprint is landed again:
             the touch-down rows (height, roll, pitch on the footprint) at ``j = 1`` and, of
             (17), only its horizontal velocity and yaw rate there (full (17) from ``j = 2``).
             (17) zeroes a sole's velocity only, so a sole that the measured ZMP has rolled
             onto an edge stays there and the ZMP cannot leave that edge (the long-step
-            gait's stance soles in the ``paper`` setup, 0.8°). 0 turns it off (the paper).
+            gait's stance soles, 0.8°). 0 turns it off (the paper); default 0.007.
         zmp_height: the CoM height in the ZMP rows (12) (and the ZMP-centre tracking of the
             ablation). ``"constant"`` (default, the paper): eq. (10), ``z_c`` constant,
             ``x_z = x_c − ẍ_c / η² − l̇_y / (m g)``. ``"auxiliary"`` (not in the paper): eq. (6)
@@ -180,21 +184,19 @@ class MPCConfig:
     weights: MPCWeights = field(default_factory=MPCWeights)
     tracking: Tracking = "feasibility"
     joint_limits: bool = True
-    solver: str = "daqp"
+    solver: Solver = "daqp"
     joint_limit_margin: float = 0.01
     com_height: float = 0.77
     gravity: float = 9.81
-    feedback: str = "internal"
+    feedback: Feedback = "measured"
     com_feedback_gain: float = 0.0
     com_velocity_feedback_gain: float = 0.0
-    lag_compensation_s: float = 0.0
-    servo_lead_s: float = 0.0
-    touchdown_constraint: bool = False
     heading_feedback_s: float = 2.0
-    double_support_contact: str = "both"
-    contact_sampling: str = "interval"
-    relanding_tilt_rad: float = 0.0
-    zmp_height: str = "constant"
+    touchdown_constraint: bool = True
+    double_support_contact: DoubleSupportContact = "support"
+    contact_sampling: ContactSampling = "sample"
+    relanding_tilt_rad: float = 0.007
+    zmp_height: ZmpHeight = "constant"
     step_adaptation: StepAdaptationConfig | None = None
 
     def __post_init__(self) -> None:
@@ -205,6 +207,11 @@ class MPCConfig:
                 "step_adaptation must be a StepAdaptationConfig or None, got "
                 f"{type(self.step_adaptation).__name__}"
             )
+        if not isinstance(self.weights, MPCWeights):
+            raise ValueError(f"weights must be an MPCWeights, got {type(self.weights).__name__}")
+        for name in ("joint_limits", "touchdown_constraint"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         if not 0.01 <= self.delta_t <= 0.5:
             raise ValueError(f"delta_t must be in [0.01, 0.5] s, got {self.delta_t}")
         if not 2 <= self.control_steps <= 50:
@@ -240,9 +247,6 @@ class MPCConfig:
             raise ValueError(
                 f"heading_feedback_s must be in [0, 100] s, got {self.heading_feedback_s}"
             )
-        for name in ("lag_compensation_s", "servo_lead_s"):
-            if not 0.0 <= getattr(self, name) <= 0.5:
-                raise ValueError(f"{name} must be in [0, 0.5] s, got {getattr(self, name)}")
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
         if not 0.3 <= self.com_height <= 1.0:

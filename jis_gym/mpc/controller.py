@@ -205,8 +205,6 @@ class JisMpc(FootstepPlanHolder):
         self.adaptations: list[StepAdaptation] = []
         self.ticks = 0
         self._q_int = np.asarray(q0, dtype=float).copy()
-        self._com_history: list[tuple[np.ndarray, np.ndarray]] = []
-        self._state_history: list[tuple[np.ndarray, np.ndarray]] = []
         self._v_int = np.zeros(self.nv)
         self.solver.reset()
         com = self.model.com(q0)
@@ -230,80 +228,31 @@ class JisMpc(FootstepPlanHolder):
             self.control_dt / self.config.heading_feedback_s,
         )  # fmt: skip
 
-    def _lagged_model_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """The model's own state ``lag_compensation_s`` ago (history kept here)."""
-        self._state_history.append((self._q_int.copy(), self._v_int.copy()))
-        n = max(1, round(self.config.lag_compensation_s / self.control_dt))
-        if len(self._state_history) > n + 1:
-            self._state_history.pop(0)
-        return self._state_history[0]
-
     def _prediction_start(self, q_meas, v_meas, t):
         """State ``(q, ν)`` the prediction starts from, per ``MPCConfig.feedback``."""
-        cfg, model = self.config, self.model
+        cfg = self.config
         if cfg.feedback == "internal":
             if cfg.heading_feedback_s > 0.0:
                 self._correct_heading(q_meas, t)
             return self._q_int, self._v_int
-        lagged = cfg.lag_compensation_s > 0.0
-        if cfg.feedback == "measured":
-            if not lagged:
-                return q_meas, v_meas
-            # Smith predictor on the whole state: the measured state advanced by what the
-            # model did over the servo lag.
-            q_old, v_old = self._lagged_model_state()
-            q = model.integrate(q_meas, model.difference(q_old, self._q_int))
-            return q, v_meas + (self._v_int - v_old)
-        # "hybrid": measured base, the model's joints.
-        q_base, v_base = q_meas, v_meas
-        if lagged:
-            # Advance the measured base by the model's own base motion over the servo lag,
-            # so that it is as recent as the joints it is combined with.
-            q_old, v_old = self._lagged_model_state()
-            dq = model.difference(q_old, self._q_int)
-            dq[6:] = 0.0
-            q_base = model.integrate(q_meas, dq)
-            v_base = v_meas + (self._v_int - v_old)
-        return (
-            np.concatenate([q_base[:7], self._q_int[7:]]),
-            np.concatenate([v_base[:6], self._v_int[6:]]),
-        )
+        return q_meas, v_meas
 
     def _com_for_prediction(self, com, com_vel, kin0):
-        """CoM state for the prediction: the filtered measurement, lag-compensated and
-        blended with the model's own (``com_feedback_gain``, ``com_velocity_feedback_gain``)."""
+        """CoM state for the prediction: the filtered measurement, blended with the model's
+        own with ``feedback="internal"`` (``com_feedback_gain``, ``com_velocity_feedback_gain``).
+
+        With the measured state the prediction starts from the filtered CoM, as the paper's
+        does; with ``feedback="internal"`` it starts from the model's state, ``kin0``, and the
+        gains set how much of the filtered measurement it is given."""
         cfg = self.config
-        kin_int = kin0 if cfg.feedback == "internal" else None
-        if cfg.lag_compensation_s > 0.0 and cfg.feedback != "measured":
-            kin_int = kin_int or self.model.kinematics(self._q_int, self._v_int)
-            com, com_vel = self._smith_predictor(com, com_vel, kin_int)
-        # The blend is a setting of feedback="internal" (MPCConfig): there the model's own
-        # CoM is the reference. With the measured state the prediction starts from the
-        # filtered CoM, as the paper's does.
         if cfg.feedback == "internal" and (
             cfg.com_feedback_gain < 1.0 or cfg.com_velocity_feedback_gain < 1.0
         ):
-            # With feedback="internal" the prediction starts from the model's state, kin0.
             com = kin0.com + cfg.com_feedback_gain * (com - kin0.com)
             com_vel = kin0.com_velocity + cfg.com_velocity_feedback_gain * (
                 com_vel - kin0.com_velocity
             )
         return com, com_vel
-
-    def _smith_predictor(self, com, com_vel, kin_int):
-        """Measured CoM advanced by the servo lag (a Smith predictor).
-
-        The position servos realise the commanded motion about ``lag`` seconds late, so the
-        measured CoM lags the controller's own model. Feeding it back as is closes the loop
-        around that delay (a growing 2.5-Hz sway in our tests). We add to the filtered
-        measurement the motion the model made over the last ``lag`` seconds.
-        """
-        self._com_history.append((kin_int.com.copy(), kin_int.com_velocity.copy()))
-        n = max(1, round(self.config.lag_compensation_s / self.control_dt))
-        if len(self._com_history) > n + 1:
-            self._com_history.pop(0)
-        old_c, old_v = self._com_history[0]
-        return com + kin_int.com - old_c, com_vel + kin_int.com_velocity - old_v
 
     #: Build and solve the QP with its one-sample contact rows (17) eliminated (the same
     #: minimiser, :meth:`CondensedQP.build_reduced`). The result's ``x`` is then still ``w``;
@@ -467,11 +416,8 @@ class JisMpc(FootstepPlanHolder):
         )
         predicted_com, predicted_zmp = self._predictions(w, hk, ts)
         t_end = time.perf_counter()
-        lead = cfg.servo_lead_s
-        q_cmd = self.q_ref + lead * self.qdot_ref + 0.5 * lead * lead * u
-        qdot_cmd = self.qdot_ref + lead * u
         return ControlOutput(
-            q_ref=q_cmd, qdot_ref=qdot_cmd, joint_acceleration=u.copy(),
+            q_ref=self.q_ref.copy(), qdot_ref=self.qdot_ref.copy(), joint_acceleration=u.copy(),
             qp_status=result.status.value, qp_ok=result.found, region=region,
             mpc_time_s=t_solve - t0, solve_time_s=result.solve_time_s, com=com_filtered,
             com_velocity=com_vel_filtered,
