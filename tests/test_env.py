@@ -1,12 +1,14 @@
 """The Gymnasium environment jis_gym/HRP4Walk-v0: API, checkers, determinism, bad input.
 
 Episodes are kept short (at most 3 s from rest, in the initial double support where the
-robot stands) so that the tests do not depend on the closed-loop walk.
+robot stands) so that the tests do not depend on the closed-loop walk. Unless a test names
+``setup``, the loop is the default one, ``setup="paper"``.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import pickle
 import subprocess
 import sys
@@ -17,12 +19,14 @@ import numpy as np
 import pytest
 
 import jis_gym  # noqa: F401 - registers the ids
-from jis_gym.envs import HRP4WalkEnv, PushDistribution
+from jis_gym.envs import HRP4WalkEnv, PushDistribution, StepTimings
 from jis_gym.gait import gait_preset, plan_from_velocity
 from jis_gym.gait.footsteps import FootstepPlan
 from jis_gym.mpc.adaptation import StepAdaptationConfig
 
 ENV_ID = "jis_gym/HRP4Walk-v0"
+#: Both registered ids: residual footsteps, and plain MPC (mode="mpc").
+ENV_IDS = (ENV_ID, "jis_gym/HRP4WalkMPC-v0")
 #: Fast settings for API tests: one tick per env step, tiny episodes.
 FAST = {"decision_period": 0.01}
 REWARD_KEYS = (
@@ -31,11 +35,13 @@ REWARD_KEYS = (
 )  # fmt: skip
 INFO_KEYS = (
     "time_s", "f", "region_lower", "region_upper", "region_centre", "f_offset", "f_inside",
-    "qp_status", "qp_ok", "qp_solve_time_s", "mpc_time_s", "zmp", "push_force", "push_active",
+    "qp_status", "qp_ok", "zmp", "push_force", "push_active",
     "footstep_indices", "footstep_offsets", "footstep_offsets_requested", "footstep_clipped",
     "termination_reason", "truncation_reason", "com", "com_velocity", "contact",
     *REWARD_KEYS,
 )  # fmt: skip
+#: Wall-clock entries that info no longer holds (they are in env.last_timings).
+TIMING_KEYS = ("mpc_time_s", "qp_solve_time_s")
 
 
 def make(max_episode_steps: int = 6, **kwargs) -> gym.Env:
@@ -57,25 +63,125 @@ def test_make_without_prior_import_and_registry() -> None:
     assert "ok" in out.stdout
 
 
-@pytest.mark.parametrize("mode", ["residual", "mpc"])
-def test_gymnasium_check_env(mode: str) -> None:
-    from gymnasium.utils.env_checker import check_env
+def _headless() -> dict[str, str]:
+    """The environment of a subprocess without a display (as on a server or in CI)."""
+    return {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
 
-    env = gym.make(ENV_ID, mode=mode, report_timing=False, **FAST).unwrapped
+
+def _run_python(code: str, env: dict[str, str]) -> subprocess.CompletedProcess:
+    """``code`` in a fresh interpreter: a process that MuJoCo ends fails the test only."""
+    return subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env
+    )
+
+
+def test_gymnasium_check_env_at_the_defaults_headless() -> None:
+    """Gymnasium's check_env with its render check, no keyword arguments, both ids, on a
+    machine without a display: it makes one env per mode in the instance's
+    metadata["render_modes"], so "human" must not be listed there (the viewer would end the
+    process) and "rgb_array" must render offscreen."""
+    code = (
+        "import warnings\n"
+        "import gymnasium as gym\n"
+        "from gymnasium.utils.env_checker import check_env\n"
+        "import jis_gym\n"
+        "warnings.simplefilter('error')\n"
+        f"for env_id in {ENV_IDS!r}:\n"
+        "    env = gym.make(env_id).unwrapped\n"
+        "    assert env.metadata['render_modes'] == ['rgb_array'], env.metadata\n"
+        "    check_env(env, skip_render_check=False)\n"
+        "    env.close()\n"
+        "    print('checked', env_id)\n"
+    )
+    out = _run_python(code, _headless())
+    assert "could not initialize GLFW" not in out.stderr, out.stderr
+    assert out.returncode == 0, out.stderr
+    for env_id in ENV_IDS:
+        assert f"checked {env_id}" in out.stdout
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_sb3_check_env_at_the_defaults(env_id: str) -> None:
+    from stable_baselines3.common.env_checker import check_env
+
+    env = gym.make(env_id).unwrapped
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_env(env, skip_render_check=True)
+        check_env(env)
     env.close()
 
 
-@pytest.mark.parametrize("mode", ["residual", "mpc"])
-def test_sb3_check_env(mode: str) -> None:
-    from stable_baselines3.common.env_checker import check_env
+@pytest.mark.parametrize(
+    ("display", "reason"),
+    [
+        (None, "neither DISPLAY nor WAYLAND_DISPLAY is set"),
+        (":12345", "GLFW could not be initialised"),  # a display no X server serves
+    ],
+)
+def test_human_render_mode_without_a_display_raises(display: str | None, reason: str) -> None:
+    """render_mode="human" where MuJoCo's viewer cannot open raises a ValueError at
+    construction, naming render_mode and the modes valid here; the process goes on (without
+    the check, the viewer ends it: "ERROR: could not initialize GLFW", exit code 1)."""
+    env = _headless()
+    if display is not None:
+        env["DISPLAY"] = display
+    code = (
+        "import gymnasium as gym\n"
+        "import jis_gym\n"
+        "from jis_gym.envs import HRP4WalkEnv\n"
+        "assert 'human' in HRP4WalkEnv.metadata['render_modes']  # implemented\n"
+        "try:\n"
+        f"    gym.make({ENV_ID!r}, render_mode='human')\n"
+        "except ValueError as exc:\n"
+        "    print('ValueError:', exc)\n"
+        "else:\n"
+        "    raise SystemExit('no error')\n"
+        f"env = gym.make({ENV_ID!r}).unwrapped\n"
+        "print('render_modes:', env.metadata['render_modes'])\n"
+    )
+    out = _run_python(code, env)
+    assert "could not initialize GLFW" not in out.stderr, out.stderr
+    assert out.returncode == 0, out.stderr + out.stdout
+    message = out.stdout.split("ValueError:", 1)[1].splitlines()[0]
+    assert "render_mode='human'" in message and "'rgb_array'" in message
+    assert reason in message
+    if display is None:
+        assert "render_modes: ['rgb_array']" in out.stdout
 
-    env = HRP4WalkEnv(mode=mode, report_timing=False, **FAST)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        check_env(env, warn=True)
+
+# ----------------------------------------------------------------------------- timings
+def test_info_is_deterministic_for_the_same_seed_and_actions() -> None:
+    """Same seed, same actions: bitwise-equal infos (no wall-clock entries in them), as
+    Gymnasium's check_env compares them (data_equivalence, here exact)."""
+    from gymnasium.utils.env_checker import data_equivalence
+
+    env = make(pushes="random")
+    actions = np.random.default_rng(1).uniform(-1, 1, (3, 2))
+    runs = []
+    for _ in range(2):
+        reset_info = env.reset(seed=4)[1]
+        runs.append((reset_info, [env.step(a)[4] for a in actions]))
+    env.close()
+    (reset_a, steps_a), (reset_b, steps_b) = runs
+    np.testing.assert_equal(reset_a, reset_b)  # NaN f and region before the first tick
+    assert data_equivalence(steps_a, steps_b, exact=True)
+    for info in [reset_a, *steps_a]:
+        assert not set(TIMING_KEYS) & set(info)
+
+
+def test_wall_clock_timings_in_last_timings() -> None:
+    """The wall-clock cost of the last reset / step is in env.unwrapped.last_timings."""
+    env = make(decision_period=0.05)
+    assert env.get_wrapper_attr("last_timings") == StepTimings()  # before any reset
+    env.reset(seed=0)
+    after_reset = env.unwrapped.last_timings
+    assert after_reset.ticks == 0 and after_reset.mpc_time_s == 0.0
+    assert after_reset.wall_time_s > 0.0
+    *_, info = env.step(np.zeros(2))
+    timings = env.get_wrapper_attr("last_timings")
+    assert timings is env.unwrapped.last_timings and timings is not after_reset
+    assert timings.ticks == info["ticks"] == 5
+    assert 0.0 < timings.qp_solve_time_s <= timings.mpc_time_s <= timings.wall_time_s
     env.close()
 
 
@@ -105,6 +211,8 @@ def test_spaces_observation_slices_info_and_reward_sum() -> None:
         assert isinstance(reward, float) and math.isfinite(reward)
         for key in INFO_KEYS:
             assert key in info, key
+        for key in TIMING_KEYS:
+            assert key not in info, key
         total = 0.0
         for key in REWARD_KEYS:
             total += info[key]
@@ -145,6 +253,7 @@ def _rollout(seed: int, actions: np.ndarray, pushes) -> tuple[list[bytes], list[
 
 
 def test_determinism_same_seed_bitwise_over_300_ticks() -> None:
+    """Two rollouts with the same seed and actions, default loop: equal bits."""
     pushes = PushDistribution(magnitude_n=(10.0, 30.0), window_s=(0.2, 2.5), count=2)
     actions = np.random.default_rng(7).uniform(-0.3, 0.3, (30, 2)).astype(np.float32)
     obs_a, rew_a, info_a = _rollout(3, actions, pushes)
@@ -344,7 +453,7 @@ def test_bad_actions_raise(mode: str, action, match: str) -> None:
         ({"max_adjustment_m": 0.0}, "max_adjustment_m"),
         ({"adjusted_steps": 3}, r"\[1, 2\]"),
         ({"max_qp_failures": 0}, "max_qp_failures"),
-        ({"setup": "dart"}, "setup.*'servo', 'paper'"),
+        ({"setup": "dart"}, "setup.*('servo', 'paper'|'paper', 'servo')"),
         ({"controller": {"step_adaptation": StepAdaptationConfig()}}, "mode='mpc'"),
         ({"mode": "mpc", "controller": {"step_adaptation": {"lag": 1}}}, "valid fields"),
     ],
@@ -422,6 +531,8 @@ def test_async_vector_env() -> None:
     for _ in range(5):  # crosses the time limit: autoreset
         obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
         assert np.all(np.isfinite(obs)) and reward.shape == (2,)
+    timings = envs.get_attr("last_timings")  # wall-clock timings reach through the workers
+    assert len(timings) == 2 and all(isinstance(t, StepTimings) for t in timings)
     envs.close()
 
 
@@ -453,7 +564,8 @@ def test_ppo_smoke() -> None:
 
 @pytest.mark.slow
 def test_plain_mpc_walks_the_standard_gait_to_the_end() -> None:
-    """mode="mpc", no pushes: the 15-step standard gait ends with the plan, not a fall."""
+    """mode="mpc", no pushes, the default loop (setup="paper"): the 15-step standard gait
+    ends with the plan, not a fall."""
     env = gym.make("jis_gym/HRP4Walk-v0", mode="mpc", gait="standard")
     env.reset(seed=0)
     terminated = truncated = False
@@ -495,6 +607,21 @@ def test_paper_setup_closes_the_loop_on_the_measured_state() -> None:
     env.close()
     cfg = MPCConfig()
     assert HRP4WalkEnv(setup="paper", controller=cfg).mpc_config is cfg
+
+
+def test_default_setup_is_paper_and_servo_is_selectable() -> None:
+    """The loop is closed as in the paper unless setup="servo" is given; either way the
+    world and the MPC's loop settings are the setup's (jis_gym.setups)."""
+    from jis_gym.setups import loop_setup
+
+    cases = (({}, "paper", "acceleration"), ({"setup": "servo"}, "servo", "position"))
+    for kwargs, name, actuation in cases:
+        env = HRP4WalkEnv(**kwargs)
+        setup = loop_setup(name)
+        assert env.setup_name == name and env.setup == setup
+        assert env.sim.config == setup.world and env.sim.config.actuation == actuation
+        assert env.mpc_config == setup.mpc_config(com_height=env.gait_config.com_height_m)
+        env.close()
 
 
 def test_unknown_controller_name_lists_the_valid_ones() -> None:

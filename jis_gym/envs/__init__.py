@@ -7,6 +7,7 @@ from jis_gym.envs.hrp4_walk_v0 import (
     HRP4WalkEnv,
     PushDistribution,
     RewardWeights,
+    StepTimings,
 )
 
 __all__ = [
@@ -16,4 +17,5 @@ __all__ = [
     "HRP4WalkEnv",
     "PushDistribution",
     "RewardWeights",
+    "StepTimings",
 ]

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import sys
+import time
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -14,7 +18,7 @@ import pinocchio as pin
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
-from jis_gym.gait.config import GAIT_PRESETS, GaitConfig, gait_preset
+from jis_gym.gait.config import GAIT_PRESETS, GaitConfig, first_support_for, gait_preset
 from jis_gym.gait.footsteps import FootstepPlan, plan_from_velocity, wrap_angle
 from jis_gym.mpc.adaptation import StepAdaptationConfig
 from jis_gym.mpc.config import MPCConfig, MPCWeights
@@ -32,6 +36,8 @@ __all__ = [
     "HRP4WalkEnv",
     "PushDistribution",
     "RewardWeights",
+    "StepTimings",
+    "viewer_unavailable_reason",
 ]
 
 #: Valid values of ``mode``.
@@ -40,7 +46,8 @@ MODES: tuple[str, ...] = ("residual", "mpc")
 GAIT_OPTIONS: tuple[str, ...] = (*GAIT_PRESETS, "velocity")
 #: Valid string values of ``pushes``.
 PUSH_OPTIONS: tuple[str, ...] = ("none", "random")
-#: Valid values of ``render_mode``.
+#: Render modes the env implements (``"human"`` needs a display, see
+#: :func:`viewer_unavailable_reason`).
 RENDER_MODES: tuple[str, ...] = ("human", "rgb_array")
 #: Time limit in env steps set in the registry (30 s at the default decision period).
 DEFAULT_MAX_EPISODE_STEPS = 300
@@ -171,6 +178,30 @@ class RewardWeights:
                 raise ValueError(f"reward weight {f.name} must be finite and >= 0, got {value!r}")
 
 
+@dataclass(frozen=True, kw_only=True)
+class StepTimings:
+    """Wall-clock cost of the last ``reset`` or ``step`` (``HRP4WalkEnv.last_timings``).
+
+    Measured with :func:`time.perf_counter`, so they depend on the machine and its load, not
+    on the seed and the actions; that is why they are kept out of ``info`` (see the env
+    docstring, *Timings*).
+
+    Attributes:
+        mpc_time_s: MPC time [s] summed over the ticks of the call: QP preparation and
+            solve (:attr:`jis_gym.mpc.controller.ControlOutput.mpc_time_s`); 0 for ``reset``.
+        qp_solve_time_s: the QP solver alone [s], summed (``ControlOutput.solve_time_s``).
+        wall_time_s: the whole call [s]: MPC, simulator, reward, observation and info (for
+            ``reset`` also the construction of the MPC), without ``render_mode="human"``'s
+            window update.
+        ticks: control ticks run (0 for ``reset``).
+    """
+
+    mpc_time_s: float = 0.0
+    qp_solve_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    ticks: int = 0
+
+
 # ----------------------------------------------------------------------------- reward terms
 def feasibility_cost(offset: np.ndarray) -> float:
     """``‖n‖₂`` of the normalised offset ``n = (f − f̃) / half width``, capped."""
@@ -202,6 +233,40 @@ def _choice_error(name: str, value: Any, valid: Sequence[Any]) -> ValueError:
     return ValueError(f"{name} must be one of {list(valid)}, got {value!r}")
 
 
+def viewer_unavailable_reason(probe: bool = False) -> str | None:
+    """Why MuJoCo's interactive viewer (``render_mode="human"``) cannot open here, or ``None``.
+
+    Asked before the viewer is launched because, when GLFW cannot start, the viewer does not
+    raise: MuJoCo ends the whole Python process ("ERROR: could not initialize GLFW", exit
+    code 1). On Linux and the BSDs GLFW needs an X11 or Wayland display (``DISPLAY`` or
+    ``WAYLAND_DISPLAY``); with ``probe`` GLFW is also initialised and terminated again,
+    which catches a ``DISPLAY`` that names no reachable server. On Windows and macOS the
+    viewer is left to report its own errors (on macOS it raises unless run under
+    ``mjpython``).
+    """
+    if sys.platform in ("win32", "cygwin", "darwin"):
+        return None
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return "no display: neither DISPLAY nor WAYLAND_DISPLAY is set"
+    if not probe:
+        return None
+    try:
+        import glfw
+    except Exception as exc:  # ImportError, or no GLFW shared library
+        return f"GLFW is not available: {exc}"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            ok = glfw.init()
+        except Exception as exc:  # glfw.ERROR_REPORTING = "raise"
+            return f"GLFW could not be initialised: {exc}"
+    if not ok:
+        reason = "; ".join(str(w.message) for w in caught) or "no reason given"
+        return f"GLFW could not be initialised: {reason}"
+    glfw.terminate()
+    return None
+
+
 def _yaw_of(rotation: np.ndarray) -> float:
     return math.atan2(rotation[1, 0], rotation[0, 0])
 
@@ -225,8 +290,12 @@ class HRP4WalkEnv(gym.Env, EzPickle):
     ## Description
 
     A whole-body MPC (JIS-MPC, :class:`jis_gym.mpc.controller.JisMpc`) makes the simulated
-    HRP-4 (:class:`jis_gym.sim.simulator.Simulator`, position servos at 100 Hz) walk along a
+    HRP-4 (:class:`jis_gym.sim.simulator.Simulator`, controlled at 100 Hz) walk along a
     footstep plan built from a velocity command (:func:`jis_gym.gait.plan_from_velocity`).
+    By default the loop is closed as in the paper's simulation (``setup="paper"``, see
+    :mod:`jis_gym.setups`): joints that realise the MPC's accelerations, and the MPC started
+    every tick from the measured state; ``setup="servo"`` puts the real robot's position
+    servos in between.
     In ``mode="residual"`` the agent shifts the next footstep(s) that have not touched down
     yet, relative to the nominal plan, e.g. to recover from random pushes on the torso. In
     ``mode="mpc"`` the action is ignored and the nominal plan is executed: the plain-MPC
@@ -311,6 +380,35 @@ class HRP4WalkEnv(gym.Env, EzPickle):
     (``info["truncation_reason"] == "plan_end"``) when the footstep plan has ended, or by the
     registry's time limit (``max_episode_steps``, 300 by default).
 
+    ## Rendering
+
+    ``render_mode="rgb_array"``: offscreen frames, ``(height, width, 3)`` uint8, from
+    ``camera`` (headless through EGL: ``import jis_gym`` sets ``MUJOCO_GL=egl`` when there
+    is no ``DISPLAY``). ``render_mode="human"``: MuJoCo's interactive viewer, updated after
+    every ``reset`` and ``step``; it needs a display. Without one
+    (:func:`viewer_unavailable_reason`) the constructor raises ``ValueError``, since the
+    viewer would end the whole process, and the instance's ``metadata["render_modes"]``
+    leaves ``"human"`` out: it lists what this instance can render on this machine, which is
+    what Gymnasium's ``check_env`` tests (it makes one env per listed mode). That list is
+    decided from ``DISPLAY`` / ``WAYLAND_DISPLAY`` alone; a display variable that names no
+    reachable server is found when a human-mode env is made (GLFW is tried), which then
+    raises the same error. The class attribute ``HRP4WalkEnv.metadata`` keeps both modes,
+    what the env implements, so that ``gym.make(..., render_mode="human")`` reaches the
+    constructor's error instead of Gymnasium putting its pygame ``HumanRendering`` wrapper
+    around ``"rgb_array"``.
+
+    ## Timings
+
+    ``info`` holds only quantities that the seed and the actions determine: the same
+    ``reset(seed=...)`` and actions give equal infos, as Gymnasium's ``check_env`` and
+    rollout comparisons require. The wall-clock cost of the last call (MPC and QP-solver
+    time, the whole call, the ticks run) is in :attr:`last_timings`, a :class:`StepTimings`
+    replaced at every ``reset`` and ``step``. It is an attribute rather than an opt-in
+    ``info`` entry so that no setting makes the infos depend on the machine's load, and the
+    timings are there for whoever asks without choosing them at construction: through
+    wrappers ``env.unwrapped.last_timings`` or ``env.get_wrapper_attr("last_timings")``,
+    through vector envs ``envs.get_attr("last_timings")``.
+
     ## Arguments
 
     ====================== ========================= =========== ===========================
@@ -344,25 +442,24 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                                                                  feasibility-driven footstep
                                                                  baseline, jis_gym.mpc.
                                                                  adaptation)
-    setup                  "servo" | "paper"         "servo"     how the loop is closed
+    setup                  "paper" | "servo"         "paper"     how the loop is closed
                                                                  (jis_gym.setups): world and,
                                                                  unless an MPCConfig is given,
                                                                  the MPC's feedback
     reward_weights         RewardWeights | dict      defaults    see Rewards
     max_qp_failures        int                       5           consecutive QP failures
-    render_mode            None | "rgb_array" |      None
-                           "human"
+    render_mode            None | "rgb_array" |      None        see Rendering ("human"
+                           "human"                               needs a display)
     width, height          int                       640, 480    frame size [px]
     camera                 str                       "track"     MuJoCo camera
-    report_timing          bool                      True        wall-clock ``mpc_time_s``,
-                                                                 ``qp_solve_time_s`` in info
-                                                                 (False for bitwise-equal
-                                                                 infos, e.g. check_env)
     ====================== ========================= =========== ===========================
 
     ## Version History
 
-    * v0: initial version (footstep residuals, plain-MPC mode, random pushes).
+    * v0: initial version (footstep residuals, plain-MPC mode, random pushes). Changed
+      since: the default ``setup`` is ``"paper"`` (was ``"servo"``); the wall-clock
+      ``info["mpc_time_s"]``, ``info["qp_solve_time_s"]`` and ``report_timing`` gave way to
+      :attr:`last_timings`; ``render_mode="human"`` without a display raises.
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
@@ -381,14 +478,13 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         max_step_length_m: float = 0.60,
         pushes: None | str | PushDistribution | Mapping[str, Any] | Sequence[Push] = None,
         controller: MPCConfig | Mapping[str, Any] | None = None,
-        setup: str = "servo",
+        setup: str = "paper",
         reward_weights: RewardWeights | Mapping[str, float] | None = None,
         max_qp_failures: int = 5,
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
         camera: str = "track",
-        report_timing: bool = True,
     ) -> None:
         EzPickle.__init__(
             self, mode=mode, gait=gait, velocity_command=velocity_command,
@@ -398,7 +494,6 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             max_step_length_m=max_step_length_m, pushes=pushes, controller=controller,
             setup=setup, reward_weights=reward_weights, max_qp_failures=max_qp_failures,
             render_mode=render_mode, width=width, height=height, camera=camera,
-            report_timing=report_timing,
         )  # fmt: skip
         if mode not in MODES:
             raise _choice_error("mode", mode, MODES)
@@ -406,6 +501,14 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         self.gait_config = self._make_gait(gait, velocity_command, gait_overrides)
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise _choice_error("render_mode", render_mode, [None, *RENDER_MODES])
+        if render_mode == "human":
+            reason = viewer_unavailable_reason(probe=True)
+            if reason is not None:
+                raise ValueError(
+                    f"render_mode='human' needs a display for MuJoCo's viewer ({reason}); "
+                    "valid here: None or 'rgb_array' (offscreen frames), or run with a "
+                    "display (DISPLAY / WAYLAND_DISPLAY)"
+                )
         self.render_mode = render_mode
         if adjusted_steps not in (1, 2) or isinstance(adjusted_steps, bool):
             raise _choice_error("adjusted_steps", adjusted_steps, (1, 2))
@@ -432,9 +535,6 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                 f"max_qp_failures must be an integer in [1, 1000], got {max_qp_failures!r}"
             )
         self.max_qp_failures = max_qp_failures
-        if not isinstance(report_timing, bool):
-            raise ValueError(f"report_timing must be True or False, got {report_timing!r}")
-        self.report_timing = report_timing
         self.push_distribution, self.fixed_pushes = self._make_pushes(pushes)
         self.setup = loop_setup(setup)
         self.setup_name = setup
@@ -482,7 +582,9 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             self.decision_ticks = ticks
             fps = max(1, round(1.0 / (ticks * self.dt)))
         self.decision_period = decision_period
-        self.metadata = {**type(self).metadata, "render_fps": fps}
+        # This instance's modes: "human" only where the viewer can open (see Rendering).
+        usable = [m for m in RENDER_MODES if m != "human" or viewer_unavailable_reason() is None]
+        self.metadata = {**type(self).metadata, "render_modes": usable, "render_fps": fps}
 
         self.robot = RobotModel()
         self._pin_data = self.robot.model.createData()
@@ -513,6 +615,8 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         self._closed = False
         self._needs_reset = True
         self.mpc: JisMpc | Any | None = None  # JisMpc or IsMpc (same interface)
+        #: Wall-clock cost of the last reset or step (see Timings).
+        self.last_timings = StepTimings()
 
     # ------------------------------------------------------------------ construction
     @staticmethod
@@ -535,8 +639,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                 )
             changes.update(velocity_mps=float(cmd[0]), lateral_velocity_mps=float(cmd[1]),
                            yaw_rate_rps=float(cmd[2]))  # fmt: skip
-            # Walking sideways: the foot on the side of the motion swings first.
-            changes["first_support"] = "left" if cmd[1] < 0 else "right"
+            changes["first_support"] = first_support_for(float(cmd[1]), float(cmd[2]))
         if overrides:
             if not isinstance(overrides, Mapping):
                 raise ValueError(f"gait_overrides must be a dict, got {type(overrides).__name__}")
@@ -604,6 +707,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         super().reset(seed=seed)
         if self._closed:
             raise RuntimeError("the environment is closed")
+        t_call = time.perf_counter()
         m = self.sim.reset()
         self.pushes = (
             self.push_distribution.sample(self.np_random)
@@ -632,23 +736,25 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         self._output: ControlOutput | None = None
         self._previous_action = np.zeros(self.action_space.shape, dtype=np.float64)
         self._consecutive_failures = 0
-        self._solve_time = 0.0
         self._needs_reset = False
         self._last_indices: tuple[int, ...] = ()
         self._last_requested = np.zeros((0, 2))
         self._last_applied = np.zeros((0, 2))
         self._last_clipped = False
-        info = self._info(m, None, {}, mpc_time=0.0)
+        info = self._info(m, None, {})
         info["pushes"] = [dataclasses.asdict(p) for p in self.pushes]
+        obs = self._observation(m, None)
+        self.last_timings = StepTimings(wall_time_s=time.perf_counter() - t_call)
         if self.render_mode == "human":
             self.render()
-        return self._observation(m, None), info
+        return obs, info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._closed:
             raise RuntimeError("the environment is closed")
         if self._needs_reset or self.mpc is None:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
+        t_call = time.perf_counter()
         if self.mode == "mpc":
             if action is not None:
                 self._check_action(action)
@@ -707,7 +813,6 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             terms["alive"] += w.alive * self.dt
             if m.time_s >= stop_time - 1e-9:
                 break
-        self._solve_time = solve_time
         reward_terms = {f"reward_{k}": float(v) for k, v in terms.items()}
         reward = 0.0
         for v in reward_terms.values():
@@ -715,14 +820,19 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         terminated = termination is not None
         truncated = (not terminated) and m.time_s >= self.plan.end_time - 1e-9
         self._needs_reset = terminated or truncated
-        info = self._info(m, out, reward_terms, mpc_time)
+        info = self._info(m, out, reward_terms)
         info.update(
             ticks=ticks, termination_reason=termination, termination_detail=detail,
             truncation_reason="plan_end" if truncated else None,
         )  # fmt: skip
+        obs = self._observation(m, out)
+        self.last_timings = StepTimings(
+            mpc_time_s=mpc_time, qp_solve_time_s=solve_time,
+            wall_time_s=time.perf_counter() - t_call, ticks=ticks,
+        )  # fmt: skip
         if self.render_mode == "human":
             self.render()
-        return self._observation(m, out), reward, terminated, truncated, info
+        return obs, reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -744,6 +854,10 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                 )
             return self._renderer.render(self.sim.data)
         if self._viewer is None:
+            reason = viewer_unavailable_reason()  # the display may have gone since __init__
+            if reason is not None:
+                raise RuntimeError(f"render_mode='human' needs a display for MuJoCo's viewer "
+                                   f"({reason})")  # fmt: skip
             try:
                 import mujoco.viewer
 
@@ -925,9 +1039,8 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         return None, ""
 
     def _info(
-        self, m: Measurement, out: ControlOutput | None, reward_terms: dict[str, float],
-        mpc_time: float,
-    ) -> dict[str, Any]:  # fmt: skip
+        self, m: Measurement, out: ControlOutput | None, reward_terms: dict[str, float]
+    ) -> dict[str, Any]:
         info: dict[str, Any] = {
             "time_s": m.time_s,
             "com": m.com.copy(),
@@ -958,8 +1071,5 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                 region_centre=nan2.copy(), f_offset=np.zeros(2), f_inside=True,
                 qp_status="not_run", qp_ok=True,
             )  # fmt: skip
-        if self.report_timing:  # wall-clock, the only non-deterministic entries
-            info["mpc_time_s"] = mpc_time
-            info["qp_solve_time_s"] = self._solve_time
-        info.update(reward_terms)
+        info.update(reward_terms)  # no wall-clock entries: see Timings, last_timings
         return info
