@@ -87,6 +87,10 @@ class TaskState:
         zmp_centre: ``(2, C)`` box centres at ``i = 0..C−1`` (ablation ``tracking="zmp"``).
         dcm_tail: ``(2,)`` ``x̃_u^{k+C}, ỹ_u^{k+C}`` (eq. 15).
         f_centre: ``(2, C)`` ``f̃^j`` at ``j = 1..C`` (Section VI-B).
+        angular_momentum_reference: ``(C, 3)`` ``l_d^j`` the angular-momentum term of the
+            cost regulates ``l^j`` to at ``j = 1..C``; None: zero, as the paper writes it.
+            JIS-MPC gives the vertical momentum of the whole body turning with the plan
+            (:meth:`JisMpc._turning_momentum`; docs/deviations.md).
     """
 
     com: np.ndarray
@@ -110,6 +114,7 @@ class TaskState:
     f_centre: np.ndarray
     airborne: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=bool))
     tilted: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=bool))
+    angular_momentum_reference: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -500,6 +505,8 @@ class CondensedQP:
         d_v = np.concatenate([np.zeros((C, self.nj)), hk.momentum_drift], axis=1)
         v0 = np.concatenate([ts.joint_velocity, ts.angular_momentum])
         e_v = v0 + self.Psi_v @ d_v
+        if ts.angular_momentum_reference is not None:
+            e_v[:, self.nj :] -= ts.angular_momentum_reference
 
         e_f = None
         if self.tracking == "feasibility":

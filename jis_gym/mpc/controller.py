@@ -90,6 +90,22 @@ class ControlOutput:
     timings: dict[str, float] = field(default_factory=dict)
 
 
+#: The world's vertical axis.
+_VERTICAL = np.array([0.0, 0.0, 1.0])
+
+
+def rigid_turn_velocity(q: np.ndarray, com: np.ndarray) -> np.ndarray:
+    """``ν`` ``(nv,)`` that turns the whole robot at 1 rad/s as one rigid body about the
+    vertical through ``com``: the joints at rest, the base's angular velocity the vertical
+    and its origin's velocity ``e_z × (p_b − c)``, both in the base frame (Pinocchio's
+    free-flyer convention)."""
+    R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()  # base to world
+    nu = np.zeros(q.size - 1)
+    nu[:3] = R.T @ np.cross(_VERTICAL, q[:3] - com)
+    nu[3:6] = R.T @ _VERTICAL
+    return nu
+
+
 def _yaw_rotation(yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -451,6 +467,7 @@ class JisMpc(FootstepPlanHolder):
         torso_pose = pin.log3(tk.rotation @ _yaw_rotation(torso_yaw[0]).T)
         torso_reference = np.zeros((C, 3))
         torso_reference[:, 2] = torso_yaw[1:] - torso_yaw[0]
+        momentum_reference = self._turning_momentum(kin0, q, np.diff(torso_yaw))
 
         # "interval": a sole is held still over every sampling interval it is in contact at
         # either end of, ṗ^j = 0 where the plan has contact at t_{k+j} or t_{k+j−1}, so that
@@ -494,7 +511,27 @@ class JisMpc(FootstepPlanHolder):
             contact=contact, airborne=airborne, tilted=tilted, zmp_min=zmp_min[:, :C],
             zmp_max=zmp_max[:, :C],
             zmp_centre=sample.centre[:C].T, dcm_tail=sample.tails[0], f_centre=f_centre,
+            angular_momentum_reference=momentum_reference,
         )  # fmt: skip
+
+    def _turning_momentum(self, kin0, q, yaw_steps: np.ndarray) -> np.ndarray | None:
+        """``l_d^j``: the vertical angular momentum of the whole body turning, as one rigid
+        body about the vertical through its CoM, at the torso yaw reference's rate
+        ``ψ̇^j = (ψ^j − ψ^{j−1}) / δ_t`` (``yaw_steps``: the ``C`` differences); None when
+        the plan does not turn over the horizon.
+
+        The paper regulates ``l`` to zero (W_l = diag(1e-4, 1e-4, 1)): on its straight
+        gaits the arm swing emerges from it. A turn needs ``l_z = I_zz ψ̇``, which a zero
+        reference resists with the chest and arms counter-rotating until the hips reach
+        their limits (0.3 rad/s in place: a fall at 10.3 s; docs/deviations.md). ``I_zz ψ̇``
+        is ``A_l ν`` of the rigid motion ``ν`` turning the base at ``ψ̇`` about that axis.
+        """
+        if not yaw_steps.any():
+            return None
+        turn = rigid_turn_velocity(q, kin0.com)
+        reference = np.zeros((self.C, 3))
+        reference[:, 2] = (kin0.centroidal_matrix[5] @ turn) * yaw_steps / self.config.delta_t
+        return reference
 
     def _region(self, ts: TaskState, com, com_vel, f_model=None) -> FeasibilityRegion:
         tail, zmin, zmax = self._region_inputs
