@@ -1,51 +1,13 @@
-"""Turning: the moving box shrunk on turned footprints (footnote 3), the vertical angular
-momentum of a turn as the reference of ``l``, and omnidirectional walking at the defaults."""
+"""Turning: the vertical angular momentum of a turn as the reference of ``l``, and
+omnidirectional walking at the defaults."""
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from jis_gym.gait.config import gait_preset
-from jis_gym.gait.footsteps import axis_aligned_box_scale, plan_from_velocity
-from jis_gym.gait.zmp import zmp_bounds
 from jis_gym.mpc.controller import rigid_turn_velocity
-
-
-def test_axis_aligned_box_scale_fits_the_box_turned_with_its_footprint() -> None:
-    yaws = np.linspace(-math.pi, math.pi, 73)
-    scale = axis_aligned_box_scale(yaws)
-    assert axis_aligned_box_scale(0.0) == 1.0 and axis_aligned_box_scale(math.pi / 2) == 1.0
-    assert axis_aligned_box_scale(math.pi / 4) == pytest.approx(1.0 / math.sqrt(2.0))
-    # The corners of the scaled axis-aligned square, in the turned square's frame, lie on or
-    # inside it: max |corner| along each turned axis = h s (|cos| + |sin|) <= h.
-    for yaw, s in zip(yaws, scale, strict=True):
-        corners = s * np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]], dtype=float)
-        c, n = math.cos(yaw), math.sin(yaw)
-        local = corners @ np.array([[c, -n], [n, c]])
-        assert np.abs(local).max() <= 1.0 + 1e-12
-
-
-def test_moving_box_shrinks_on_turned_footprints_only() -> None:
-    left, right = (0.0, 0.1, 0.0), (0.0, -0.1, 0.0)
-    straight = plan_from_velocity(gait_preset("standard"), left, right)
-    turning = plan_from_velocity(gait_preset("velocity", yaw_rate_rps=0.3), left, right)
-    t = np.linspace(0.0, turning.end_time, 400)
-    b = zmp_bounds(straight, t)
-    assert np.allclose(b.x_max - b.x_min, 0.1) and np.allclose(b.y_max - b.y_min, 0.1)
-    b = zmp_bounds(turning, t)
-    width = b.x_max - b.x_min
-    assert np.allclose(width, b.y_max - b.y_min)
-    # In single support the box is the support footprint's, scaled by its yaw.
-    index, _ = turning.phase_progress(t)
-    single = ~turning.phases.double_support[index]
-    support = [turning.footsteps[turning.phases.swing_target[i] - 1] for i in index[single]]
-    expected = 0.1 * axis_aligned_box_scale([fs.yaw for fs in support])
-    assert np.allclose(width[single], expected)
-    assert width.min() < 0.072  # the plan turns through 45°
 
 
 def test_rigid_turn_velocity_turns_every_frame_about_the_com_vertical(robot) -> None:
@@ -84,7 +46,7 @@ def test_turning_momentum_is_zero_on_a_straight_plan_and_follows_a_turn() -> Non
 
 
 #: A few points of evaluation/omnidirectional.py's grid (docs/deviations.md, 14).
-OMNI_POINTS = [(0.1, 0.05, 0.0), (0.0, 0.0, 0.3), (-0.1, -0.1, -0.3)]
+OMNI_POINTS = [(0.1, 0.05, 0.0), (0.0, 0.0, 0.3), (0.2, 0.1, -0.3)]
 
 
 @pytest.mark.slow

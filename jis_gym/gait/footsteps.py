@@ -145,9 +145,6 @@ class PhaseTable:
         swing_target: Index of the footprint the swing foot moves to, -1 in double support.
         zmp_from_xy: ``(K, 2)`` moving-box centre at the phase start [m].
         zmp_to_xy: ``(K, 2)`` moving-box centre at the phase end [m].
-        zmp_from_scale, zmp_to_scale: ``(K,)`` the box's size over ``zmp_box_m`` at the
-            phase start and end: :func:`axis_aligned_box_scale` of the footprint's yaw
-            (of the two footprints' smaller one at a midpoint).
     """
 
     start_s: NDArray[np.float64]
@@ -157,21 +154,6 @@ class PhaseTable:
     swing_target: NDArray[np.int64]
     zmp_from_xy: NDArray[np.float64]
     zmp_to_xy: NDArray[np.float64]
-    zmp_from_scale: NDArray[np.float64]
-    zmp_to_scale: NDArray[np.float64]
-
-
-def axis_aligned_box_scale(yaw: ArrayLike) -> NDArray[np.float64]:
-    """``1 / (|cos ψ| + |sin ψ|)``: the largest axis-aligned square centred in a square
-    rotated by ``ψ``, as a fraction of its side (1 at ``ψ = 0``, ``1/√2`` at 45°).
-
-    The moving box keeps the world axes so that the ZMP constraints (12) decouple along x
-    and y; on a footprint turned by ``ψ`` it is shrunk by this factor so that it stays
-    inside the box of ``zmp_box_m`` turned with the footprint, as the paper's footnote 3
-    prescribes for turning ("slightly shrinking the box with respect to the footprint").
-    """
-    yaw = np.asarray(yaw, dtype=float)
-    return 1.0 / (np.abs(np.cos(yaw)) + np.abs(np.sin(yaw)))
 
 
 def _support_table(phases: PhaseTable) -> NDArray[np.bool_]:
@@ -190,14 +172,11 @@ def _build_phase_table(footsteps: Sequence[Footstep], final_double_support_s: fl
     """Chain the phases of a footstep sequence (see the module docstring)."""
     num_swings = len(footsteps) - 2
     xy = np.array([step.position[:2] for step in footsteps])
-    scale = axis_aligned_box_scale([step.yaw for step in footsteps])
     midpoint_start = 0.5 * (xy[0] + xy[1])
     midpoint_end = 0.5 * (xy[-2] + xy[-1])
-    scale_start, scale_end = min(scale[0], scale[1]), min(scale[-2], scale[-1])
     t_plan = footsteps[0].t_land
 
     start, double, target, zmp_from, zmp_to = [t_plan], [True], [-1], [midpoint_start], [xy[1]]
-    from_scale, to_scale = [scale_start], [scale[1]]
     contact = [(True, True)]
     for s in range(num_swings):
         landing = footsteps[s + 2]
@@ -210,8 +189,6 @@ def _build_phase_table(footsteps: Sequence[Footstep], final_double_support_s: fl
         target.append(s + 2)
         zmp_from.append(xy[s + 1])
         zmp_to.append(xy[s + 1])
-        from_scale.append(scale[s + 1])
-        to_scale.append(scale[s + 1])
         contact.append(tuple(stance))
         # Double support: the box slides to the new footprint (or, at the end, to the
         # midpoint between the final footprints).
@@ -220,8 +197,6 @@ def _build_phase_table(footsteps: Sequence[Footstep], final_double_support_s: fl
         target.append(-1)
         zmp_from.append(xy[s + 1])
         zmp_to.append(xy[s + 2] if s < num_swings - 1 else midpoint_end)
-        from_scale.append(scale[s + 1])
-        to_scale.append(scale[s + 2] if s < num_swings - 1 else scale_end)
         contact.append((True, True))
     # Standing still after the end, held forever.
     start.append(footsteps[-1].t_land + final_double_support_s)
@@ -229,8 +204,6 @@ def _build_phase_table(footsteps: Sequence[Footstep], final_double_support_s: fl
     target.append(-1)
     zmp_from.append(midpoint_end)
     zmp_to.append(midpoint_end)
-    from_scale.append(scale_end)
-    to_scale.append(scale_end)
     contact.append((True, True))
 
     start_s = np.array(start, dtype=float)
@@ -245,8 +218,6 @@ def _build_phase_table(footsteps: Sequence[Footstep], final_double_support_s: fl
         swing_target=_readonly(np.array(target, dtype=np.int64)),
         zmp_from_xy=_readonly(np.array(zmp_from, dtype=float)),
         zmp_to_xy=_readonly(np.array(zmp_to, dtype=float)),
-        zmp_from_scale=_readonly(np.array(from_scale, dtype=float)),
-        zmp_to_scale=_readonly(np.array(to_scale, dtype=float)),
     )
 
 

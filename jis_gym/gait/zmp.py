@@ -11,10 +11,9 @@ Moving box
     along x and y. Walking straight this is exact; when turning, the box is still centred
     on the (rotated) footprint but axis-aligned. Footnote 3 of the paper notes that a
     constant orientation can then be kept "by slightly shrinking the box with respect to
-    the footprint": on a footprint of yaw ``ψ`` the box's size is ``zmp_box_m`` times
-    :func:`~jis_gym.gait.footsteps.axis_aligned_box_scale` ``= 1 / (|cos ψ| + |sin ψ|)``,
-    the largest axis-aligned box inside ``zmp_box_m`` turned with the footprint (the size
-    slides with the centre in double support). Walking straight along x the factor is 1.
+    the footprint": choose ``zmp_box_m`` small enough that the axis-aligned box fits inside
+    the rotated sole (for a box of side ``b`` and yaw ``ψ``, the rotated-square extent is
+    ``b (|cos ψ| + |sin ψ|)``).
 
 Anticipative tail
     The stability constraint (15) fixes the DCM at the end of the control horizon to
@@ -66,17 +65,6 @@ class ZmpBounds(NamedTuple):
     y_max: NDArray[np.float64]
 
 
-def _moving_box(plan: FootstepPlan, t: ArrayLike) -> tuple[NDArray[np.float64], NDArray]:
-    """The moving box at times ``t``: its centre ``(N, 2)`` and its size over ``zmp_box_m``
-    ``(N,)``, each interpolated over its phase (one phase lookup)."""
-    phases = plan.phases
-    index, fraction = plan.phase_progress(t)
-    start, end = phases.zmp_from_xy[index], phases.zmp_to_xy[index]
-    centre = start + fraction[..., None] * (end - start)
-    scale_start, scale_end = phases.zmp_from_scale[index], phases.zmp_to_scale[index]
-    return centre, scale_start + fraction * (scale_end - scale_start)
-
-
 def zmp_reference(plan: FootstepPlan, t: ArrayLike) -> NDArray[np.float64]:
     """Centre of the moving box, the ZMP reference ``x̃_z, ỹ_z`` (Section IV-A).
 
@@ -88,14 +76,15 @@ def zmp_reference(plan: FootstepPlan, t: ArrayLike) -> NDArray[np.float64]:
     Returns:
         ``(N, 2)`` centres ``(x, y)`` [m].
     """
-    return _moving_box(plan, t)[0]
+    phases = plan.phases
+    index, fraction = plan.phase_progress(t)
+    start, end = phases.zmp_from_xy[index], phases.zmp_to_xy[index]
+    return start + fraction[..., None] * (end - start)
 
 
-def _bounds_from_centre(
-    centre: NDArray[np.float64], scale: NDArray[np.float64], box_m: tuple[float, float]
-) -> ZmpBounds:
-    """The box of size ``scale · box_m`` around ``centre`` (``(N, 2)``, ``scale`` ``(N,)``)."""
-    half_x, half_y = 0.5 * box_m[0] * scale, 0.5 * box_m[1] * scale
+def _bounds_from_centre(centre: NDArray[np.float64], box_m: tuple[float, float]) -> ZmpBounds:
+    """The box of size ``box_m`` around ``centre`` (``(N, 2)``)."""
+    half_x, half_y = 0.5 * box_m[0], 0.5 * box_m[1]
     x, y = centre[..., 0], centre[..., 1]
     return ZmpBounds(x - half_x, x + half_x, y - half_y, y + half_y)
 
@@ -110,7 +99,7 @@ def zmp_bounds(plan: FootstepPlan, t: ArrayLike) -> ZmpBounds:
     Returns:
         :class:`ZmpBounds` of arrays of shape ``(N,)`` [m].
     """
-    return _bounds_from_centre(*_moving_box(plan, t), plan.config.zmp_box_m)
+    return _bounds_from_centre(zmp_reference(plan, t), plan.config.zmp_box_m)
 
 
 def tail_weights(num_intervals: int, eta: float, delta_t: float) -> NDArray[np.float64]:
@@ -281,14 +270,14 @@ class ZmpPreview:
     def __call__(self, plan: FootstepPlan, t_k: float) -> ZmpPreviewSample:
         """Sample bounds, centres and tails for the tick at time ``t_k`` [s]."""
         times = t_k + self._offsets_s
-        centre, scale = _moving_box(plan, times)
+        centre = zmp_reference(plan, times)
         # Windows of H - C + 1 samples starting at j = C .. 2C: shape (C + 1, 2, H - C + 1)
         # (gathered by index: sliding_window_view costs ~40 us per call).
         windows = centre[self._windows].transpose(0, 2, 1)
         tails = windows @ self._tail_weights
         return ZmpPreviewSample(
             times_s=times,
-            bounds=_bounds_from_centre(centre, scale, plan.config.zmp_box_m),
+            bounds=_bounds_from_centre(centre, plan.config.zmp_box_m),
             centre=centre,
             tails=tails,
         )
