@@ -114,7 +114,17 @@ def replace_nested(config: T, changes: Mapping[str, Any], *, path: str = "") -> 
     try:
         return dataclasses.replace(config, **values)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{path}{exc}" if path else str(exc)) from None
+        raise ValueError(_prefixed(str(exc), path, type(config).__name__)) from None
+
+
+def _prefixed(message: str, path: str, class_name: str) -> str:
+    """``message`` of a class's own check, prefixed with the dotted ``path`` of its field,
+    without the class or field name the message may already start with."""
+    last = path.rstrip(".").rsplit(".", 1)[-1]
+    for own in (f"{class_name}.", f"{last}." if last else None):
+        if own and message.startswith(own):
+            message = message[len(own) :]
+    return f"{path}{message}"
 
 
 def changed_fields(config: Any, reference: Any, *, prefix: str = "") -> dict[str, Any]:
@@ -127,6 +137,10 @@ def changed_fields(config: Any, reference: Any, *, prefix: str = "") -> dict[str
             continue
         if dataclasses.is_dataclass(mine) and type(mine) is type(theirs):
             out.update(changed_fields(mine, theirs, prefix=f"{prefix}{f.name}."))
+        elif dataclasses.is_dataclass(mine) and theirs is None:
+            # An optional part switched on: say so, then what differs from its defaults.
+            out[f"{prefix}{f.name}"] = "on"
+            out.update(changed_fields(mine, type(mine)(), prefix=f"{prefix}{f.name}."))
         else:
             out[f"{prefix}{f.name}"] = mine
     return out

@@ -390,7 +390,7 @@ def test_replace_nested_changes_nested_dataclasses() -> None:
     assert new.tracking == base.tracking and new.feedback == base.feedback
     assert changed_fields(new, base) == {
         "weights.feasibility": 1.0, "weights.angular_momentum": (0, 0, 2),
-        "step_adaptation": StepAdaptationConfig(max_shift_m=(0.1, 0.1)),
+        "step_adaptation": "on", "step_adaptation.max_shift_m": (0.1, 0.1),
     }  # fmt: skip
     # Changes of an existing nested value keep its other fields; None removes it.
     newer = replace_nested(new, {"step_adaptation": {"trigger_margin": 0.3}})
