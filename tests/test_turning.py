@@ -38,6 +38,9 @@ def test_turning_momentum_is_zero_on_a_straight_plan_and_follows_a_turn() -> Non
         reference = mpc._turning_momentum(kin0, m.q, steps)
         if yaw_rate == 0.0:
             assert reference is None
+            # The first swings' alignment of the measured sole yaws to the plan's heading
+            # (steps of about 1e-5 rad) is not a turn either.
+            assert mpc._turning_momentum(kin0, m.q, np.full(mpc.C, 1e-5)) is None
             continue
         i_zz = kin0.centroidal_matrix[5] @ rigid_turn_velocity(m.q, kin0.com)
         assert 0.5 < i_zz < 5.0  # kg m², HRP-4 standing

@@ -270,6 +270,13 @@ class JisMpc(FootstepPlanHolder):
             )
         return com, com_vel
 
+    #: Torso yaw reference steps below this [rad per sample, 1 mrad/s at δ_t = 0.1 s] are
+    #: a straight plan's: its first swings turn the feet from their measured yaws (HRP-4
+    #: settles with the soles 1e-4 rad apart) to the plan's heading, by up to 8e-6 rad per
+    #: sample. A momentum reference from that (1e-4 N m s) would perturb the paper's cost
+    #: in its last bits only, and a diverging run's instant of falling moves with them.
+    STRAIGHT_YAW_STEP_RAD = 1e-4
+
     #: Build and solve the QP with its one-sample contact rows (17) eliminated (the same
     #: minimiser, :meth:`CondensedQP.build_reduced`). The result's ``x`` is then still ``w``;
     #: its objective and residual are those of the reduced QP.
@@ -518,7 +525,8 @@ class JisMpc(FootstepPlanHolder):
         """``l_d^j``: the vertical angular momentum of the whole body turning, as one rigid
         body about the vertical through its CoM, at the torso yaw reference's rate
         ``ψ̇^j = (ψ^j − ψ^{j−1}) / δ_t`` (``yaw_steps``: the ``C`` differences); None when
-        the plan does not turn over the horizon.
+        the plan does not turn over the horizon (no step above
+        :attr:`STRAIGHT_YAW_STEP_RAD`), and the cost is then the paper's exactly.
 
         The paper regulates ``l`` to zero (W_l = diag(1e-4, 1e-4, 1)): on its straight
         gaits the arm swing emerges from it. A turn needs ``l_z = I_zz ψ̇``, which a zero
@@ -526,7 +534,7 @@ class JisMpc(FootstepPlanHolder):
         their limits (0.3 rad/s in place: a fall at 10.3 s; docs/deviations.md). ``I_zz ψ̇``
         is ``A_l ν`` of the rigid motion ``ν`` turning the base at ``ψ̇`` about that axis.
         """
-        if not yaw_steps.any():
+        if np.abs(yaw_steps).max() < self.STRAIGHT_YAW_STEP_RAD:
             return None
         turn = rigid_turn_velocity(q, kin0.com)
         reference = np.zeros((self.C, 3))
