@@ -18,10 +18,10 @@ import pinocchio as pin
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
+from jis_gym.config import replace_nested
 from jis_gym.gait.config import GAIT_PRESETS, GaitConfig, first_support_for, gait_preset
 from jis_gym.gait.footsteps import FootstepPlan, plan_from_velocity, wrap_angle
-from jis_gym.mpc.adaptation import StepAdaptationConfig
-from jis_gym.mpc.config import MPCConfig, MPCWeights
+from jis_gym.mpc.config import MPCConfig
 from jis_gym.mpc.controller import ControlOutput, JisMpc
 from jis_gym.robot import description as desc
 from jis_gym.robot.model import RobotModel
@@ -274,13 +274,6 @@ def _yaw_of(rotation: np.ndarray) -> float:
 def _rot2(yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s], [s, c]])
-
-
-def _check_fields(cls: type, values: Mapping[str, Any], what: str) -> None:
-    valid = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(values) - set(valid))
-    if unknown:
-        raise ValueError(f"unknown {what} field(s) {unknown}; valid fields: {valid}")
 
 
 # ----------------------------------------------------------------------------- the env
@@ -552,8 +545,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         if reward_weights is None:
             reward_weights = RewardWeights()
         elif isinstance(reward_weights, Mapping):
-            _check_fields(RewardWeights, reward_weights, "reward_weights")
-            reward_weights = RewardWeights(**reward_weights)
+            reward_weights = replace_nested(RewardWeights(), reward_weights, path="reward_weights.")
         elif not isinstance(reward_weights, RewardWeights):
             raise ValueError(
                 "reward_weights must be a RewardWeights or a dict, got "
@@ -643,9 +635,8 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         if overrides:
             if not isinstance(overrides, Mapping):
                 raise ValueError(f"gait_overrides must be a dict, got {type(overrides).__name__}")
-            _check_fields(GaitConfig, overrides, "gait_overrides")
             changes.update(overrides)
-        return config.replace(**changes) if changes else config
+        return replace_nested(config, changes, path="gait_overrides.") if changes else config
 
     @staticmethod
     def _make_pushes(pushes) -> tuple[PushDistribution | None, tuple[Push, ...]]:
@@ -658,8 +649,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         if isinstance(pushes, PushDistribution):
             return pushes, ()
         if isinstance(pushes, Mapping):
-            _check_fields(PushDistribution, pushes, "pushes")
-            return PushDistribution(**pushes), ()
+            return replace_nested(PushDistribution(), pushes, path="pushes."), ()
         if isinstance(pushes, Sequence) and all(isinstance(p, Push) for p in pushes):
             return None, tuple(pushes)
         raise ValueError(
@@ -689,16 +679,9 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                 f"controller must be 'jis', 'ismpc', an MPCConfig or a dict of its fields, got "
                 f"{type(controller).__name__}"
             )
-        _check_fields(MPCConfig, controller, "controller")
-        fields = dict(controller)
-        fields.setdefault("com_height", self.gait_config.com_height_m)
-        if isinstance(fields.get("step_adaptation"), Mapping):
-            _check_fields(StepAdaptationConfig, fields["step_adaptation"], "step_adaptation")
-            fields["step_adaptation"] = StepAdaptationConfig(**fields["step_adaptation"])
-        if isinstance(fields.get("weights"), Mapping):
-            _check_fields(MPCWeights, fields["weights"], "controller weights")
-            fields["weights"] = MPCWeights(**fields["weights"])
-        return self.setup.mpc_config(**fields)  # the setup's loop settings, unless given
+        # The setup's loop settings at the gait's CoM height, with the given changes.
+        reference = self.setup.mpc_config(com_height=self.gait_config.com_height_m)
+        return replace_nested(reference, controller, path="controller.")
 
     # ------------------------------------------------------------------ gym API
     def reset(
