@@ -411,13 +411,7 @@ def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
         summarize_push_campaign,
         write_push_summary,
     )
-    from jis_gym.evaluation.controllers import controller_names
-
-    unknown = [c for c in args.controller if c not in controller_names()]
-    if unknown:
-        valid = ", ".join(controller_names())
-        print(f"jis-eval: unknown controller(s) {', '.join(unknown)}; valid names: {valid}",
-              file=sys.stderr)  # fmt: skip
+    if not _check_controllers(args.controller):
         return 2
     try:
         settings = _settings(args)
