@@ -26,16 +26,12 @@ import numpy as np
 from machine import describe
 
 import jis_gym  # noqa: F401 - headless MUJOCO_GL before mujoco loads
-from jis_gym.cli import CONFIG_ALIASES
-from jis_gym.config import add_config_arguments, config_changes
+from jis_gym.cli import CONFIG_ALIASES, add_settings_arguments, scenario_settings
 from jis_gym.evaluation.scenario import ScenarioConfig, plan_for
-from jis_gym.gait.config import GAIT_NAMES, GaitConfig
-from jis_gym.mpc.config import MPCConfig
+from jis_gym.gait.config import GAIT_NAMES
 from jis_gym.mpc.controller import JisMpc
 from jis_gym.robot.model import RobotModel
-from jis_gym.setups import DEFAULT_SETUP, SETUP_NAMES
 from jis_gym.sim.simulator import SimulationDiverged, Simulator
-from jis_gym.sim.world import WorldConfig
 
 #: Short names of settings: ``jis-eval``'s, and the QP backend and ZMP height model.
 ALIASES = CONFIG_ALIASES | {"mpc.solver": "--solver", "mpc.zmp_height": "--zmp-height"}
@@ -58,32 +54,13 @@ def main(argv: list[str] | None = None) -> int:
         "--full-qp", action="store_true",
         help="solve the full QP (JisMpc.reduce_equalities = False), for comparison",
     )  # fmt: skip
-    parser.add_argument(
-        "--setup", default=DEFAULT_SETUP, choices=SETUP_NAMES,
-        help=f"how the loop is closed (default {DEFAULT_SETUP!r}: acceleration-actuated joints, "
-        "5-ms physics, soft contacts, the MPC from the measured state; 'servo': position "
-        "servos, 1-ms physics, soft contacts, the MPC from its own state)",
-    )  # fmt: skip
-    parser.add_argument("--adapt-steps", action="store_true",
-                        help="with the feasibility-driven step adaptation (its per-tick check "
-                        "counts in the MPC iteration)")  # fmt: skip
-    for prefix, cls in (("gait", GaitConfig), ("mpc", MPCConfig), ("world", WorldConfig)):
-        add_config_arguments(
-            parser, cls, prefix, aliases=ALIASES,
-            title=f"{cls.__name__} changes ({prefix}.*; default: the gait's / setup's)",
-        )  # fmt: skip
+    add_settings_arguments(parser, aliases=ALIASES)
     args = parser.parse_args(argv)
     if args.ticks <= args.warmup:
         parser.error("--ticks must exceed --warmup")
 
-    mpc_changes = config_changes(args, "mpc")
-    if args.adapt_steps:
-        mpc_changes.setdefault("step_adaptation", {})
     try:
-        scenario = ScenarioConfig(
-            gait=args.gait, setup=args.setup, gait_config=config_changes(args, "gait"),
-            mpc=mpc_changes, world=config_changes(args, "world"),
-        )  # fmt: skip
+        scenario = ScenarioConfig(gait=args.gait, **scenario_settings(args))
     except ValueError as error:
         parser.error(str(error))
     sim = Simulator(scenario.world)

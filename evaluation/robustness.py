@@ -27,14 +27,10 @@ from __future__ import annotations
 import argparse
 from collections import defaultdict
 
-from jis_gym.cli import CONFIG_ALIASES
-from jis_gym.config import add_config_arguments, config_changes
+from jis_gym.cli import add_settings_arguments, scenario_settings
 from jis_gym.evaluation.campaign import row_push, run_campaign
 from jis_gym.evaluation.scenario import ScenarioConfig
-from jis_gym.mpc.config import MPCConfig
-from jis_gym.setups import DEFAULT_SETUP, SETUP_NAMES
 from jis_gym.sim.simulator import Push
-from jis_gym.sim.world import WorldConfig
 
 NUDGE_DIRECTIONS_DEG = (0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0)
 
@@ -89,20 +85,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", required=True, help="campaign folder (resumable)")
     parser.add_argument("--gaits", nargs="+", default=["standard", "long-step", "short-step"])
-    parser.add_argument("--setup", choices=SETUP_NAMES, default=DEFAULT_SETUP,
-                        help=f"loop setup (default: {DEFAULT_SETUP})")  # fmt: skip
     parser.add_argument("--directions", type=float, nargs="+", default=list(NUDGE_DIRECTIONS_DEG))
     parser.add_argument("--force", type=float, default=2.0, help="nudge force [N] (> 0)")
     parser.add_argument("--time", type=float, default=1.5, help="nudge start [s]")
     parser.add_argument("--workers", type=int, default=2)
-    for prefix, cls in (("mpc", MPCConfig), ("world", WorldConfig)):
-        add_config_arguments(
-            parser,
-            cls,
-            prefix,
-            aliases=CONFIG_ALIASES,
-            title=f"{cls.__name__} changes ({prefix}.*; default: the setup's)",
-        )
+    add_settings_arguments(parser, gait=False, adapt_steps=False)
     args = parser.parse_args(argv)
     if args.force <= 0:
         parser.error(f"--force must be > 0 N, got {args.force}")
@@ -111,8 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         configs = robustness_configs(
             args.gaits, directions_deg=args.directions, force_n=args.force, time_s=args.time,
-            setup=args.setup, mpc=config_changes(args, "mpc"),
-            world=config_changes(args, "world"),
+            **scenario_settings(args),
         )  # fmt: skip
     except ValueError as error:
         parser.error(str(error))

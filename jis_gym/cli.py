@@ -154,36 +154,47 @@ def _add_setup_argument(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
-def _add_settings_arguments(parser: argparse.ArgumentParser, *, gait: bool = True) -> None:
-    """Every field of GaitConfig (``--gait.*``), MPCConfig (``--mpc.*``) and WorldConfig
-    (``--world.*``), as changes of the gait's and the setup's own, and ``--adapt-steps``."""
+def add_settings_arguments(
+    parser: argparse.ArgumentParser,
+    *,
+    gait: bool = True,
+    adapt_steps: bool = True,
+    aliases: dict[str, str] | None = None,
+) -> None:
+    """``--setup``, every field of GaitConfig (``--gait.*``, with ``gait``), MPCConfig
+    (``--mpc.*``) and WorldConfig (``--world.*``), as changes of the gait's and the setup's
+    own, and ``--adapt-steps`` (with ``adapt_steps``); ``aliases`` default to
+    :data:`CONFIG_ALIASES`. :func:`scenario_settings` reads them back. The scripts in
+    ``evaluation/`` and ``benchmarks/`` use it too."""
     from jis_gym.config import add_config_arguments
     from jis_gym.gait.config import GaitConfig
     from jis_gym.mpc.config import MPCConfig
     from jis_gym.sim.world import WorldConfig
 
     _add_setup_argument(parser)
-    parser.add_argument(
-        "--adapt-steps", action="store_true",
-        help="JIS-MPC with the feasibility-driven step adaptation (MPCConfig.step_adaptation "
-        "at its defaults; not in the paper's experiments; --controller jis only)",
-    )  # fmt: skip
+    if adapt_steps:
+        parser.add_argument(
+            "--adapt-steps", action="store_true",
+            help="JIS-MPC with the feasibility-driven step adaptation (MPCConfig."
+            "step_adaptation at its defaults; not in the paper's experiments; jis only)",
+        )  # fmt: skip
     classes = ((("gait", GaitConfig),) if gait else ()) + (
         ("mpc", MPCConfig), ("world", WorldConfig),
     )  # fmt: skip
     for prefix, cls in classes:
         add_config_arguments(
-            parser, cls, prefix, aliases=CONFIG_ALIASES,
+            parser, cls, prefix, aliases=CONFIG_ALIASES if aliases is None else aliases,
             title=f"{cls.__name__} changes ({prefix}.*; default: the gait's / setup's)",
         )  # fmt: skip
 
 
-def _settings(args: argparse.Namespace) -> dict[str, Any]:
-    """The ScenarioConfig fields ``_add_settings_arguments``'s options give."""
+def scenario_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The ScenarioConfig fields (``setup``, ``mpc``, ``world``, ``gait_config``) that the
+    options of :func:`add_settings_arguments` give."""
     from jis_gym.config import config_changes
 
     mpc = config_changes(args, "mpc")
-    if args.adapt_steps:
+    if getattr(args, "adapt_steps", False):
         mpc.setdefault("step_adaptation", {})
     fields = {"setup": args.setup, "mpc": mpc, "world": config_changes(args, "world")}
     gait = config_changes(args, "gait")
@@ -233,7 +244,7 @@ def _eval_parser() -> argparse.ArgumentParser:
     gait.add_argument("--json", default=None, help="write metrics, footsteps and the log (JSON)")
     gait.add_argument("--plot", default=None, help="footsteps/CoM/ZMP plot (PNG)")
     gait.add_argument("--progress", action="store_true", help="progress bar over the ticks")
-    _add_settings_arguments(gait)
+    add_settings_arguments(gait)
 
     camp = sub.add_parser(
         "push-campaign", help="push-recovery grid (paper Section VII-C, Fig. 4)",
@@ -269,7 +280,7 @@ def _eval_parser() -> argparse.ArgumentParser:
     )
     camp.add_argument("--retry-errors", action="store_true", help="rerun runs that raised")
     camp.add_argument("--no-progress", action="store_true")
-    _add_settings_arguments(camp, gait=False)
+    add_settings_arguments(camp, gait=False)
 
     summ = sub.add_parser("summarize", help="rewrite a push campaign's summary and plot")
     summ.add_argument("out", help="campaign folder (holding results.jsonl)")
@@ -341,7 +352,7 @@ def _eval_gait(args: argparse.Namespace) -> int:
                         start_s=args.push_time, duration_s=args.push_duration)  # fmt: skip
         config = ScenarioConfig(
             gait=args.gait, controller=args.controller, push=push,
-            max_duration_s=args.max_duration, **_settings(args),
+            max_duration_s=args.max_duration, **scenario_settings(args),
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -414,7 +425,7 @@ def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
     if not _check_controllers(args.controller):
         return 2
     try:
-        settings = _settings(args)
+        settings = scenario_settings(args)
         configs = push_campaign_configs(
             args.controller, directions_deg=args.directions, forces_n=args.forces,
             push_time_s=args.push_time, push_duration_s=args.push_duration,

@@ -438,17 +438,20 @@ def test_cli_lists_every_setting(capsys) -> None:
 
 
 def test_cli_options_give_nested_changes() -> None:
-    from jis_gym.cli import _eval_parser, _settings
+    from jis_gym.cli import _eval_parser, scenario_settings
 
     parser = _eval_parser()
     args = parser.parse_args(["gait", "long-step", "--no-joint-limits"])
-    assert _settings(args) == {"setup": "paper", "mpc": {"joint_limits": False}, "world": {}}
-    assert ScenarioConfig(gait="long-step", **_settings(args)).mpc.joint_limits is False
-    assert _settings(parser.parse_args(["gait", "standard", "--joint-limits"]))["mpc"] == {
+    assert scenario_settings(args) == {
+        "setup": "paper", "mpc": {"joint_limits": False}, "world": {},
+    }  # fmt: skip
+    assert ScenarioConfig(gait="long-step", **scenario_settings(args)).mpc.joint_limits is False
+    assert scenario_settings(parser.parse_args(["gait", "standard", "--joint-limits"]))["mpc"] == {
         "joint_limits": True
     }
-    assert _settings(parser.parse_args(["gait", "standard"])) == {"setup": "paper", "mpc": {},
-                                                                   "world": {}}  # fmt: skip
+    assert scenario_settings(parser.parse_args(["gait", "standard"])) == {
+        "setup": "paper", "mpc": {}, "world": {},
+    }  # fmt: skip
     args = parser.parse_args([
         "gait", "velocity", "--setup", "servo", "--steps", "6", "--speed", "0.2",
         "--lateral-speed", "-0.1", "--gait.swing-time-law", "quintic", "--track", "zmp",
@@ -457,7 +460,7 @@ def test_cli_options_give_nested_changes() -> None:
         "--adapt-steps", "--friction", "0.8", "--world.contact-solref", "0.02", "1",
         "--physics-dt", "0.002",
     ])  # fmt: skip
-    settings = _settings(args)
+    settings = scenario_settings(args)
     assert settings == {
         "setup": "servo",
         "gait_config": {"num_steps": 6, "velocity_mps": 0.2, "lateral_velocity_mps": -0.1,
@@ -475,7 +478,7 @@ def test_cli_options_give_nested_changes() -> None:
     # push-campaign: the MPC and the world, no gait fields (its --speed and --steps instead).
     args = parser.parse_args(["push-campaign", "--setup", "servo", "--mpc.contact-sampling",
                               "sample", "--friction", "0.8", "--steps", "3"])  # fmt: skip
-    assert _settings(args) == {"setup": "servo", "mpc": {"contact_sampling": "sample"},
+    assert scenario_settings(args) == {"setup": "servo", "mpc": {"contact_sampling": "sample"},
                                "world": {"friction": 0.8}}  # fmt: skip
     assert args.steps == 3
 
