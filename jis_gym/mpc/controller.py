@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -175,6 +176,11 @@ class JisMpc(FootstepPlanHolder):
         qp_failures: ticks whose QP failed (the shifted previous solution was applied).
         adaptations: the :class:`~jis_gym.mpc.adaptation.StepAdaptation` s made to the plan
             (only with ``MPCConfig.step_adaptation``).
+        plan_hook: ``None``, or ``hook(plan, t, f) -> plan`` called every tick before the
+            QP is built, after the step adaptation, with ``f^k`` (eq. 18) of the CoM state
+            the prediction starts from; the plan it returns is executed from this tick on
+            (the environment's footstep residual and feasibility filter,
+            :mod:`jis_gym.envs.action`).
     """
 
     def __init__(
@@ -208,6 +214,7 @@ class JisMpc(FootstepPlanHolder):
         self._offsets = config.delta_t * np.arange(1, C + 1)
         self._windows = np.arange(1, C + 1)[:, None] + np.arange(C)[None, :]  # samples j..j+C−1
         self.q_joint_reference = np.asarray(q0[7:], dtype=float).copy()
+        self.plan_hook: Callable[[FootstepPlan, float, np.ndarray], FootstepPlan] | None = None
         self.reset(q0)
 
     # ------------------------------------------------------------ state
@@ -387,6 +394,8 @@ class JisMpc(FootstepPlanHolder):
             )  # fmt: skip
             if adaptation is not None:
                 self.adaptations.append(adaptation)
+        if self.plan_hook is not None:
+            self._plan = self.plan_hook(self._plan, t, self.maps.f(com[:2], com_vel[:2]))
         ts = self._task_state(kin0, q, v, t, com, com_vel)
         # One BLAS thread for the build and the solves (see blas_threads); entered once
         # here, the builder's and the solver's own blas_threads(1) are then no-ops.
