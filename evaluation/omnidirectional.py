@@ -6,6 +6,7 @@ the table gives, per command, whether it walked its 15 steps, the distance and t
 heading against the plan's. Resumable (``OUT/results.jsonl``), in parallel::
 
     python evaluation/omnidirectional.py --out out/omnidirectional [--workers 2]
+        [--backend {process,ray}] [--address ADDRESS]
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import itertools
 import sys
 from pathlib import Path
 
+from jis_gym.evaluation.backends import add_backend_arguments, backend_settings
 from jis_gym.evaluation.campaign import run_campaign
 from jis_gym.evaluation.scenario import ScenarioConfig
 from jis_gym.setups import DEFAULT_SETUP, SETUP_NAMES
@@ -72,13 +74,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/omnidirectional", help="output folder")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
+    add_backend_arguments(parser)
     parser.add_argument("--steps", type=int, default=15, help="footsteps per run (default 15)")
     parser.add_argument("--setup", choices=SETUP_NAMES, default=DEFAULT_SETUP)
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
+    try:
+        backend = backend_settings(args)
+    except ValueError as error:
+        parser.error(str(error))
     configs = grid_configs(steps=args.steps, setup=args.setup)
     result = run_campaign(
-        configs, args.out, workers=args.workers, progress=not args.no_progress,
+        configs, args.out, workers=args.workers, progress=not args.no_progress, **backend,
         command_line=["python", "evaluation/omnidirectional.py", *(argv or sys.argv[1:])],
         campaign_info={"campaign": "omnidirectional", "setup": args.setup, "steps": args.steps},
     )  # fmt: skip

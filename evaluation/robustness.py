@@ -12,6 +12,7 @@ time a gait fell at (README, Deviations 9).
         [--setup {paper,servo}] [--friction MU] [--contact rigid] [--physics-dt S]
         [--mpc.FIELD VALUE ...] [--world.FIELD VALUE ...]
         [--directions 0 45 ... 315] [--force 2] [--time 1.5] [--workers 2]
+        [--backend {process,ray}] [--address ADDRESS]
 
 ``--mpc.*`` and ``--world.*`` change the setup's MPC and world field by field, as in
 ``jis-eval gait`` (``--friction``, ``--contact`` and ``--physics-dt`` are its short names
@@ -28,6 +29,7 @@ import argparse
 from collections import defaultdict
 
 from jis_gym.cli import add_settings_arguments, scenario_settings
+from jis_gym.evaluation.backends import add_backend_arguments, backend_settings
 from jis_gym.evaluation.campaign import row_push, run_campaign
 from jis_gym.evaluation.scenario import ScenarioConfig
 from jis_gym.sim.simulator import Push
@@ -89,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--force", type=float, default=2.0, help="nudge force [N] (> 0)")
     parser.add_argument("--time", type=float, default=1.5, help="nudge start [s]")
     parser.add_argument("--workers", type=int, default=2)
+    add_backend_arguments(parser)
     add_settings_arguments(parser, gait=False, adapt_steps=False)
     args = parser.parse_args(argv)
     if args.force <= 0:
@@ -100,9 +103,10 @@ def main(argv: list[str] | None = None) -> int:
             args.gaits, directions_deg=args.directions, force_n=args.force, time_s=args.time,
             **scenario_settings(args),
         )  # fmt: skip
+        backend = backend_settings(args)
     except ValueError as error:
         parser.error(str(error))
-    result = run_campaign(configs, args.out, workers=args.workers)
+    result = run_campaign(configs, args.out, workers=args.workers, **backend)
     print(summarise(result.rows, args.gaits, {c.key() for c in configs}))
     return 0
 

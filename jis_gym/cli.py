@@ -218,6 +218,7 @@ def _add_push_arguments(parser: argparse.ArgumentParser, *, push_time: bool) -> 
 
 
 def _eval_parser() -> argparse.ArgumentParser:
+    from jis_gym.evaluation.backends import add_backend_arguments
     from jis_gym.evaluation.campaign import PAPER_PUSH_DIRECTIONS_DEG, PAPER_PUSH_FORCES_N
     from jis_gym.evaluation.controllers import controller_names
     from jis_gym.gait.config import GAIT_NAMES
@@ -258,6 +259,7 @@ def _eval_parser() -> argparse.ArgumentParser:
         help=f"controllers to compare (registered: {', '.join(names)})",
     )
     camp.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    add_backend_arguments(camp)
     camp.add_argument("--out", default="push-campaign", help="output folder")
     camp.add_argument(
         "--directions",
@@ -295,6 +297,7 @@ def _eval_parser() -> argparse.ArgumentParser:
     table.add_argument("--controller", nargs="+", default=["jis", "ismpc"],
                        help=f"controllers (registered: {', '.join(names)})")  # fmt: skip
     table.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    add_backend_arguments(table)
     table.add_argument("--out", default="gait-table", help="output folder")
     table.add_argument("--steps", type=int, default=None,
                        help="footsteps per run (default: each gait's preset)")  # fmt: skip
@@ -311,6 +314,7 @@ def _eval_parser() -> argparse.ArgumentParser:
     rep.add_argument("--quick", action="store_true",
                      help="push grid every 90 deg, forces 30..180 every 30 N")  # fmt: skip
     rep.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    add_backend_arguments(rep)
     rep.add_argument("--controller", nargs="+", default=["jis", "ismpc"],
                      help=f"controllers (registered: {', '.join(names)})")  # fmt: skip
     rep.add_argument(
@@ -415,6 +419,7 @@ def _eval_gait(args: argparse.Namespace) -> int:
 
 
 def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
+    from jis_gym.evaluation.backends import backend_settings
     from jis_gym.evaluation.campaign import (
         format_push_summary,
         push_campaign_configs,
@@ -422,10 +427,12 @@ def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
         summarize_push_campaign,
         write_push_summary,
     )
+
     if not _check_controllers(args.controller):
         return 2
     try:
         settings = scenario_settings(args)
+        backend = backend_settings(args)
         configs = push_campaign_configs(
             args.controller, directions_deg=args.directions, forces_n=args.forces,
             push_time_s=args.push_time, push_duration_s=args.push_duration,
@@ -443,7 +450,7 @@ def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
     cmd = ["jis-eval", *(sys.argv[1:] if argv is None else argv)]
     res = run_campaign(
         configs, args.out, workers=args.workers, progress=not args.no_progress,
-        retry_errors=args.retry_errors, command_line=cmd, campaign_info=info,
+        retry_errors=args.retry_errors, command_line=cmd, campaign_info=info, **backend,
     )  # fmt: skip
     keys = {c.key() for c in configs}
     rows = [r for r in res.rows if r["key"] in keys]
@@ -496,7 +503,7 @@ def _eval_gait_table(args: argparse.Namespace, argv: list[str] | None) -> int:
         rows, configs, path = run_gait_table(
             args.controller, args.out, workers=args.workers, num_steps=args.steps,
             progress=not args.no_progress, retry_errors=args.retry_errors, command_line=cmd,
-            setup=args.setup,
+            setup=args.setup, backend=args.backend, address=args.address,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -519,7 +526,7 @@ def _eval_report(args: argparse.Namespace, argv: list[str] | None) -> int:
             gait_steps=args.steps, push_steps=args.push_steps, directions=args.directions,
             forces=args.forces, videos=not args.no_videos, progress=not args.no_progress,
             retry_errors=args.retry_errors, command_line=cmd, setup=args.setup,
-            log=lambda text: print(text, flush=True),
+            backend=args.backend, address=args.address, log=lambda text: print(text, flush=True),
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)

@@ -1,18 +1,18 @@
-"""Campaigns of independent scenario runs in worker processes, resumable.
+"""Campaigns of independent scenario runs in worker processes or on Ray, resumable.
 
 Every finished run is appended at once, as one JSON line, to ``results.jsonl`` in the
 output folder; a rerun of the same campaign skips every run whose settings hash
 (:meth:`ScenarioConfig.key`) is already there. A run that raises is recorded with its
 error (``"status": "error"``) and the campaign goes on. ``campaign.json`` holds the
-resolved configuration, the package version and the command line.
+resolved configuration, the package version, the backend and the command line. The runs
+execute on local worker processes or on a Ray cluster (:mod:`jis_gym.evaluation.backends`).
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
+import contextlib
 import csv
 import json
-import multiprocessing as mp
 import os
 import sys
 import time
@@ -24,6 +24,13 @@ from typing import Any
 
 import numpy as np
 
+from jis_gym.evaluation.backends import (
+    DEFAULT_BACKEND,
+    Backend,
+    check_backend,
+    execute_pending,
+    joins_ray_cluster,
+)
 from jis_gym.evaluation.scenario import ScenarioConfig, json_safe
 from jis_gym.sim.simulator import Push
 
@@ -129,18 +136,29 @@ def run_campaign(
     retry_errors: bool = False,
     command_line: list[str] | None = None,
     campaign_info: dict[str, Any] | None = None,
+    backend: Backend = DEFAULT_BACKEND,
+    address: str | None = None,
 ) -> CampaignResult:
     """Run every configuration not yet in ``out_dir/results.jsonl``.
 
     Args:
         configs: the runs (duplicates by settings hash are run once).
         workers: worker processes (default: all available cores); 1 runs in this process.
+            With ``backend="ray"``: the CPUs of a local Ray instance; ignored on a cluster.
         run_fn: ``config -> metrics dict`` (default: :func:`run_scenario`'s metrics); must be
-            picklable (module level) when ``workers > 1``.
+            picklable (module level) when ``workers > 1`` or on Ray.
         retry_errors: recompute runs recorded with an error.
         command_line: recorded in ``campaign.json`` (default ``sys.argv``).
         campaign_info: extra resolved settings for ``campaign.json``.
+        backend: ``"process"`` (local worker processes) or ``"ray"``
+            (:func:`~jis_gym.evaluation.backends.execute_pending`); the rows are the same.
+        address: the Ray cluster (``"auto"``, ``HOST:PORT``, ``ray://HOST:PORT``); None
+            starts a local Ray instance. Only with ``backend="ray"``.
+
+    Raises:
+        ValueError: an unknown backend, an address without Ray, or Ray not installed.
     """
+    check_backend(backend, address)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results_path = out / RESULTS_FILE
@@ -154,6 +172,7 @@ def run_campaign(
             else (os.cpu_count() or 1)
         )
     workers = max(1, int(workers))
+    on_cluster = joins_ray_cluster(backend, address)
 
     existing = load_results(results_path)
     done: set[str] = set()
@@ -166,7 +185,9 @@ def run_campaign(
     info = {
         "package": "jis-gym", "version": _package_version(),
         "command_line": list(command_line if command_line is not None else sys.argv),
-        "python": sys.version.split()[0], "workers": workers, "runs": len(unique),
+        "python": sys.version.split()[0],
+        "workers": None if on_cluster else workers,  # a cluster runs on all of its CPUs
+        "runs": len(unique), "backend": backend, "address": address,
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "resumed_with_done": skipped, **(campaign_info or {}),
         "configs": [c.to_dict() | {"key": k} for k, c in unique.items()],
@@ -196,29 +217,11 @@ def run_campaign(
             bar.update(1)
 
     try:
-        if workers == 1 or len(pending) <= 1:
-            for c in pending:
-                record(_execute(c.to_dict(), run_fn))
-        else:
-            methods = mp.get_all_start_methods()
-            ctx = mp.get_context("fork" if "fork" in methods else None)
-            with cf.ProcessPoolExecutor(
-                max_workers=min(workers, len(pending)), mp_context=ctx
-            ) as pool:
-                futures = {pool.submit(_execute, c.to_dict(), run_fn): c for c in pending}
-                try:
-                    for fut in cf.as_completed(futures):
-                        c = futures[fut]
-                        try:
-                            row = fut.result()
-                        except Exception as exc:  # the worker process itself died
-                            error = f"worker failed: {type(exc).__name__}: {exc}"
-                            row = {"key": c.key(), "config": c.to_dict(), "status": "error",
-                                   "metrics": {"success": False}, "error": error}  # fmt: skip
-                        record(row)
-                except BaseException:
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    raise
+        rows_done = execute_pending(pending, run_fn, backend=backend, address=address,
+                                    workers=workers)  # fmt: skip
+        with contextlib.closing(rows_done):  # closed early: unfinished runs are cancelled
+            for row in rows_done:
+                record(row)
     finally:
         if bar is not None:
             bar.close()

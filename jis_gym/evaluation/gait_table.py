@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from jis_gym.evaluation import scenario as _scenario
+from jis_gym.evaluation.backends import DEFAULT_BACKEND, Backend
 from jis_gym.evaluation.campaign import load_results, run_campaign
 from jis_gym.evaluation.scenario import ScenarioConfig
 from jis_gym.setups import DEFAULT_SETUP, SetupName
@@ -240,8 +241,15 @@ def run_gait_table(
     command_line: list[str] | None = None,
     run_fn: Callable[[ScenarioConfig], dict[str, Any]] | None = None,
     setup: SetupName = DEFAULT_SETUP,
+    backend: Backend = DEFAULT_BACKEND,
+    address: str | None = None,
 ) -> tuple[list[dict[str, Any]], list[ScenarioConfig], Path]:
-    """Run (or resume) the gait table in ``out_dir``; returns its rows, configs and the .md."""
+    """Run (or resume) the gait table in ``out_dir``; returns its rows, configs and the .md.
+
+    ``backend`` and ``address``: where the runs execute, as for :func:`run_campaign`. The
+    per-run plots are written by the workers, so on a multi-machine Ray cluster ``out_dir``
+    has to be a folder every node sees (a shared file system) for them to land there.
+    """
     out = Path(out_dir)
     configs = gait_table_configs(controllers, num_steps=num_steps, setup=setup)
     plot_dir = out / PLOTS_DIR
@@ -252,6 +260,7 @@ def run_gait_table(
     res = run_campaign(
         configs, out, workers=workers, run_fn=fn, progress=progress,
         retry_errors=retry_errors, command_line=command_line, campaign_info=info,
+        backend=backend, address=address,
     )  # fmt: skip
     keys = {c.key() for c in configs}
     rows = [r for r in res.rows if r["key"] in keys]

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from jis_gym.evaluation import scenario as _scenario
+from jis_gym.evaluation.backends import DEFAULT_BACKEND, Backend, check_backend
 from jis_gym.evaluation.campaign import (
     PAPER_PUSH_DIRECTIONS_DEG,
     PAPER_PUSH_FORCES_N,
@@ -432,9 +433,14 @@ def run_report(
     push_run_fn: Callable[[ScenarioConfig], dict[str, Any]] | None = None,
     log: Callable[[str], None] | None = print,
     setup: SetupName = DEFAULT_SETUP,
+    backend: Backend = DEFAULT_BACKEND,
+    address: str | None = None,
 ) -> Path:
     """Run (or resume) every stage in ``out_dir`` and write ``out_dir/report.md``; every run
-    closes the loop as the named ``setup`` (:data:`jis_gym.setups.LOOP_SETUPS`)."""
+    closes the loop as the named ``setup`` (:data:`jis_gym.setups.LOOP_SETUPS`). The push
+    campaign and the gait table run on ``backend`` (at ``address``), as in
+    :func:`run_campaign`; the videos are rendered here."""
+    check_backend(backend, address)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     controllers = list(controllers)
@@ -453,7 +459,7 @@ def run_report(
             "forces_n": fs, "num_steps": push_steps, "quick": quick, "setup": setup}  # fmt: skip
     res = run_campaign(push_configs, out / PUSH_DIR, workers=workers, run_fn=push_run_fn,
                        progress=progress, retry_errors=retry_errors, command_line=cmd,
-                       campaign_info=info)  # fmt: skip
+                       campaign_info=info, backend=backend, address=address)  # fmt: skip
     keys = {c.key() for c in push_configs}
     push_rows = list({r["key"]: r for r in res.rows if r["key"] in keys}.values())
     _say(log, f"      {res.skipped} already done, {res.computed} computed, {res.errors} errors")
@@ -465,7 +471,8 @@ def run_report(
     _say(log, f"[2/4] gait table in {out / GAIT_DIR}")
     gait_rows, gait_configs, gait_md = run_gait_table(
         controllers, out / GAIT_DIR, workers=workers, num_steps=gait_steps, progress=progress,
-        retry_errors=retry_errors, command_line=cmd, setup=setup,
+        retry_errors=retry_errors, command_line=cmd, setup=setup, backend=backend,
+        address=address,
     )  # fmt: skip
     _say(log, f"      {len(gait_rows)} runs -> {gait_md}")
 
@@ -517,7 +524,7 @@ def run_report(
         push_configs=push_configs, push_rows=push_rows, push_summary=push_summary,
         push_paths=push_paths, gait_rows=gait_rows, gait_configs=gait_configs, bench=bench,
         items=items, video_entries=video_entries, videos=videos, ref=ref, baseline=baseline,
-        elapsed=time.perf_counter() - t_start, setup=setup,
+        elapsed=time.perf_counter() - t_start, setup=setup, backend=backend, address=address,
     )  # fmt: skip
     path = out / REPORT_FILE
     path.write_text(text)
@@ -528,6 +535,13 @@ def run_report(
     }), indent=1))  # fmt: skip
     _say(log, f"report: {path}")
     return path
+
+
+def _backend_note(backend: str, address: str | None) -> str:
+    """``""`` for local processes, else where the campaigns ran (for the machine line)."""
+    if backend == "process":
+        return ""
+    return f", campaigns on Ray ({'cluster ' + address if address else 'local instance'})"
 
 
 def _report_markdown(**k: Any) -> str:
@@ -549,7 +563,8 @@ def _report_markdown(**k: Any) -> str:
         f"{len(k['push_rows'])} push runs ({n_err_push} raised), {len(k['gait_rows'])} gait "
         f"runs ({n_err_gait} raised)",
         f"- loop setup: `{k['setup']}` ({loop_setup(k['setup']).summary})",
-        f"- machine: {os.cpu_count()} cores, workers {k['workers'] or 'all'}; this invocation "
+        f"- machine: {os.cpu_count()} cores, workers {k['workers'] or 'all'}"
+        f"{_backend_note(k.get('backend', 'process'), k.get('address'))}; this invocation "
         f"took {k['elapsed']:.0f} s (finished runs are reused)",
         "",
         "## Summary against the paper",
