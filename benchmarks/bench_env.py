@@ -1,4 +1,4 @@
-"""Throughput of jis_gym/HRP4Walk-v0 against the closed-loop controller alone.
+"""Throughput of jis_gym/HRP4Walk-v1 against the closed-loop controller alone.
 
 Reports env steps per second and simulated seconds per wall-clock second (real-time
 factor) in both modes, in one process and with 2 AsyncVectorEnv workers, and the bare
@@ -25,7 +25,7 @@ from machine import describe
 import jis_gym  # noqa: F401 - registers the envs, headless MUJOCO_GL
 from jis_gym.setups import LOOP_SETUPS, loop_setup
 
-ENV_ID = "jis_gym/HRP4Walk-v0"
+ENV_ID = "jis_gym/HRP4Walk-v1"
 #: The env's decision period [s] (its default).
 DECISION_PERIOD_S = 0.1
 

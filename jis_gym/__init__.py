@@ -17,16 +17,28 @@ def _register_envs() -> None:
 
     ids = {
         # Residual footstep actions; mode="mpc" gives plain JIS-MPC (the action is ignored).
-        "jis_gym/HRP4Walk-v0": {},
+        "jis_gym/HRP4Walk-v1": {},
         # The same environment in plain-MPC mode, for baselines.
-        "jis_gym/HRP4WalkMPC-v0": {"mode": "mpc"},
+        "jis_gym/HRP4WalkMPC-v1": {"mode": "mpc"},
+        # The training task of the footstep residual: the push-recovery gait (0.2 m/s),
+        # one random push per episode (20-150 N, any direction, 0.05-0.2 s, starting
+        # between 1.5 and 6 s), 10 s per episode.
+        "jis_gym/HRP4PushRecovery-v1": {
+            "gait": "push-recovery",
+            "pushes": {
+                "magnitude_n": (20.0, 150.0),
+                "window_s": (1.5, 6.0),
+                "duration_s": (0.05, 0.2),
+            },  # fmt: skip
+        },
     }
+    steps = {"jis_gym/HRP4PushRecovery-v1": 100}
     for env_id, kwargs in ids.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(
                 id=env_id,
-                entry_point="jis_gym.envs.hrp4_walk_v0:HRP4WalkEnv",
-                max_episode_steps=300,
+                entry_point="jis_gym.envs.hrp4_walk:HRP4WalkEnv",
+                max_episode_steps=steps.get(env_id, 300),
                 kwargs=kwargs,
             )
 

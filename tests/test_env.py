@@ -1,4 +1,4 @@
-"""The Gymnasium environment jis_gym/HRP4Walk-v0: API, checkers, determinism, bad input.
+"""The Gymnasium environment jis_gym/HRP4Walk-v1: API, checkers, determinism, bad input.
 
 Episodes are kept short (at most 3 s from rest, in the initial double support where the
 robot stands) so that the tests do not depend on the closed-loop walk. Unless a test names
@@ -24,9 +24,9 @@ from jis_gym.gait import gait_preset, plan_from_velocity
 from jis_gym.gait.footsteps import FootstepPlan
 from jis_gym.mpc.adaptation import StepAdaptationConfig
 
-ENV_ID = "jis_gym/HRP4Walk-v0"
+ENV_ID = "jis_gym/HRP4Walk-v1"
 #: Both registered ids: residual footsteps, and plain MPC (mode="mpc").
-ENV_IDS = (ENV_ID, "jis_gym/HRP4WalkMPC-v0")
+ENV_IDS = (ENV_ID, "jis_gym/HRP4WalkMPC-v1")
 #: Fast settings for API tests: one tick per env step, tiny episodes.
 FAST = {"decision_period": 0.01}
 REWARD_KEYS = (
@@ -36,7 +36,8 @@ REWARD_KEYS = (
 INFO_KEYS = (
     "time_s", "f", "region_lower", "region_upper", "region_centre", "f_offset", "f_inside",
     "qp_status", "qp_ok", "zmp", "push_force", "push_active",
-    "footstep_indices", "footstep_offsets", "footstep_offsets_requested", "footstep_clipped",
+    "footstep_index", "residual_requested", "residual_applied", "filter_ticks",
+    "step_adaptations",
     "termination_reason", "truncation_reason", "com", "com_velocity", "contact",
     *REWARD_KEYS,
 )  # fmt: skip
@@ -52,9 +53,9 @@ def make(max_episode_steps: int = 6, **kwargs) -> gym.Env:
 def test_make_without_prior_import_and_registry() -> None:
     code = (
         "import gymnasium as gym\n"
-        "env = gym.make('jis_gym:jis_gym/HRP4Walk-v0')\n"
+        "env = gym.make('jis_gym:jis_gym/HRP4Walk-v1')\n"
         "assert env.spec.max_episode_steps == 300, env.spec.max_episode_steps\n"
-        "assert gym.spec('jis_gym/HRP4WalkMPC-v0').kwargs == {'mode': 'mpc'}\n"
+        "assert gym.spec('jis_gym/HRP4WalkMPC-v1').kwargs == {'mode': 'mpc'}\n"
         "env.close()\n"
         "print('ok')\n"
     )
@@ -156,7 +157,7 @@ def test_info_is_deterministic_for_the_same_seed_and_actions() -> None:
     from gymnasium.utils.env_checker import data_equivalence
 
     env = make(pushes="random")
-    actions = np.random.default_rng(1).uniform(-1, 1, (3, 2))
+    actions = np.random.default_rng(1).uniform(-1, 1, (3, 3))
     runs = []
     for _ in range(2):
         reset_info = env.reset(seed=4)[1]
@@ -177,7 +178,7 @@ def test_wall_clock_timings_in_last_timings() -> None:
     after_reset = env.unwrapped.last_timings
     assert after_reset.ticks == 0 and after_reset.mpc_time_s == 0.0
     assert after_reset.wall_time_s > 0.0
-    *_, info = env.step(np.zeros(2))
+    *_, info = env.step(np.zeros(3))
     timings = env.get_wrapper_attr("last_timings")
     assert timings is env.unwrapped.last_timings and timings is not after_reset
     assert timings.ticks == info["ticks"] == 5
@@ -189,7 +190,7 @@ def test_wall_clock_timings_in_last_timings() -> None:
 def test_spaces_observation_slices_info_and_reward_sum() -> None:
     env = make(max_episode_steps=20, decision_period=0.05)
     base = env.unwrapped
-    assert env.action_space == gym.spaces.Box(-1, 1, (2,), np.float32)
+    assert env.action_space == gym.spaces.Box(-1, 1, (3,), np.float32)
     obs_space = env.observation_space
     assert obs_space.dtype == np.float32 and np.all(np.isfinite(obs_space.low))
     slices = base.observation_slices
@@ -197,8 +198,9 @@ def test_spaces_observation_slices_info_and_reward_sum() -> None:
     for name in ("com_position", "com_velocity", "dcm", "region_lower", "region_upper",
                  "f_offset", "next_footsteps", "gait_phase", "support_foot",
                  "base_roll_pitch", "base_angular_velocity", "angular_momentum",
-                 "velocity_command"):  # fmt: skip
+                 "velocity_command", "time_to_touchdown", "residual", "previous_action"):  # fmt: skip
         assert name in slices
+    assert base.dt == 0.05 and base.control_dt == 0.01  # one step(), one tick
     obs, info = env.reset(seed=0)
     assert obs_space.contains(obs)
     assert "pushes" in info
@@ -206,7 +208,7 @@ def test_spaces_observation_slices_info_and_reward_sum() -> None:
     assert obs[slices["support_foot"]][0] == -1.0  # right foot supports the first swing
     rng = np.random.default_rng(0)
     for _ in range(10):
-        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 2))
+        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 3))
         assert obs_space.contains(obs) and obs.dtype == np.float32
         assert isinstance(reward, float) and math.isfinite(reward)
         for key in INFO_KEYS:
@@ -227,7 +229,7 @@ def test_spaces_observation_slices_info_and_reward_sum() -> None:
 def test_reward_weights_scale_terms() -> None:
     env = make(reward_weights={"alive": 0.0, "feasibility": 2.0})
     env.reset(seed=0)
-    _, reward, *_, info = env.step(np.zeros(2))
+    _, reward, *_, info = env.step(np.zeros(3))
     assert info["reward_alive"] == 0.0
     env.close()
     with pytest.raises(ValueError, match="valid fields"):
@@ -255,7 +257,7 @@ def _rollout(seed: int, actions: np.ndarray, pushes) -> tuple[list[bytes], list[
 def test_determinism_same_seed_bitwise_over_300_ticks() -> None:
     """Two rollouts with the same seed and actions, default loop: equal bits."""
     pushes = PushDistribution(magnitude_n=(10.0, 30.0), window_s=(0.2, 2.5), count=2)
-    actions = np.random.default_rng(7).uniform(-0.3, 0.3, (30, 2)).astype(np.float32)
+    actions = np.random.default_rng(7).uniform(-0.3, 0.3, (30, 3)).astype(np.float32)
     obs_a, rew_a, info_a = _rollout(3, actions, pushes)
     obs_b, rew_b, info_b = _rollout(3, actions, pushes)
     assert info_a["pushes"] == info_b["pushes"] and len(info_a["pushes"]) == 2
@@ -280,7 +282,7 @@ def test_fixed_and_no_pushes() -> None:
     env = make(pushes=[Push(angle_deg=0.0, magnitude_n=20.0, start_s=0.0, duration_s=0.02)])
     _, info = env.reset(seed=0)
     assert len(info["pushes"]) == 1
-    _, _, _, _, info = env.step(np.zeros(2))
+    _, _, _, _, info = env.step(np.zeros(3))
     assert info["push_active"] and info["push_force"][0] == pytest.approx(-20.0)
     env.close()
     env = make(pushes="none")
@@ -310,8 +312,8 @@ def test_mpc_mode_executes_nominal_plan() -> None:
     base = env.unwrapped
     rng = np.random.default_rng(0)
     for _ in range(5):
-        *_, info = env.step(rng.uniform(-1, 1, 2))  # ignored
-        assert info["footstep_offsets"].size == 0
+        *_, info = env.step(rng.uniform(-1, 1, 3))  # ignored
+        assert not np.any(info["residual_applied"])
     _, *_, info = env.step(None)
     assert base.plan is base.nominal_plan and base.mpc.plan is base.nominal_plan
     np.testing.assert_array_equal(base.plan.positions, direct.positions)
@@ -320,26 +322,35 @@ def test_mpc_mode_executes_nominal_plan() -> None:
     env.close()
 
 
-def test_residual_offsets_applied_and_clipped() -> None:
-    env = make(max_adjustment_m=0.1, adjusted_steps=2)
+def test_residual_shift_moves_the_next_footprint_at_the_rate_limit() -> None:
+    """In double support the action shifts the next footprint (and every later one) in the
+    stance frame, moving at most max_shift_rate_mps per second towards the request; the
+    next footprint moves with a_x2, a_y2 (adjusted_steps=2); timing waits for the swing."""
+    action = {"base": "nominal", "feasibility_filter": False, "adjusted_steps": 2,
+              "max_shift_rate_mps": 1.0}  # fmt: skip
+    env = make(action=action, max_episode_steps=50)
     env.reset(seed=0)
     base = env.unwrapped
     nominal = base.nominal_plan
-    *_, info = env.step(np.array([1.0, 0.5, -0.5, 0.0]))
-    assert list(info["footstep_indices"]) == [2, 3]
-    np.testing.assert_allclose(info["footstep_offsets"], [[0.1, 0.05], [-0.05, 0.0]], atol=1e-12)
-    assert not info["footstep_clipped"]
-    np.testing.assert_allclose(base.plan.positions[2, :2], nominal.positions[2, :2] + [0.1, 0.05])
+    a = np.array([1.0, 0.5, 1.0, -0.5, 0.0])
+    *_, info = env.step(a)  # one tick: 0.01 m at most
+    assert info["footstep_index"] == 2
+    # (the stance sole's measured yaw, ~1e-4 rad, turns the shift by ~1e-5 m)
+    np.testing.assert_allclose(info["residual_requested"][:2], [0.01, 0.01], atol=1e-5)
+    for _ in range(20):
+        *_, info = env.step(a)
+    np.testing.assert_allclose(info["residual_applied"], [0.1, 0.05, 0.0, -0.05, 0.0], atol=2e-5)
+    shifted = nominal.positions[:, :2] + info["residual_applied"][:2]
+    np.testing.assert_allclose(base.plan.positions[2, :2], shifted[2], atol=1e-12)
+    next_shift = info["residual_applied"][:2] + info["residual_applied"][3:]
+    np.testing.assert_allclose(base.plan.positions[3, :2], nominal.positions[3, :2] + next_shift,
+                               atol=1e-12)  # fmt: skip
+    np.testing.assert_array_equal(base.plan.t_land, nominal.t_land)  # no swing yet
     assert base.mpc.plan is base.plan
-    # Left foot (footstep 2) pushed 0.1 m inwards would stand 0.107 m from the right foot.
-    *_, info = env.step(np.array([0.0, -1.0, 0.0, 0.0]))
-    assert info["footstep_clipped"]
-    width = base.plan.positions[2, 1] - base.plan.positions[1, 1]
-    assert width == pytest.approx(base.min_step_width_m, abs=1e-3)  # in the foot yaw frame
-    assert info["footstep_offsets_requested"][0, 1] == pytest.approx(-0.1)
     # Out-of-range actions are clipped to [-1, 1].
-    *_, info = env.step(np.array([5.0, 0.0, 0.0, 0.0]))
-    assert info["footstep_offsets"][0, 0] == pytest.approx(0.1)
+    for _ in range(5):
+        *_, info = env.step(np.array([5.0, 0.5, 0.0, -0.5, 0.0]))
+    assert info["residual_applied"][0] == pytest.approx(0.1, abs=2e-5)
     env.close()
 
 
@@ -371,7 +382,7 @@ def test_truncated_at_plan_end(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_time_limit_truncates() -> None:
     env = make(max_episode_steps=3)
     env.reset(seed=0)
-    results = [env.step(np.zeros(2)) for _ in range(3)]
+    results = [env.step(np.zeros(3)) for _ in range(3)]
     assert [r[3] for r in results] == [False, False, True]
     env.close()
 
@@ -388,7 +399,7 @@ def test_termination_reasons(monkeypatch: pytest.MonkeyPatch) -> None:
         raise SimulationDiverged("boom")
 
     monkeypatch.setattr(Simulator, "step", diverge)
-    _, reward, terminated, truncated, info = env.step(np.zeros(2))
+    _, reward, terminated, truncated, info = env.step(np.zeros(3))
     assert (
         terminated
         and info["termination_reason"] == "diverged"
@@ -406,7 +417,7 @@ def test_termination_reasons(monkeypatch: pytest.MonkeyPatch) -> None:
     solver.solve = lambda problem: dataclasses.replace(real_solve(problem), found=False)
     steps = 0
     while True:
-        _, _, terminated, truncated, info = env.step(np.zeros(2))
+        _, _, terminated, truncated, info = env.step(np.zeros(3))
         steps += 1
         if terminated or truncated:
             break
@@ -418,10 +429,10 @@ def test_termination_reasons(monkeypatch: pytest.MonkeyPatch) -> None:
 @pytest.mark.parametrize(
     ("action", "match"),
     [
-        (np.array([np.nan, 0.0]), "NaN"),
-        (np.array([np.inf, 0.0]), "inf"),
-        (np.zeros(3), "shape"),
-        (np.zeros((1, 2)), "shape"),
+        (np.array([np.nan, 0.0, 0.0]), "NaN"),
+        (np.array([np.inf, 0.0, 0.0]), "inf"),
+        (np.zeros(2), "shape"),
+        (np.zeros((1, 3)), "shape"),
         ("abc", "numeric"),
     ],
 )
@@ -450,11 +461,14 @@ def test_bad_actions_raise(mode: str, action, match: str) -> None:
         ({"controller": {"solver": "cplex"}}, "daqp"),
         ({"gait_overrides": {"speed": 1}}, "valid fields.*velocity_mps"),
         ({"velocity_command": (0.1, 0.0)}, "velocity_command"),
-        ({"max_adjustment_m": 0.0}, "max_adjustment_m"),
-        ({"adjusted_steps": 3}, r"\[1, 2\]"),
+        ({"action": {"max_shift_m": 0.0}}, r"action.max_shift_m.*\(0, 0.3\]"),
+        ({"action": {"adjusted_steps": 3}}, "action.adjusted_steps.*1 or 2"),
+        ({"action": {"base": "oracle"}}, "action.base.*nominal.*adaptation"),
+        ({"action": {"reach": 1}}, "valid fields"),
+        ({"controller": "ismpc"}, "mode='residual' needs controller 'jis'"),
         ({"max_qp_failures": 0}, "max_qp_failures"),
         ({"setup": "dart"}, "setup.*('servo', 'paper'|'paper', 'servo')"),
-        ({"controller": {"step_adaptation": StepAdaptationConfig()}}, "mode='mpc'"),
+        ({"controller": {"step_adaptation": StepAdaptationConfig()}}, "action.base"),
         ({"mode": "mpc", "controller": {"step_adaptation": {"lag": 1}}}, "valid fields"),
     ],
 )
@@ -484,20 +498,20 @@ def test_close_twice_and_pickle() -> None:
     clone = pickle.loads(pickle.dumps(env))
     obs2, _ = clone.reset(seed=5)
     assert np.array_equal(obs, obs2)
-    o1 = env.step(np.full(2, 0.2))
-    o2 = clone.step(np.full(2, 0.2))
+    o1 = env.step(np.full(3, 0.2))
+    o2 = clone.step(np.full(3, 0.2))
     assert np.array_equal(o1[0], o2[0]) and o1[1] == o2[1]
     env.close()
     env.close()
     clone.close()
     with pytest.raises(RuntimeError, match="closed"):
-        env.step(np.zeros(2))
+        env.step(np.zeros(3))
 
 
 def test_step_before_reset_raises() -> None:
     env = HRP4WalkEnv(**FAST)
     with pytest.raises(RuntimeError, match="reset"):
-        env.step(np.zeros(2))
+        env.step(np.zeros(3))
 
 
 def test_render_without_mode_warns() -> None:
@@ -511,7 +525,7 @@ def test_render_without_mode_warns() -> None:
 def test_rgb_array_frames() -> None:
     env = make(render_mode="rgb_array", width=160, height=120)
     env.reset(seed=0)
-    env.step(np.zeros(2))
+    env.step(np.zeros(3))
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.shape == (120, 160, 3) and frame.max() > 0
     env.close()
@@ -521,13 +535,13 @@ def test_rgb_array_frames() -> None:
 # ----------------------------------------------------------------------------- vector, PPO
 def _env_fn():
     # Subprocess workers import jis_gym through the module path of this function.
-    return gym.make("jis_gym/HRP4Walk-v0", decision_period=0.01, max_episode_steps=4)
+    return gym.make("jis_gym/HRP4Walk-v1", decision_period=0.01, max_episode_steps=4)
 
 
 def test_async_vector_env() -> None:
     envs = gym.vector.AsyncVectorEnv([_env_fn, _env_fn])
     obs, info = envs.reset(seed=[0, 1])
-    assert obs.shape == (2, 38)
+    assert obs.shape == (2, 40 + 3)  # 40 entries, then the previous action
     for _ in range(5):  # crosses the time limit: autoreset
         obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
         assert np.all(np.isfinite(obs)) and reward.shape == (2,)
@@ -542,9 +556,9 @@ def test_sb3_subproc_vec_env() -> None:
     venv = SubprocVecEnv([_env_fn, _env_fn])
     venv.seed(0)
     obs = venv.reset()
-    assert obs.shape == (2, 38)
+    assert obs.shape == (2, 40 + 3)  # 40 entries, then the previous action
     for _ in range(5):
-        obs, reward, done, infos = venv.step(np.zeros((2, 2), dtype=np.float32))
+        obs, reward, done, infos = venv.step(np.zeros((2, 3), dtype=np.float32))
         assert np.all(np.isfinite(obs)) and len(infos) == 2
     venv.close()
 
@@ -566,7 +580,7 @@ def test_ppo_smoke() -> None:
 def test_plain_mpc_walks_the_standard_gait_to_the_end() -> None:
     """mode="mpc", no pushes, the default loop (setup="paper"): the 15-step standard gait
     ends with the plan, not a fall."""
-    env = gym.make("jis_gym/HRP4Walk-v0", mode="mpc", gait="standard")
+    env = gym.make("jis_gym/HRP4Walk-v1", mode="mpc", gait="standard")
     env.reset(seed=0)
     terminated = truncated = False
     info: dict = {}
@@ -580,7 +594,7 @@ def test_plain_mpc_walks_the_standard_gait_to_the_end() -> None:
 
 def test_ismpc_is_selectable_as_the_low_level_controller() -> None:
     """controller="ismpc" runs the IS-MPC baseline inside the same environment."""
-    env = gym.make("jis_gym/HRP4Walk-v0", mode="mpc", controller="ismpc")
+    env = gym.make("jis_gym/HRP4Walk-v1", mode="mpc", controller="ismpc")
     env.reset(seed=0)
     assert type(env.unwrapped.mpc).__name__ == "IsMpc"
     _, reward, terminated, _, info = env.step(env.action_space.sample())
@@ -593,7 +607,7 @@ def test_paper_setup_closes_the_loop_on_the_measured_state() -> None:
     explicit MPCConfig keeps its own loop settings."""
     from jis_gym.mpc.config import MPCConfig
 
-    env = gym.make("jis_gym/HRP4Walk-v0", mode="mpc", setup="paper")
+    env = gym.make("jis_gym/HRP4Walk-v1", mode="mpc", setup="paper")
     base = env.unwrapped
     assert base.sim.config.actuation == "acceleration"
     assert base.mpc_config.feedback == "measured"
@@ -627,7 +641,7 @@ def test_default_setup_is_paper_and_servo_is_selectable() -> None:
 def test_unknown_controller_name_lists_the_valid_ones() -> None:
     """An unknown controller name raises with the list of valid names."""
     with pytest.raises(ValueError, match="jis, ismpc"):
-        gym.make("jis_gym/HRP4Walk-v0", controller="lqr")
+        gym.make("jis_gym/HRP4Walk-v1", controller="lqr")
 
 
 @pytest.mark.slow

@@ -1,6 +1,7 @@
 """Gymnasium environments of jis-gym (registered by ``import jis_gym``)."""
 
-from jis_gym.envs.hrp4_walk_v0 import (
+from jis_gym.envs.action import ActionConfig, FootstepResidual
+from jis_gym.envs.hrp4_walk import (
     DEFAULT_MAX_EPISODE_STEPS,
     GAIT_OPTIONS,
     MODES,
@@ -11,6 +12,8 @@ from jis_gym.envs.hrp4_walk_v0 import (
 )
 
 __all__ = [
+    "ActionConfig",
+    "FootstepResidual",
     "DEFAULT_MAX_EPISODE_STEPS",
     "GAIT_OPTIONS",
     "MODES",

@@ -1,4 +1,10 @@
-"""``jis_gym/HRP4Walk-v0``: HRP-4 walking under JIS-MPC, with learned footstep residuals."""
+"""``jis_gym/HRP4Walk-v1``: HRP-4 walking under JIS-MPC, with learned footstep residuals.
+
+The environment composes its parts: the action (:mod:`jis_gym.envs.action`: the residual
+on a base planner and the feasibility filter), the observation (:mod:`jis_gym.envs.
+observation`), the reward terms (:mod:`jis_gym.envs.reward`) and the random pushes
+(:mod:`jis_gym.envs.pushes`) around the closed loop of MPC and simulator.
+"""
 
 from __future__ import annotations
 
@@ -14,13 +20,24 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import pinocchio as pin
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
 from jis_gym.config import replace_nested
+from jis_gym.envs.action import ActionConfig, AppliedResidual, FootstepResidual
+from jis_gym.envs.observation import OBSERVATION_LAYOUT, Observer, rot2, support_of, yaw_of
+from jis_gym.envs.pushes import PushDistribution
+from jis_gym.envs.reward import (
+    REWARD_TERMS,
+    RewardWeights,
+    action_cost,
+    action_rate_cost,
+    feasibility_cost,
+    outside_cost,
+    tracking_cost,
+)
 from jis_gym.gait.config import GAIT_PRESETS, GaitConfig, first_support_for, gait_preset
-from jis_gym.gait.footsteps import FootstepPlan, plan_from_velocity, wrap_angle
+from jis_gym.gait.footsteps import FootstepPlan, plan_from_velocity
 from jis_gym.mpc.config import MPCConfig
 from jis_gym.mpc.controller import ControlOutput, JisMpc
 from jis_gym.robot import description as desc
@@ -29,6 +46,7 @@ from jis_gym.setups import loop_setup
 from jis_gym.sim.simulator import Measurement, Push, SimulationDiverged, Simulator
 
 __all__ = [
+    "ActionConfig",
     "DEFAULT_MAX_EPISODE_STEPS",
     "GAIT_OPTIONS",
     "MODES",
@@ -56,128 +74,8 @@ DEFAULT_MAX_EPISODE_STEPS = 300
 FALL_COM_HEIGHT_M = 0.5
 FALL_TILT_RAD = math.radians(45.0)
 
-#: Observation layout: (name, size, low, high). Positions in the support-foot frame.
-OBSERVATION_LAYOUT: tuple[tuple[str, int, float, float], ...] = (
-    ("com_position", 3, -2.0, 2.0),
-    ("com_velocity", 3, -5.0, 5.0),
-    ("dcm", 2, -3.0, 3.0),
-    ("region_lower", 2, -3.0, 3.0),
-    ("region_upper", 2, -3.0, 3.0),
-    ("f_offset", 2, -10.0, 10.0),
-    ("next_footsteps", 6, -2.0, 2.0),
-    ("gait_phase", 1, 0.0, 1.0),
-    ("double_support", 1, 0.0, 1.0),
-    ("support_foot", 1, -1.0, 1.0),
-    ("contact", 2, 0.0, 1.0),
-    ("base_roll_pitch", 2, -math.pi, math.pi),
-    ("base_angular_velocity", 3, -20.0, 20.0),
-    ("angular_momentum", 3, -50.0, 50.0),
-    ("velocity_command", 3, -1.0, 1.0),
-)
-
-#: Cap of the per-tick normalised feasibility quantities in the reward (keeps it finite).
-_REWARD_CAP = 10.0
-
 
 # ----------------------------------------------------------------------------- options
-@dataclass(frozen=True, kw_only=True)
-class PushDistribution:
-    """Random pushes on the torso, drawn at every ``reset`` from the env's generator.
-
-    Attributes:
-        magnitude_n: ``(low, high)`` uniform force magnitude [N], ``0 <= low <= high``.
-        angles_deg: directions the push may come from [deg] (0 front, 90 left, see
-            :class:`jis_gym.sim.simulator.Push`), chosen uniformly; ``None``: uniform
-            in ``[0, 360)``.
-        window_s: ``(low, high)`` uniform start time [s].
-        duration_s: ``(low, high)`` uniform duration [s], ``> 0``.
-        count: number of push draws per episode, in [0, 20].
-        probability: probability that each draw is applied, in [0, 1].
-    """
-
-    magnitude_n: tuple[float, float] = (20.0, 60.0)
-    angles_deg: tuple[float, ...] | None = None
-    window_s: tuple[float, float] = (1.0, 8.0)
-    duration_s: tuple[float, float] = (0.1, 0.1)
-    count: int = 1
-    probability: float = 1.0
-
-    def __post_init__(self) -> None:
-        def check_pair(name: str, low_bound: float, strict: bool) -> None:
-            pair = tuple(float(x) for x in getattr(self, name))
-            if len(pair) != 2 or not all(math.isfinite(x) for x in pair):
-                raise ValueError(f"pushes.{name} must be a finite (low, high) pair, got {pair}")
-            lo, hi = pair
-            if (lo <= low_bound if strict else lo < low_bound) or hi < lo:
-                op = ">" if strict else ">="
-                raise ValueError(
-                    f"pushes.{name} must satisfy {low_bound} {op.replace('>', '<')} low <= high,"
-                    f" got {pair}"
-                )
-            object.__setattr__(self, name, pair)
-
-        check_pair("magnitude_n", 0.0, strict=False)
-        check_pair("window_s", 0.0, strict=False)
-        check_pair("duration_s", 0.0, strict=True)
-        if self.angles_deg is not None:
-            angles = tuple(float(a) for a in self.angles_deg)
-            if not angles or not all(math.isfinite(a) for a in angles):
-                raise ValueError(f"pushes.angles_deg must be finite angles or None, got {angles}")
-            object.__setattr__(self, "angles_deg", angles)
-        if not (isinstance(self.count, int) and 0 <= self.count <= 20):
-            raise ValueError(f"pushes.count must be an integer in [0, 20], got {self.count!r}")
-        if not 0.0 <= self.probability <= 1.0:
-            raise ValueError(f"pushes.probability must be in [0, 1], got {self.probability}")
-
-    def sample(self, rng: np.random.Generator) -> tuple[Push, ...]:
-        """Draw the pushes of one episode (always the same number of random numbers)."""
-        pushes = []
-        for _ in range(self.count):
-            apply, mag, ang, start, dur = rng.random(5)
-            if self.angles_deg is None:
-                angle = 360.0 * ang
-            else:
-                k = min(int(ang * len(self.angles_deg)), len(self.angles_deg) - 1)
-                angle = self.angles_deg[k]
-            if apply >= self.probability:
-                continue
-            lo, hi = self.magnitude_n
-            w0, w1 = self.window_s
-            d0, d1 = self.duration_s
-            pushes.append(
-                Push(angle_deg=float(angle), magnitude_n=float(lo + (hi - lo) * mag),
-                     start_s=float(w0 + (w1 - w0) * start), duration_s=float(d0 + (d1 - d0) * dur))
-            )  # fmt: skip
-        return tuple(sorted(pushes, key=lambda p: p.start_s))
-
-
-@dataclass(frozen=True, kw_only=True)
-class RewardWeights:
-    """Weights of the reward terms (all ``>= 0``; see the env docstring, *Rewards*).
-
-    Attributes:
-        feasibility: on ``‖(f − f̃) / half width‖₂`` per simulated second.
-        outside: on how far ``f`` is outside the region, ``Σ max(|n_i| − 1, 0)``, per second.
-        alive: bonus per simulated second survived.
-        tracking: on ``‖ṗ_c,xy − v_ref‖²`` [(m/s)²] per second.
-        action: on the mean squared action, per decision.
-        action_rate: on the mean squared action change, per decision.
-    """
-
-    feasibility: float = 1.0
-    outside: float = 10.0
-    alive: float = 10.0
-    tracking: float = 1.0
-    action: float = 0.1
-    action_rate: float = 0.1
-
-    def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"reward weight {f.name} must be finite and >= 0, got {value!r}")
-
-
 @dataclass(frozen=True, kw_only=True)
 class StepTimings:
     """Wall-clock cost of the last ``reset`` or ``step`` (``HRP4WalkEnv.last_timings``).
@@ -200,32 +98,6 @@ class StepTimings:
     qp_solve_time_s: float = 0.0
     wall_time_s: float = 0.0
     ticks: int = 0
-
-
-# ----------------------------------------------------------------------------- reward terms
-def feasibility_cost(offset: np.ndarray) -> float:
-    """``‖n‖₂`` of the normalised offset ``n = (f − f̃) / half width``, capped."""
-    return min(float(np.linalg.norm(offset)), _REWARD_CAP)
-
-
-def outside_cost(offset: np.ndarray) -> float:
-    """How far ``f`` is outside the region in half widths, ``Σ max(|n_i| − 1, 0)``, capped."""
-    return min(float(np.maximum(np.abs(offset) - 1.0, 0.0).sum()), _REWARD_CAP)
-
-
-def tracking_cost(velocity_xy: np.ndarray, reference_xy: np.ndarray) -> float:
-    """Squared CoM velocity error [(m/s)²], capped."""
-    return min(float(np.sum((velocity_xy - reference_xy) ** 2)), _REWARD_CAP)
-
-
-def action_cost(action: np.ndarray) -> float:
-    """Mean squared action."""
-    return float(np.mean(np.square(action))) if action.size else 0.0
-
-
-def action_rate_cost(action: np.ndarray, previous: np.ndarray) -> float:
-    """Mean squared change of the action since the previous decision."""
-    return float(np.mean(np.square(action - previous))) if action.size else 0.0
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -267,15 +139,6 @@ def viewer_unavailable_reason(probe: bool = False) -> str | None:
     return None
 
 
-def _yaw_of(rotation: np.ndarray) -> float:
-    return math.atan2(rotation[1, 0], rotation[0, 0])
-
-
-def _rot2(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s], [s, c]])
-
-
 # ----------------------------------------------------------------------------- the env
 class HRP4WalkEnv(gym.Env, EzPickle):
     r"""HRP-4 walking in MuJoCo under Joint-Level IS-MPC; the agent adjusts footsteps.
@@ -289,58 +152,45 @@ class HRP4WalkEnv(gym.Env, EzPickle):
     :mod:`jis_gym.setups`): joints that realise the MPC's accelerations, and the MPC started
     every tick from the measured state; ``setup="servo"`` puts the real robot's position
     servos in between.
-    In ``mode="residual"`` the agent shifts the next footstep(s) that have not touched down
-    yet, relative to the nominal plan, e.g. to recover from random pushes on the torso. In
-    ``mode="mpc"`` the action is ignored and the nominal plan is executed: the plain-MPC
-    baseline, with exactly the same observations, rewards and episode ends.
+    In ``mode="residual"`` the agent redirects the swing in progress: where and when it
+    lands, as a residual on a base planner (the nominal plan, or the analytic
+    feasibility-driven adaptation's), behind a filter that keeps the MPC feasible, e.g. to
+    recover from random pushes on the torso. In ``mode="mpc"`` the action is ignored and
+    the plan is executed as planned (with ``controller={"step_adaptation": {}}``: as the
+    analytic adaptation changes it): the model-based baselines, with exactly the same
+    observations, rewards and episode ends.
 
     Every env step runs the closed loop (one MPC tick + one simulator tick of 0.01 s) for
     ``decision_period`` seconds (default 0.1 s, the MPC's sampling time), or until the next
-    footstep touches down (``decision_period="footstep"``).
+    footstep touches down (``decision_period="footstep"``). :attr:`dt` is the length of one
+    step (for ``"footstep"``: the gait's nominal step), :attr:`control_dt` the tick's.
 
     ## Action Space
 
-    ``Box(-1, 1, (2 * adjusted_steps,), float32)``: ``(Δx_1, Δy_1[, Δx_2, Δy_2])`` scaled by
-    ``max_adjustment_m``: world-frame offsets of the next ``adjusted_steps`` footprints not
-    yet touched down, relative to the nominal plan (not cumulative). An offset is frozen once
-    its footprint lands. Out-of-range values are clipped to [-1, 1]; NaN, inf or a wrong
-    shape raise ``ValueError``. The step duration is not part of the action (the timing of
-    the plan is fixed). The adjusted plan is kept kinematically sensible: in the frame of
-    the neighbouring footprint, the left foot stays between ``min_step_width_m`` and
-    ``max_step_width_m`` to the left of the right foot (no crossing) and consecutive
-    footprints are at most ``max_step_length_m`` apart along x; offsets that would violate
-    this are clipped, reported by ``info["footstep_clipped"]`` and
-    ``info["footstep_offsets_requested"]``. In ``mode="mpc"`` the action may be ``None``.
+    ``Box(-1, 1, (n,), float32)``, ``n = 3`` (``action.adjusted_steps=1``) or 5:
+    ``(a_x, a_y, a_τ[, a_x2, a_y2])``, see :class:`jis_gym.envs.action.ActionConfig`. The
+    footprint of the swing in progress (in double support: of the next swing) and every
+    later one shift by ``(a_x, a_y) · max_shift_m`` in the stance footprint's frame, and the
+    touch-down comes ``a_τ · max_retiming_s`` earlier (negative: later), within the bounds
+    the swing allows (a swing of at least ``min_swing_s``, nothing closer than ``freeze_s``
+    to the touch-down, the kinematic box of the step). The residual is on ``action.base``
+    (``"adaptation"`` by default, or ``"nominal"``), re-applied every tick, absolute (not
+    cumulative) and held until its footprint lands. The feasibility filter (on by default)
+    maps a request that would put ``f`` outside ``F`` to the nearest one that does not.
+    ``info["residual_requested"]`` and ``info["residual_applied"]`` report both, as
+    ``(dx, dy, Δ, dx2, dy2)`` [m, m, s, m, m]. Redirected swings re-plan from where their
+    reference is, so the reference never jumps. Out-of-range values are clipped to [-1, 1];
+    NaN, inf or a wrong shape raise ``ValueError``. In ``mode="mpc"`` the action may be
+    ``None``.
 
     ## Observation Space
 
     ``Box(low, high, (N,), float32)``, every entry clipped to its bounds (always finite);
-    :attr:`observation_slices` maps each name to its slice. "Support frame": origin at the
-    measured support sole (the foot that landed last; the first support foot in the initial
-    double support), x/y axes rotated by its yaw.
-
-    ======================== ==== =====================================================
-    name                     size meaning
-    ======================== ==== =====================================================
-    com_position             3    CoM [m], support frame (z above the sole)
-    com_velocity             3    CoM velocity [m/s], support frame
-    dcm                      2    DCM ``p_c + ṗ_c / η`` [m], support frame
-    region_lower             2    feasibility region lower bound minus the support sole
-                                  position [m] (world axes)
-    region_upper             2    upper bound, same convention
-    f_offset                 2    ``(f − f̃) / half width`` (inside the region iff in [-1, 1])
-    next_footsteps           6    next two planned footprints (x, y, yaw) in the support
-                                  frame (the last footprint repeated near the plan end)
-    gait_phase               1    fraction of the current step elapsed [0, 1)
-    double_support           1    1 in a planned double support, else 0
-    support_foot             1    +1 left, -1 right
-    contact                  2    measured sole contact (left, right), 0/1
-    base_roll_pitch          2    base roll and pitch [rad]
-    base_angular_velocity    3    base angular velocity, base frame [rad/s]
-    angular_momentum         3    centroidal angular momentum [kg m²/s]
-    velocity_command         3    (v_x, v_y, ω_z) of the gait [m/s, m/s, rad/s]
-    previous_action          2·n  the last (clipped) action, 0 after reset
-    ======================== ==== =====================================================
+    :attr:`observation_slices` maps each name to its slice; the entries are those of
+    :mod:`jis_gym.envs.observation` (the robot's state in the support-foot frame, the
+    feasibility region and ``f``'s normalised offset in it, the next footprints, the gait
+    phase, contacts, the command, the time to the touch-down, the residual in force and
+    the previous action).
 
     ## Rewards
 
@@ -355,6 +205,8 @@ class HRP4WalkEnv(gym.Env, EzPickle):
     * tracking: ``−w · Σ dt · ‖ṗ_c,xy − v_ref‖²``, ``v_ref`` the commanded velocity rotated
       by the support-foot yaw while walking, 0 in the initial and final double support;
     * action: ``−w · mean(a²)``; action rate: ``−w · mean((a − a_prev)²)`` (0 in mpc mode).
+
+    The terms are :mod:`jis_gym.envs.reward`'s.
 
     Defaults: feasibility 1, outside 10, alive 10, tracking 1, action 0.1, action_rate 0.1.
 
@@ -418,11 +270,8 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                                                                  {"num_steps": 4}
     decision_period        float | "footstep"        0.1         seconds per env step
                                                                  (multiple of 0.01 s)
-    adjusted_steps         int                       1           footprints moved (1 or 2)
-    max_adjustment_m       float                     0.1         offset per unit action [m]
-    min_step_width_m       float                     0.13        no-crossing margin [m]
-    max_step_width_m       float                     0.40        [m]
-    max_step_length_m      float                     0.60        [m]
+    action                 ActionConfig | dict       defaults    the residual, its base and
+                                                                 the feasibility filter
     pushes                 None | "none" | "random"  None        random pushes
                            | PushDistribution | dict
                            | sequence of Push
@@ -449,10 +298,15 @@ class HRP4WalkEnv(gym.Env, EzPickle):
 
     ## Version History
 
-    * v0: initial version (footstep residuals, plain-MPC mode, random pushes). Changed
-      since: the default ``setup`` is ``"paper"`` (was ``"servo"``); the wall-clock
-      ``info["mpc_time_s"]``, ``info["qp_solve_time_s"]`` and ``report_timing`` gave way to
-      :attr:`last_timings`; ``render_mode="human"`` without a display raises.
+    * v1: the action redirects the swing in progress, landing position and time, as a
+      residual on a base planner (``action.base``) behind a feasibility filter
+      (``action.feasibility_filter``); ``action`` replaces ``adjusted_steps``,
+      ``max_adjustment_m`` and the step-box arguments; the observation gains
+      ``time_to_touchdown`` and ``residual``; :attr:`dt` is the length of one step.
+    * v0: initial version (footstep offsets relative to the nominal plan, plain-MPC mode,
+      random pushes); later the default ``setup`` became ``"paper"``, the wall-clock entries
+      of ``info`` moved to :attr:`last_timings`, and ``render_mode="human"`` without a
+      display raises.
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
@@ -464,11 +318,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         velocity_command: Sequence[float] | None = None,
         gait_overrides: Mapping[str, Any] | None = None,
         decision_period: float | str = 0.1,
-        adjusted_steps: int = 1,
-        max_adjustment_m: float = 0.1,
-        min_step_width_m: float = 0.13,
-        max_step_width_m: float = 0.40,
-        max_step_length_m: float = 0.60,
+        action: ActionConfig | Mapping[str, Any] | None = None,
         pushes: None | str | PushDistribution | Mapping[str, Any] | Sequence[Push] = None,
         controller: MPCConfig | Mapping[str, Any] | None = None,
         setup: str = "paper",
@@ -482,9 +332,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         EzPickle.__init__(
             self, mode=mode, gait=gait, velocity_command=velocity_command,
             gait_overrides=gait_overrides, decision_period=decision_period,
-            adjusted_steps=adjusted_steps, max_adjustment_m=max_adjustment_m,
-            min_step_width_m=min_step_width_m, max_step_width_m=max_step_width_m,
-            max_step_length_m=max_step_length_m, pushes=pushes, controller=controller,
+            action=action, pushes=pushes, controller=controller,
             setup=setup, reward_weights=reward_weights, max_qp_failures=max_qp_failures,
             render_mode=render_mode, width=width, height=height, camera=camera,
         )  # fmt: skip
@@ -503,26 +351,16 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                     "display (DISPLAY / WAYLAND_DISPLAY)"
                 )
         self.render_mode = render_mode
-        if adjusted_steps not in (1, 2) or isinstance(adjusted_steps, bool):
-            raise _choice_error("adjusted_steps", adjusted_steps, (1, 2))
-        self.adjusted_steps = int(adjusted_steps)
-        for name, value, lo, hi in (
-            ("max_adjustment_m", max_adjustment_m, 0.0, 0.3),
-            ("min_step_width_m", min_step_width_m, 0.0, 0.5),
-            ("max_step_width_m", max_step_width_m, 0.0, 1.0),
-            ("max_step_length_m", max_step_length_m, 0.0, 1.5),
-        ):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and lo < value <= hi):
-                raise ValueError(f"{name} must be in ({lo}, {hi}] m, got {value!r}")
-        if not min_step_width_m < max_step_width_m:
+        if action is None:
+            action = ActionConfig()
+        elif isinstance(action, Mapping):
+            action = replace_nested(ActionConfig(), action, path="action.")
+        elif not isinstance(action, ActionConfig):
             raise ValueError(
-                f"min_step_width_m ({min_step_width_m}) must be < max_step_width_m "
-                f"({max_step_width_m})"
+                f"action must be an ActionConfig or a dict of its fields, got "
+                f"{type(action).__name__}"
             )
-        self.max_adjustment_m = float(max_adjustment_m)
-        self.min_step_width_m = float(min_step_width_m)
-        self.max_step_width_m = float(max_step_width_m)
-        self.max_step_length_m = float(max_step_length_m)
+        self.action_config = action
         if not (isinstance(max_qp_failures, int) and 1 <= max_qp_failures <= 1000):
             raise ValueError(
                 f"max_qp_failures must be an integer in [1, 1000], got {max_qp_failures!r}"
@@ -535,12 +373,15 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         if self.mpc_config.step_adaptation is not None and self.controller_name != "jis":
             raise ValueError("controller.step_adaptation: implemented for 'jis' only")
         if self.mpc_config.step_adaptation is not None and mode != "mpc":
-            # In residual mode the environment owns the plan (nominal + the agent's
-            # residuals) and hands it to the MPC each decision, so a plan the MPC changed by
-            # itself would be lost; in plain-MPC mode the MPC's plan is read back each tick.
+            # In residual mode the adaptation is the residual's base (action.base).
             raise ValueError(
                 "controller.step_adaptation: only with mode='mpc' (the model-based baseline); "
-                f"in mode={mode!r} the agent adapts the footsteps"
+                f"in mode={mode!r} set action.base='adaptation' instead"
+            )
+        if mode == "residual" and self.controller_name != "jis":
+            raise ValueError(
+                f"mode='residual' needs controller 'jis' (the residual and its feasibility "
+                f"filter act on JIS-MPC's region), got {self.controller_name!r}"
             )
         if reward_weights is None:
             reward_weights = RewardWeights()
@@ -554,32 +395,35 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         self.reward_weights = reward_weights
 
         self.sim = Simulator(self.setup.world)
-        self.dt = self.sim.dt
+        #: The control period [s] (one MPC tick + one simulator tick).
+        self.control_dt = self.sim.dt
         if isinstance(decision_period, str):
             if decision_period != "footstep":
                 raise ValueError(
-                    f"decision_period must be a number of seconds (a multiple of {self.dt} s "
-                    f"in [{self.dt}, 5]) or one of ['footstep'], got {decision_period!r}"
+                    f"decision_period must be a number of seconds (a multiple of "
+                    f"{self.control_dt} s in [{self.control_dt}, 5]) or one of ['footstep'], "
+                    f"got {decision_period!r}"
                 )
             self.decision_ticks: int | None = None
             fps = 1
         else:
             ok = isinstance(decision_period, (int, float)) and not isinstance(decision_period, bool)
-            ticks = round(decision_period / self.dt) if ok and math.isfinite(decision_period) else 0
-            if not (ok and 1 <= ticks <= 500 and abs(ticks * self.dt - decision_period) < 1e-9):
+            period = decision_period if ok and math.isfinite(decision_period) else 0.0
+            ticks = round(period / self.control_dt)
+            if not (ok and 1 <= ticks <= 500 and abs(ticks * self.control_dt - period) < 1e-9):
                 raise ValueError(
-                    f"decision_period must be a number of seconds (a multiple of {self.dt} s "
-                    f"in [{self.dt}, 5]) or one of ['footstep'], got {decision_period!r}"
+                    f"decision_period must be a number of seconds (a multiple of "
+                    f"{self.control_dt} s in [{self.control_dt}, 5]) or one of ['footstep'], "
+                    f"got {decision_period!r}"
                 )
             self.decision_ticks = ticks
-            fps = max(1, round(1.0 / (ticks * self.dt)))
+            fps = max(1, round(1.0 / (ticks * self.control_dt)))
         self.decision_period = decision_period
         # This instance's modes: "human" only where the viewer can open (see Rendering).
         usable = [m for m in RENDER_MODES if m != "human" or viewer_unavailable_reason() is None]
         self.metadata = {**type(self).metadata, "render_modes": usable, "render_fps": fps}
 
         self.robot = RobotModel()
-        self._pin_data = self.robot.model.createData()
         self._torso = self.sim.model.body(desc.TORSO_FRAME).id
         self._width, self._height, self._camera = width, height, camera
         self._renderer = None
@@ -590,19 +434,12 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             _check_size(self.sim.model, width, height)
             _check_camera(self.sim.model, camera)
 
-        n_act = 2 * self.adjusted_steps
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
-        layout = [*OBSERVATION_LAYOUT, ("previous_action", n_act, -1.0, 1.0)]
-        self.observation_slices: dict[str, slice] = {}
-        lows, highs, start = [], [], 0
-        for name, size, lo, hi in layout:
-            self.observation_slices[name] = slice(start, start + size)
-            lows += [lo] * size
-            highs += [hi] * size
-            start += size
-        self._obs_low = np.array(lows, dtype=np.float32)
-        self._obs_high = np.array(highs, dtype=np.float32)
-        self.observation_space = spaces.Box(self._obs_low, self._obs_high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(action.size,), dtype=np.float32)
+        self.observer = Observer(self.robot, action.size, self.mpc_config.eta)
+        self.observation_space = self.observer.space
+        #: Name -> slice of the observation vector (:mod:`jis_gym.envs.observation`).
+        self.observation_slices: dict[str, slice] = self.observer.slices
+        self.residual: FootstepResidual | None = None
 
         self._closed = False
         self._needs_reset = True
@@ -683,6 +520,15 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         reference = self.setup.mpc_config(com_height=self.gait_config.com_height_m)
         return replace_nested(reference, controller, path="controller.")
 
+    @property
+    def dt(self) -> float:
+        """Length of one :meth:`step` [s]: the decision period (for ``"footstep"``, the
+        gait's nominal step: single plus double support)."""
+        if self.decision_ticks is not None:
+            return self.decision_ticks * self.control_dt
+        g = self.gait_config
+        return g.single_support_s + g.double_support_s
+
     # ------------------------------------------------------------------ gym API
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -700,7 +546,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         self.sim.set_pushes(self.pushes)
         soles = [
             (float(m.sole_positions[i, 0]), float(m.sole_positions[i, 1]),
-             _yaw_of(m.sole_rotations[i]))
+             yaw_of(m.sole_rotations[i]))
             for i in range(2)
         ]  # fmt: skip
         self.nominal_plan: FootstepPlan = plan_from_velocity(
@@ -711,19 +557,22 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         if self.controller_name == "ismpc":
             from jis_gym.ismpc.controller import IsMpc
 
-            self.mpc = IsMpc(self.robot, self.plan, self.mpc_config, m.q, control_dt=self.dt)
+            self.mpc = IsMpc(self.robot, self.plan, self.mpc_config, m.q,
+                             control_dt=self.control_dt)  # fmt: skip
         else:
-            self.mpc = JisMpc(self.robot, self.plan, self.mpc_config, m.q, control_dt=self.dt)
-        self._offsets: dict[int, tuple[float, float]] = {}
+            self.mpc = JisMpc(self.robot, self.plan, self.mpc_config, m.q,
+                              control_dt=self.control_dt)  # fmt: skip
+        self.residual = None
+        if self.mode == "residual":
+            self.residual = FootstepResidual(self.plan, self.action_config, self.mpc.preview,
+                                             self.mpc.maps, self.control_dt)  # fmt: skip
+            self.mpc.plan_hook = self.residual
         self._measurement = m
         self._output: ControlOutput | None = None
         self._previous_action = np.zeros(self.action_space.shape, dtype=np.float64)
         self._consecutive_failures = 0
         self._needs_reset = False
-        self._last_indices: tuple[int, ...] = ()
-        self._last_requested = np.zeros((0, 2))
-        self._last_applied = np.zeros((0, 2))
-        self._last_clipped = False
+        self._filtered_ticks = 0
         info = self._info(m, None, {})
         info["pushes"] = [dataclasses.asdict(p) for p in self.pushes]
         obs = self._observation(m, None)
@@ -744,12 +593,11 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             act = np.zeros(self.action_space.shape)
         else:
             act = self._check_action(action)
-            self._apply_action(act)
+            self.residual.request(act)
+        filtered_before = self.residual.filtered_ticks if self.residual is not None else 0
 
         w = self.reward_weights
-        terms = dict.fromkeys(
-            ("feasibility", "outside", "alive", "tracking", "action", "action_rate"), 0.0
-        )
+        terms = dict.fromkeys(REWARD_TERMS, 0.0)
         terms["action"] = -w.action * action_cost(act)
         terms["action_rate"] = -w.action_rate * action_rate_cost(act, self._previous_action)
         self._previous_action = act
@@ -763,8 +611,9 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         while True:
             t = m.time_s
             out = self.mpc.step(m.q, m.v, t)
-            if self.mode == "mpc":
-                self.plan = self.mpc.plan  # the MPC may adapt it (MPCConfig.step_adaptation)
+            # The plan the MPC executed: changed by the step adaptation (mode="mpc") or by the
+            # residual and its filter (mode="residual", JisMpc.plan_hook).
+            self.plan = self.mpc.plan
             mpc_time += out.mpc_time_s
             solve_time += out.solve_time_s
             self._output = out
@@ -783,17 +632,17 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             if not np.all(np.isfinite(n)) or not np.all(np.isfinite(m.com_velocity)):
                 termination, detail = "diverged", "non-finite feasibility offset or CoM velocity"
                 break
-            terms["feasibility"] -= w.feasibility * self.dt * feasibility_cost(n)
-            terms["outside"] -= w.outside * self.dt * outside_cost(n)
+            terms["feasibility"] -= w.feasibility * self.control_dt * feasibility_cost(n)
+            terms["outside"] -= w.outside * self.control_dt * outside_cost(n)
             terms["tracking"] -= (
                 w.tracking
-                * self.dt
+                * self.control_dt
                 * tracking_cost(m.com_velocity[:2], self._velocity_reference(m, cmd))
             )
             termination, detail = self._check_termination(m)
             if termination is not None:
                 break
-            terms["alive"] += w.alive * self.dt
+            terms["alive"] += w.alive * self.control_dt
             if m.time_s >= stop_time - 1e-9:
                 break
         reward_terms = {f"reward_{k}": float(v) for k, v in terms.items()}
@@ -803,6 +652,9 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         terminated = termination is not None
         truncated = (not terminated) and m.time_s >= self.plan.end_time - 1e-9
         self._needs_reset = terminated or truncated
+        self._filtered_ticks = (
+            self.residual.filtered_ticks - filtered_before if self.residual is not None else 0
+        )
         info = self._info(m, out, reward_terms)
         info.update(
             ticks=ticks, termination_reason=termination, termination_detail=detail,
@@ -822,7 +674,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             gym.logger.warn(
                 "You are calling render method without specifying any render mode. "
                 "You can specify the render_mode at initialization, "
-                f'e.g. gym.make("{self.spec.id if self.spec else "jis_gym/HRP4Walk-v0"}", '
+                f'e.g. gym.make("{self.spec.id if self.spec else "jis_gym/HRP4Walk-v1"}", '
                 'render_mode="rgb_array")'
             )
             return None
@@ -878,62 +730,10 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             raise ValueError(f"action contains inf: {arr}")
         return np.clip(arr, -1.0, 1.0)
 
-    def _apply_action(self, act: np.ndarray) -> None:
-        t = self._measurement.time_s
-        indices = self.nominal_plan.upcoming_indices(t, self.adjusted_steps)
-        requested = {
-            j: tuple(self.max_adjustment_m * act[2 * k : 2 * k + 2]) for k, j in enumerate(indices)
-        }
-        offsets = dict(self._offsets)
-        offsets.update(requested)
-        applied, clipped = self._constrain(offsets, indices)
-        self._offsets = applied
-        self._last_indices = indices
-        self._last_requested = np.array([requested[j] for j in indices]).reshape(-1, 2)
-        self._last_applied = np.array([applied[j] for j in indices]).reshape(-1, 2)
-        self._last_clipped = clipped
-        nominal = self.nominal_plan
-        self.plan = nominal.adjusted(applied, t=-math.inf) if applied else nominal
-        self.mpc.plan = self.plan
-
-    def _constrain(
-        self, offsets: dict[int, tuple[float, float]], movable: tuple[int, ...]
-    ) -> tuple[dict[int, tuple[float, float]], bool]:
-        """Clip the movable footprints so that no foot crosses and steps stay bounded."""
-        plan = self.nominal_plan
-        nominal = plan.positions[:, :2]
-        pos = nominal.copy()
-        for j, off in offsets.items():
-            pos[j] += off
-        clipped = False
-        count = len(plan)
-        for j in sorted(movable):
-            for nb in (j - 1, j + 1):
-                if not 0 <= nb < count or (nb > j and nb in movable):
-                    continue
-                left, right = (j, nb) if plan[j].foot == "left" else (nb, j)
-                rot = _rot2(float(plan.yaws[nb]))
-                rel = rot.T @ (pos[left] - pos[right])
-                want = np.array([
-                    np.clip(rel[0], -self.max_step_length_m, self.max_step_length_m),
-                    np.clip(rel[1], self.min_step_width_m, self.max_step_width_m),
-                ])  # fmt: skip
-                if np.any(np.abs(want - rel) > 1e-12):
-                    clipped = True
-                    if j == left:
-                        pos[j] = pos[right] + rot @ want
-                    else:
-                        pos[j] = pos[left] - rot @ want
-            off = np.clip(pos[j] - nominal[j], -self.max_adjustment_m, self.max_adjustment_m)
-            pos[j] = nominal[j] + off
-        applied = {j: (float(pos[j, 0] - nominal[j, 0]), float(pos[j, 1] - nominal[j, 1]))
-                   for j in offsets}  # fmt: skip
-        return applied, clipped
-
     def _stop_time(self) -> float:
         t = self._measurement.time_s
         if self.decision_ticks is not None:
-            return t + self.decision_ticks * self.dt
+            return t + self.decision_ticks * self.control_dt
         pending = self.plan.upcoming_indices(t, 1)
         return float(self.plan.t_land[pending[0]]) if pending else self.plan.end_time
 
@@ -942,68 +742,19 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         g = self.gait_config
         return np.array([g.velocity_mps, g.lateral_velocity_mps, g.yaw_rate_rps])
 
-    def _support(self, t: float) -> tuple[int, int]:
-        """(footprint index, foot column) of the support foot at ``t``."""
-        landed = np.flatnonzero(self.plan.t_land <= t)
-        j = int(landed[-1]) if landed.size else 1
-        return j, (0 if self.plan[j].foot == "left" else 1)
-
     def _velocity_reference(self, m: Measurement, cmd: np.ndarray) -> np.ndarray:
         step = int(self.plan.step_index(m.time_s))
         if step < 0 or step >= self.plan.num_swings:
             return np.zeros(2)
-        _, col = self._support(m.time_s)
-        return _rot2(_yaw_of(m.sole_rotations[col])) @ cmd
+        _, col = support_of(self.plan, m.time_s)
+        return rot2(yaw_of(m.sole_rotations[col])) @ cmd
 
     def _observation(self, m: Measurement, out: ControlOutput | None) -> np.ndarray:
-        s = self.observation_slices
-        obs = np.zeros(self.observation_space.shape, dtype=np.float64)
-        t = m.time_s
-        j, col = self._support(t)
-        origin = m.sole_positions[col]
-        yaw = _yaw_of(m.sole_rotations[col])
-        rot = _rot2(yaw)
-        com = m.com - origin
-        obs[s["com_position"]] = [*(rot.T @ com[:2]), com[2]]
-        obs[s["com_velocity"]] = [*(rot.T @ m.com_velocity[:2]), m.com_velocity[2]]
-        eta = self.mpc_config.eta
-        obs[s["dcm"]] = rot.T @ (com[:2] + m.com_velocity[:2] / eta)
-        if out is not None:
-            r = out.region
-            obs[s["region_lower"]] = r.lower - origin[:2]
-            obs[s["region_upper"]] = r.upper - origin[:2]
-            obs[s["f_offset"]] = r.normalised_offset()
-        else:  # before the first tick: f at the region centre, region of zero size
-            obs[s["region_lower"]] = com[:2]
-            obs[s["region_upper"]] = com[:2]
-        pending = list(self.plan.upcoming_indices(t, 2))
-        while len(pending) < 2:
-            pending.append(len(self.plan) - 1)
-        nxt = []
-        for k in pending:
-            p = self.plan.positions[k, :2] - origin[:2]
-            nxt += [*(rot.T @ p), float(wrap_angle(self.plan.yaws[k] - yaw))]
-        obs[s["next_footsteps"]] = nxt
-        obs[s["gait_phase"]] = self.plan.gait_phase(t)
-        obs[s["double_support"]] = float(self.plan.is_double_support(t))
-        obs[s["support_foot"]] = 1.0 if col == 0 else -1.0
-        obs[s["contact"]] = m.contact.astype(float)
-        w, x, y, z = m.qpos[3:7]
-        roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-        pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-        obs[s["base_roll_pitch"]] = [roll, pitch]
-        obs[s["base_angular_velocity"]] = m.v[3:6]
-        obs[s["angular_momentum"]] = self._angular_momentum(m)
-        obs[s["velocity_command"]] = self._velocity_command()
-        obs[s["previous_action"]] = self._previous_action
-        obs = np.nan_to_num(obs, nan=0.0, posinf=1e6, neginf=-1e6)
-        return np.clip(obs.astype(np.float32), self._obs_low, self._obs_high)
-
-    def _angular_momentum(self, m: Measurement) -> np.ndarray:
-        if not (np.all(np.isfinite(m.q)) and np.all(np.isfinite(m.v))):
-            return np.zeros(3)
-        h = pin.computeCentroidalMomentum(self.robot.model, self._pin_data, m.q, m.v)
-        return np.array(h.angular)
+        return self.observer(
+            m, None if out is None else out.region, self.plan, self._velocity_command(),
+            self._previous_action,
+            np.zeros(3) if self.residual is None else self.residual.applied_units(self.plan),
+        )  # fmt: skip
 
     # ------------------------------------------------------------------ episode end, info
     def _check_termination(self, m: Measurement) -> tuple[str | None, str]:
@@ -1021,6 +772,20 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             return "qp_failure", f"{self._consecutive_failures} consecutive QP failures"
         return None, ""
 
+    def _residual_info(self) -> dict[str, Any]:
+        r = self.residual
+        requested = r.requested if r is not None else AppliedResidual()
+        applied = r.applied if r is not None else AppliedResidual()
+        return {
+            "footstep_index": applied.footstep,
+            "residual_requested": requested.vector(),
+            "residual_applied": applied.vector(),
+            "filter_ticks": self._filtered_ticks,
+            "step_adaptations": len(
+                r.adaptations if r is not None else getattr(self.mpc, "adaptations", ())
+            ),
+        }
+
     def _info(
         self, m: Measurement, out: ControlOutput | None, reward_terms: dict[str, float]
     ) -> dict[str, Any]:
@@ -1033,10 +798,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             "push_force": m.push_force.copy(),
             "push_active": bool(np.any(m.push_force != 0.0)),
             "qp_failures_consecutive": self._consecutive_failures,
-            "footstep_indices": np.array(self._last_indices, dtype=np.int64),
-            "footstep_offsets": self._last_applied.copy(),
-            "footstep_offsets_requested": self._last_requested.copy(),
-            "footstep_clipped": self._last_clipped,
+            **self._residual_info(),
             "termination_reason": None,
             "truncation_reason": None,
         }

@@ -245,15 +245,17 @@ def push_campaign_configs(
     """The push-recovery grid (Section VII-C defaults): controllers × directions × forces.
 
     ``settings`` are further :class:`ScenarioConfig` fields shared by every run (``setup``,
-    ``mpc`` and ``world`` changes; ``gait_config`` changes beside the speed and steps)."""
+    ``mpc`` and ``world`` changes; ``gait_config`` changes beside the speed and steps;
+    ``policy``, which only the ``"jis-policy"`` rows take)."""
     gait_changes = {"velocity_mps": float(speed_mps), "num_steps": num_steps}
     gait_changes |= dict(settings.pop("gait_config", None) or {})
+    policy = settings.pop("policy", None)
     return [
         ScenarioConfig(
             gait=gait, controller=ctrl, gait_config=gait_changes,
             push=Push(angle_deg=float(a), magnitude_n=float(f), start_s=float(push_time_s),
                       duration_s=float(push_duration_s)),
-            **settings,
+            policy=policy if ctrl == "jis-policy" else None, **settings,
         )  # fmt: skip
         for ctrl in controllers
         for a in directions_deg

@@ -50,6 +50,7 @@ from jis_gym.gait.config import Foot, GaitConfig, other_foot
 __all__ = [
     "FOOT_ORDER",
     "Footstep",
+    "SwingRedirect",
     "FootstepPlan",
     "PhaseTable",
     "plan_from_velocity",
@@ -85,6 +86,39 @@ def _readonly(array: NDArray) -> NDArray:
 
 
 @dataclass(frozen=True)
+class SwingRedirect:
+    """Where a swing was redirected, so that its reference stays continuous.
+
+    A swing whose landing footprint or touch-down time changes while it is in progress
+    would see its reference jump to the new path (by the fraction of the swing done times
+    the shift). Instead, at the redirection time ``t_s`` the difference between the
+    reference the foot was following and the new path's, ``e`` (and its rate ``ė``), is
+    kept and blended out over the rest of the swing by a cubic Hermite term that reaches
+    zero with zero rate at the touch-down (:func:`jis_gym.gait.swing.redirect_swing`).
+
+    Attributes:
+        t_s: redirection time [s].
+        offset: ``e`` at ``t_s``: ``(x, y, z, yaw)`` [m, m, m, rad].
+        rate: ``ė`` at ``t_s``: ``(ẋ, ẏ, ż, ψ̇)`` [m/s, m/s, m/s, rad/s].
+    """
+
+    t_s: float
+    offset: tuple[float, float, float, float]
+    rate: tuple[float, float, float, float]
+
+    def __post_init__(self) -> None:
+        offset = tuple(float(x) for x in self.offset)
+        rate = tuple(float(x) for x in self.rate)
+        if len(offset) != 4 or len(rate) != 4:
+            raise ValueError("SwingRedirect.offset and .rate must have 4 entries (x, y, z, yaw)")
+        if not all(math.isfinite(x) for x in (*offset, *rate, float(self.t_s))):
+            raise ValueError(f"SwingRedirect must be finite, got {self!r}")
+        object.__setattr__(self, "t_s", float(self.t_s))
+        object.__setattr__(self, "offset", offset)
+        object.__setattr__(self, "rate", rate)
+
+
+@dataclass(frozen=True)
 class Footstep:
     """One footprint of a plan: the pose of the sole frame while it is in contact.
 
@@ -97,6 +131,8 @@ class Footstep:
         t_land: Touch-down on this footprint [s]; contact starts here.
         t_end_support: Lift-off of the same foot towards its next footprint [s]; contact
             ends here (``inf`` for the final footprints).
+        redirect: set when the swing towards this footprint was redirected in flight
+            (:class:`SwingRedirect`); ``None`` for a swing that follows its path.
     """
 
     position: tuple[float, float, float]
@@ -105,6 +141,7 @@ class Footstep:
     t_start: float
     t_land: float
     t_end_support: float = math.inf
+    redirect: SwingRedirect | None = None
 
     def __post_init__(self) -> None:
         """Normalise the position to floats and check the timing order."""
@@ -247,6 +284,9 @@ class FootstepPlan:
     _step_start: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     _step_duration: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     _support: NDArray[np.bool_] = field(init=False, repr=False, compare=False)
+    _redirects: tuple[NDArray, NDArray, NDArray] | None = field(
+        init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         """Check alternation and timing, then precompute the lookup tables."""
@@ -271,6 +311,16 @@ class FootstepPlan:
         object.__setattr__(self, "_yaw", _readonly(np.array([s.yaw for s in steps])))
         object.__setattr__(self, "_t_start", _readonly(np.array([s.t_start for s in steps])))
         object.__setattr__(self, "_t_land", _readonly(np.array([s.t_land for s in steps])))
+        redirects = [(j, s.redirect) for j, s in enumerate(steps) if s.redirect is not None]
+        if redirects:
+            t_r = np.full(len(steps), np.nan)
+            offset, rate = np.zeros((len(steps), 4)), np.zeros((len(steps), 4))
+            for j, r in redirects:
+                t_r[j], offset[j], rate[j] = r.t_s, r.offset, r.rate
+            table = (_readonly(t_r), _readonly(offset), _readonly(rate))
+        else:
+            table = None
+        object.__setattr__(self, "_redirects", table)
         foot_steps = tuple(
             _readonly(np.array([j for j, s in enumerate(steps) if s.foot == foot]))
             for foot in FOOT_ORDER
@@ -343,6 +393,12 @@ class FootstepPlan:
     # ----------------------------------------------------------------------------------
     # Time queries, vectorised over t
     # ----------------------------------------------------------------------------------
+    @property
+    def redirects(self) -> tuple[NDArray, NDArray, NDArray] | None:
+        """``(t_s (n,), offset (n, 4), rate (n, 4))`` of the footprints' :class:`SwingRedirect`
+        (``t_s`` NaN where there is none), or ``None`` when no swing was redirected."""
+        return self._redirects
+
     def phase_index(self, t: ArrayLike) -> NDArray[np.int64]:
         """Index of the support phase at times ``t`` [s] (see the module docstring).
 

@@ -14,6 +14,17 @@ whose analytic derivatives, with ``T_s = t_land - t_start``, are
     ṗ_xy = (p¹_xy - p⁰_xy) / T_s,    ṗ_z = (p¹_z - p⁰_z) / T_s + 4 h (1 - 2 α) / T_s,
     p̈_xy = 0,                        p̈_z = -8 h / T_s²,          ψ̇ = wrap(ψ¹ - ψ⁰) / T_s.
 
+A swing redirected in flight (its landing footprint or touch-down time changed at ``t_s``,
+:func:`redirect_swing`) adds to this path the difference ``e`` between the reference it
+was following and the new path at ``t_s``, blended out by the cubic Hermite basis with
+``s = (t − t_s) / (t_land − t_s)``:
+
+    e(t) = h₀₀(s) e(t_s) + h₁₀(s) (t_land − t_s) ė(t_s),
+    h₀₀ = 2s³ − 3s² + 1,   h₁₀ = s³ − 2s² + s,
+
+so position and velocity stay continuous at ``t_s`` and the correction is gone, with zero
+rate, at the touch-down.
+
 A foot in contact returns its footprint with zero velocity and acceleration. The vertical
 velocity of a parabola does not vanish at its ends (it is ``±4 h / T_s`` there), so the
 reference velocity is discontinuous at lift-off and touch-down, as in the paper's
@@ -26,16 +37,18 @@ be equal to the starting orientation").
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from jis_gym.gait.config import Foot
-from jis_gym.gait.footsteps import EVENT_TOLERANCE_S, FootstepPlan, wrap_angle
+from jis_gym.gait.footsteps import EVENT_TOLERANCE_S, FootstepPlan, SwingRedirect, wrap_angle
 
 __all__ = [
     "FootTrajectory",
+    "redirect_swing",
     "feet_pose_reference",
     "feet_reference",
     "foot_reference",
@@ -111,8 +124,36 @@ def _pose(plan: FootstepPlan, origin, target, alpha):
     return position, yaw, delta, yaw_change
 
 
+def _redirect_terms(plan: FootstepPlan, target, t, swinging, derivatives: bool):
+    """The blended-out redirect correction ``(e, ė, ë)``, each ``(..., 4)`` (x, y, z, yaw),
+    or ``None`` when no swing of ``plan`` was redirected (module docstring)."""
+    table = plan.redirects
+    if table is None:
+        return None
+    t_r, offset, rate = (a[target] for a in table)
+    t_land = plan.t_land[target]
+    active = swinging & (t + EVENT_TOLERANCE_S >= t_r)  # NaN t_r: False
+    span = np.where(active, t_land - np.where(active, t_r, 0.0), 1.0)
+    s = np.where(active, np.clip((t - np.where(active, t_r, 0.0)) / span, 0.0, 1.0), 1.0)
+    e0 = np.where(active[..., None], offset, 0.0)
+    de0 = np.where(active[..., None], rate, 0.0) * span[..., None]
+    s2, s3 = s * s, s * s * s
+    e = (2 * s3 - 3 * s2 + 1)[..., None] * e0 + (s3 - 2 * s2 + s)[..., None] * de0
+    if not derivatives:
+        return e, None, None
+    de = ((6 * s2 - 6 * s)[..., None] * e0 + (3 * s2 - 4 * s + 1)[..., None] * de0) / span[
+        ..., None
+    ]
+    dde = ((12 * s - 6)[..., None] * e0 + (6 * s - 4)[..., None] * de0) / (span**2)[..., None]
+    return e, de, dde
+
+
 def _reference(
-    plan: FootstepPlan, target: NDArray[np.int64], t: NDArray[np.float64], time_law: str | None
+    plan: FootstepPlan,
+    target: NDArray[np.int64],
+    t: NDArray[np.float64],
+    time_law: str | None,
+    redirects: bool = True,
 ) -> FootTrajectory:
     """:func:`foot_reference` for footprint indices ``target`` at times ``t`` (same shape,
     any number of dimensions: the feet can be evaluated in one pass). ``target`` is the
@@ -138,6 +179,14 @@ def _reference(
     velocity = dp * rate[..., None]
     acceleration = ddp * (rate**2)[..., None] + dp * (dds / duration**2)[..., None]
     yaw_rate = yaw_change * rate
+    correction = _redirect_terms(plan, target, t, swinging, True) if redirects else None
+    if correction is not None:
+        e, de, dde = correction
+        position = position + e[..., :3]
+        velocity = velocity + de[..., :3]
+        acceleration = acceleration + dde[..., :3]
+        yaw = yaw + e[..., 3]
+        yaw_rate = yaw_rate + de[..., 3]
     return FootTrajectory(position, velocity, acceleration, yaw, yaw_rate)
 
 
@@ -148,9 +197,47 @@ def feet_pose_reference(
     :func:`feet_reference` without the derivatives (what the controller reads each tick)."""
     t = np.asarray(t, dtype=float)
     target = np.array([plan.footprint_index("left", t), plan.footprint_index("right", t)])
-    origin, _, _, _, alpha = _progress(plan, target, t, plan.config.swing_time_law)  # t broadcasts
-    position, yaw, _, _ = _pose(plan, origin, target, alpha)
+    origin, swinging, _, _, alpha = _progress(plan, target, t, plan.config.swing_time_law)
+    position, yaw, _, _ = _pose(plan, origin, target, alpha)  # t broadcasts
+    correction = _redirect_terms(plan, target, np.broadcast_to(t, target.shape), swinging, False)
+    if correction is not None:
+        position = position + correction[0][..., :3]
+        yaw = yaw + correction[0][..., 3]
     return position, yaw
+
+
+def redirect_swing(previous: FootstepPlan, plan: FootstepPlan, t: float) -> FootstepPlan:
+    """``plan`` with the swing in progress at ``t`` redirected from ``previous`` without a
+    jump: its reference keeps the position and velocity it had under ``previous`` at ``t``
+    and converges to ``plan``'s path by the touch-down (module docstring).
+
+    ``plan`` is ``previous`` with footprints shifted and/or the swing re-timed
+    (:meth:`FootstepPlan.adjusted`, :meth:`FootstepPlan.retimed`). Without a swing in
+    progress at ``t`` (double support, or a swing that has not started), or when the
+    swing's path is unchanged, ``plan`` is returned as it is.
+    """
+    t_arr = np.array([float(t)])
+    for foot in ("left", "right"):
+        j = int(plan.footprint_index(foot, t_arr)[0])
+        if j < 2 or not plan.t_start[j] <= t + EVENT_TOLERANCE_S < plan.t_land[j]:
+            continue
+        if plan.footsteps[j] == previous.footsteps[j]:
+            return plan  # the same landing and timing: the swing goes on as it was
+        before = foot_reference(previous, foot, t_arr)
+        target = plan.footprint_index(foot, t_arr)
+        after = _reference(plan, target, t_arr, None, redirects=False)  # the new path alone
+        steps = list(plan.footsteps)
+        offset = np.append(before.position[0] - after.position[0],
+                           wrap_angle(before.yaw[0] - after.yaw[0]))  # fmt: skip
+        rate = np.append(before.velocity[0] - after.velocity[0],
+                         before.yaw_rate[0] - after.yaw_rate[0])  # fmt: skip
+        if not (np.any(np.abs(offset) > 1e-12) or np.any(np.abs(rate) > 1e-12)):
+            steps[j] = replace(steps[j], redirect=None)
+            return FootstepPlan(footsteps=tuple(steps), config=plan.config)
+        steps[j] = replace(steps[j], redirect=SwingRedirect(t_s=float(t), offset=tuple(offset),
+                                                            rate=tuple(rate)))  # fmt: skip
+        return FootstepPlan(footsteps=tuple(steps), config=plan.config)
+    return plan
 
 
 def feet_reference(plan: FootstepPlan, t: ArrayLike) -> tuple[FootTrajectory, FootTrajectory]:

@@ -31,7 +31,7 @@ The rule, evaluated every tick of a single support before the QP is built:
   form: on a triggered axis the least one that brings ``f`` to ``1 − target_margin`` of the
   half width; on the other axis the one that keeps ``f``'s normalised offset (an earlier
   touch-down moves ``F`` along the walk, and the step shortens with it). ``d`` is then
-  clipped to the kinematic box of the stance footprint (:func:`_kinematic_clip`).
+  clipped to the kinematic box of the stance footprint (:func:`kinematic_clip`).
 * **Choice.** The candidate of least (distance of ``f`` outside ``F``, outside its target
   part, ``|d| + advance_cost · Δ``), lexicographically; it is applied if it does better
   than the plan on the first two.
@@ -56,10 +56,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from jis_gym.gait.footsteps import FootstepPlan
+from jis_gym.gait.swing import redirect_swing
 from jis_gym.gait.zmp import ZmpPreview
 from jis_gym.mpc.prediction import FeasibilityMaps
 
-__all__ = ["StepAdaptation", "StepAdaptationConfig", "adapt_plan", "plan_region"]
+__all__ = [
+    "StepAdaptation",
+    "StepAdaptationConfig",
+    "adapt_plan",
+    "kinematic_clip",
+    "plan_region",
+]
 
 
 @dataclass(frozen=True)
@@ -181,7 +188,7 @@ def _misses(f, lower, upper, margin: np.ndarray) -> tuple[float, float]:
     )
 
 
-def _kinematic_clip(
+def kinematic_clip(
     plan: FootstepPlan, j: int, d: np.ndarray, cfg: StepAdaptationConfig
 ) -> np.ndarray:
     """``d`` clipped so that footprint ``j`` stays in the kinematic box of its stance
@@ -265,7 +272,7 @@ def adapt_plan(
             e1, e2 = (f[a] - c0[a] - reach[a]) / S[a], (f[a] - c0[a] + reach[a]) / S[a]
             lo_d, hi_d = min(e1, e2), max(e1, e2)
             d[a] = 0.0 if lo_d <= 0.0 <= hi_d else (lo_d if lo_d > 0.0 else hi_d)
-        d = _kinematic_clip(plan, j, d, config)
+        d = kinematic_clip(plan, j, d, config)
         lo, hi = lo0 + S * d, hi0 + S * d
         size = float(np.linalg.norm(d)) + config.advance_cost_m_per_s * advance
         score = (*_misses(f, lo, hi, margin), size)
@@ -278,7 +285,8 @@ def adapt_plan(
         return plan, None
     if score[:2] >= _misses(f, lower, upper, margin):
         return plan, None  # no candidate does better than the plan
-    adapted = _shifted(p0, j, d, t)
+    # The swing in flight is redirected without a jump of its reference.
+    adapted = redirect_swing(plan, _shifted(p0, j, d, t), t)
     return adapted, StepAdaptation(
         time_s=float(t), footstep=int(j), advance_s=float(advance),
         shift_m=(float(d[0]), float(d[1])), f=(float(f[0]), float(f[1])),

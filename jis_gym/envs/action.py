@@ -1,0 +1,390 @@
+"""The environment's action: a footstep residual on a base planner, behind a feasibility filter.
+
+The agent redirects the swing in progress: it shifts the footprint being swung to (and
+every later one with it), optionally the next footprint too, and advances or delays the
+touch-down. The shift and the timing are a **residual** on a base planner, re-applied
+every control tick (:class:`FootstepResidual` is the MPC's ``plan_hook``):
+
+* ``base="nominal"``: the plan as built from the velocity command;
+* ``base="adaptation"``: that plan as the analytic feasibility-driven adaptation
+  (:func:`jis_gym.mpc.adaptation.adapt_plan`) changes it, tick by tick.
+
+A residual is absolute (not cumulative) and belongs to one footprint: it holds until that
+footprint lands, and the plan it leaves is then the base of the next one.
+
+**Feasibility filter** (on by default). Prop. 1: the MPC's QP is feasible iff
+``f^k ∈ F^k`` (eq. 18), and ``F`` is affine in a horizontal shift ``d`` of the landing
+footprint for each touch-down advance ``Δ`` (:mod:`jis_gym.mpc.adaptation`):
+``F(Δ, d) = F(Δ, 0) + S(Δ) ⊙ d``. On a tick where the requested ``(d, Δ)`` would leave
+``f`` outside ``F`` (shrunk by ``filter_margin`` of its half width), the filter applies
+instead the nearest ``(d, Δ)`` (scaled distance, :func:`filtered_residual`) for which it
+is inside, when one exists within the bounds; else the one that leaves ``f`` least
+outside. On the other ticks the request passes unchanged, so a zero action changes the
+base plan only on ticks where ``f`` would leave ``F``.
+
+**No jumps.** Every redirection of a swing in flight goes through
+:func:`jis_gym.gait.swing.redirect_swing`, whose reference keeps the position and velocity
+the foot was following. Closer than ``freeze_s`` to the touch-down nothing changes any
+more, as in the adaptation (``min_time_to_land_s``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from jis_gym.gait.footsteps import Footstep, FootstepPlan
+from jis_gym.gait.swing import redirect_swing
+from jis_gym.gait.zmp import ZmpPreview
+from jis_gym.mpc.adaptation import (
+    StepAdaptation,
+    StepAdaptationConfig,
+    adapt_plan,
+    kinematic_clip,
+    plan_region,
+)
+from jis_gym.mpc.prediction import FeasibilityMaps
+
+__all__ = [
+    "BASES",
+    "ActionConfig",
+    "AppliedResidual",
+    "Base",
+    "FootstepResidual",
+    "filtered_residual",
+]
+
+Base = Literal["nominal", "adaptation"]
+BASES: tuple[Base, ...] = ("nominal", "adaptation")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ActionConfig:
+    """What the action moves, by how much, and the filter that keeps it feasible.
+
+    The action is ``a ∈ [-1, 1]^n``, ``n = 3`` or ``5``: ``(a_x, a_y, a_τ[, a_x2, a_y2])``.
+    ``(a_x, a_y) · max_shift_m`` shifts the footprint of the swing in progress (the next one
+    to land) in the frame of the stance footprint (x forward, y left); ``a_τ ·
+    max_retiming_s`` lands it that much **earlier** (negative: later); ``(a_x2, a_y2)``
+    shift the footprint after it (``adjusted_steps=2``).
+
+    Attributes:
+        base: the planner the residual is added to (module docstring).
+        feasibility_filter: map the request to the nearest feasible one (module docstring).
+        adjusted_steps: 1 (the swing in progress) or 2 (and the next footprint).
+        max_shift_m: shift per unit action [m], in (0, 0.3].
+        max_retiming_s: touch-down advance per unit action [s], in [0, 0.3].
+        min_swing_s: shortest swing an advance may leave [s], in [0.1, 2].
+        freeze_s: no redirection closer than this to the touch-down [s], in (0, 1].
+        max_shift_rate_mps: the applied shift follows the requested one at most this fast
+            [m/s] per axis, in (0, 10] (a swing leg redirected faster pitches the body).
+        max_retiming_rate: the applied advance follows the requested one at most this fast
+            [s/s], in (0, 10].
+        filter_margin: the filter brings ``f`` this fraction of ``F``'s half width inside
+            its edge, in [0, 0.9].
+        filter_advances: touch-down advances the filter tries besides the requested one
+            (clipped to the bounds), as fractions of ``max_retiming_s``.
+        adaptation: the analytic adaptation of ``base="adaptation"``; its kinematic box
+            (step width, length, per-axis shift) also bounds the residual.
+    """
+
+    base: Base = "adaptation"
+    feasibility_filter: bool = True
+    adjusted_steps: int = 1
+    max_shift_m: float = 0.1
+    max_retiming_s: float = 0.1
+    min_swing_s: float = 0.3
+    freeze_s: float = 0.2
+    max_shift_rate_mps: float = 0.1
+    max_retiming_rate: float = 0.1
+    filter_margin: float = 0.1
+    filter_advances: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.5, 1.0)
+    adaptation: StepAdaptationConfig = field(default_factory=StepAdaptationConfig)
+
+    def __post_init__(self) -> None:
+        advances = tuple(float(a) for a in self.filter_advances)
+        object.__setattr__(self, "filter_advances", advances)
+        checks = [
+            ("base", self.base in BASES, f"one of {list(BASES)}"),
+            ("feasibility_filter", isinstance(self.feasibility_filter, bool), "True or False"),
+            ("adjusted_steps", self.adjusted_steps in (1, 2)
+             and not isinstance(self.adjusted_steps, bool), "1 or 2"),
+            ("max_shift_m", _finite(self.max_shift_m) and 0.0 < self.max_shift_m <= 0.3,
+             "(0, 0.3] m"),
+            ("max_retiming_s", _finite(self.max_retiming_s)
+             and 0.0 <= self.max_retiming_s <= 0.3, "[0, 0.3] s"),
+            ("min_swing_s", _finite(self.min_swing_s) and 0.1 <= self.min_swing_s <= 2.0,
+             "[0.1, 2] s"),
+            ("freeze_s", _finite(self.freeze_s) and 0.0 < self.freeze_s <= 1.0, "(0, 1] s"),
+            ("max_shift_rate_mps", _finite(self.max_shift_rate_mps)
+             and 0.0 < self.max_shift_rate_mps <= 10.0, "(0, 10] m/s"),
+            ("max_retiming_rate", _finite(self.max_retiming_rate)
+             and 0.0 < self.max_retiming_rate <= 10.0, "(0, 10] s/s"),
+            ("filter_margin", _finite(self.filter_margin)
+             and 0.0 <= self.filter_margin <= 0.9, "[0, 0.9]"),
+            ("filter_advances", len(advances) > 0 and all(-1.0 <= a <= 1.0 for a in advances),
+             "one or more fractions in [-1, 1]"),
+            ("adaptation", isinstance(self.adaptation, StepAdaptationConfig),
+             "a StepAdaptationConfig"),
+        ]  # fmt: skip
+        for name, ok, valid in checks:
+            if not ok:
+                raise ValueError(f"action.{name} = {getattr(self, name)!r}: expected {valid}")
+
+    @property
+    def size(self) -> int:
+        """Length of the action vector."""
+        return 3 if self.adjusted_steps == 1 else 5
+
+
+def _finite(x: object) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+@dataclass(frozen=True)
+class AppliedResidual:
+    """A residual on the base plan's footprint ``footstep``.
+
+    Attributes:
+        footstep: index of the footprint the swing in progress (or the next swing) lands on
+            (-1: none left).
+        shift_m: ``(dx, dy)`` world-frame shift of it and of every later footprint [m].
+        advance_s: how much earlier it lands [s] (negative: later).
+        next_shift_m: ``(dx, dy)`` further shift of the footprint after it and the later ones.
+    """
+
+    footstep: int = -1
+    shift_m: tuple[float, float] = (0.0, 0.0)
+    advance_s: float = 0.0
+    next_shift_m: tuple[float, float] = (0.0, 0.0)
+
+    def vector(self) -> np.ndarray:
+        """``(dx, dy, Δ, dx2, dy2)``."""
+        return np.array([*self.shift_m, self.advance_s, *self.next_shift_m])
+
+    @property
+    def is_zero(self) -> bool:
+        return not np.any(self.vector())
+
+
+def _apply(plan: FootstepPlan, r: AppliedResidual, t: float) -> FootstepPlan:
+    """``plan`` with the residual ``r``: footprints ``j..`` shifted by ``d``, ``j+1..`` by
+    ``d2``, the swing in progress re-timed by ``Δ`` (as :meth:`FootstepPlan.adjusted` then
+    :meth:`FootstepPlan.retimed`, in one construction; no continuity term: see
+    :func:`redirect_swing`)."""
+    j = r.footstep
+    if r.is_zero or j < 0:
+        return plan
+    landing = plan.footsteps[j]
+    if r.advance_s and not (landing.t_start <= t < landing.t_land - r.advance_s):
+        raise ValueError(f"residual: footprint {j}'s swing cannot land {r.advance_s:.3f} s "
+                         f"earlier at t = {t:.3f} s")  # fmt: skip
+    dx, dy = r.shift_m
+    dx2, dy2 = dx + r.next_shift_m[0], dy + r.next_shift_m[1]
+    advance = r.advance_s
+    steps = list(plan.footsteps)
+    # Positions move from footprint j on; with an advance, every event after t moves (from
+    # the stance footprint j - 1 on: its lift-off).
+    first = max(j - 1, 0) if advance else j
+    for k in range(first, len(steps)):
+        s = steps[k]
+        ox, oy = (0.0, 0.0) if k < j else (dx, dy) if k == j else (dx2, dy2)
+        x, y, z = s.position
+        times = (s.t_start, s.t_land, s.t_end_support)
+        if advance:
+            times = tuple(e - advance if e > t else e for e in times)
+        steps[k] = Footstep((x + ox, y + oy, z), s.yaw, s.foot, *times, s.redirect)
+    return FootstepPlan(footsteps=tuple(steps), config=plan.config)
+
+
+def _advance_bounds(plan: FootstepPlan, j: int, t: float, cfg: ActionConfig) -> tuple[float, float]:
+    """``[Δ_min, Δ_max]`` of the touch-down advance of footprint ``j``'s swing at ``t``: at
+    most ``max_retiming_s`` either way, a swing of ``min_swing_s`` at least and ``freeze_s``
+    left to the touch-down; ``(0, 0)`` before the swing has started."""
+    t_land, t_start = float(plan.t_land[j]), float(plan.t_start[j])
+    if t_start > t:
+        return 0.0, 0.0
+    hi = min(cfg.max_retiming_s, t_land - t - cfg.freeze_s, t_land - t_start - cfg.min_swing_s)
+    return -cfg.max_retiming_s, max(hi, 0.0)
+
+
+def filtered_residual(
+    base: FootstepPlan,
+    request: AppliedResidual,
+    t: float,
+    f: np.ndarray,
+    preview: ZmpPreview,
+    maps: FeasibilityMaps,
+    cfg: ActionConfig,
+) -> tuple[AppliedResidual, bool]:
+    """The residual nearest to ``request`` for which ``f ∈ F`` (``F`` shrunk by
+    ``cfg.filter_margin``), and whether ``f`` is inside with it.
+
+    The candidates are the requested advance and ``cfg.filter_advances`` (clipped to
+    :func:`_advance_bounds`); for each, ``F(Δ, d) = F(Δ, 0) + S(Δ) ⊙ d`` gives per axis the
+    interval of shifts ``d`` that put ``f`` inside, and the requested shift is projected
+    onto it, then into the kinematic box. Among the candidates inside, the one of least
+    ``‖(d − d_req) / max_shift‖² + ((Δ − Δ_req) / max_retiming)²``; if none is inside, the
+    one least outside. ``request.next_shift_m`` is kept as it is.
+    """
+    j = request.footstep
+    lo_adv, hi_adv = _advance_bounds(base, j, t, cfg)
+    advances = {min(max(request.advance_s, lo_adv), hi_adv)}
+    advances |= {min(max(a * cfg.max_retiming_s, lo_adv), hi_adv) for a in cfg.filter_advances}
+    d_req = np.asarray(request.shift_m, dtype=float)
+    scale_t = max(cfg.max_retiming_s, 1e-9)
+    keep = 1.0 - cfg.filter_margin
+    unit = 0.1
+    best: tuple[tuple[float, float], AppliedResidual] | None = None
+    for advance in sorted(advances):
+        timed = base.retimed(advance, t=t) if advance else base
+        lo0, hi0 = plan_region(timed, t, preview, maps)
+        shifted = timed.adjusted({k: (unit, unit) for k in range(j, len(base))}, t=t)
+        lo1, _ = plan_region(shifted, t, preview, maps)
+        slope = (lo1 - lo0) / unit  # ∂F/∂d per axis (both bounds alike)
+        centre, reach = 0.5 * (lo0 + hi0), keep * 0.5 * (hi0 - lo0)
+        d = d_req.copy()
+        for a in range(2):
+            if abs(slope[a]) < 1e-6:
+                continue
+            e1 = (f[a] - centre[a] - reach[a]) / slope[a]
+            e2 = (f[a] - centre[a] + reach[a]) / slope[a]
+            d[a] = min(max(d[a], min(e1, e2)), max(e1, e2))
+        d = kinematic_clip(base, j, d, cfg.adaptation)
+        lower, upper = centre - reach + slope * d, centre + reach + slope * d
+        outside = float(np.max(np.maximum(lower - f, 0.0) + np.maximum(f - upper, 0.0)))
+        distance = float(np.sum(((d - d_req) / cfg.max_shift_m) ** 2))
+        distance += ((advance - request.advance_s) / scale_t) ** 2
+        score = (round(outside, 9), distance)
+        candidate = AppliedResidual(j, (float(d[0]), float(d[1])), float(advance),
+                                    request.next_shift_m)  # fmt: skip
+        if best is None or score < best[0]:
+            best = (score, candidate)
+    assert best is not None
+    return best[1], best[0][0] == 0.0
+
+
+class FootstepResidual:
+    """The residual and the filter, run by the MPC every tick (``JisMpc.plan_hook``).
+
+    :meth:`request` sets the action (at each decision); the MPC then calls the instance
+    with ``(plan, t, f)`` every tick and executes the plan it returns.
+
+    Attributes:
+        requested: the residual asked for by the last action, on the current footprint.
+        applied: the residual in the executed plan, after the bounds and the filter.
+        filtered_ticks: ticks on which the filter changed the request.
+        outside_ticks: ticks on which no candidate put ``f`` inside ``F``.
+        adaptations: what the analytic adaptation did (``base="adaptation"``).
+    """
+
+    def __init__(
+        self,
+        plan: FootstepPlan,
+        config: ActionConfig,
+        preview: ZmpPreview,
+        maps: FeasibilityMaps,
+        control_dt: float,
+    ) -> None:
+        self.config = config
+        self.control_dt = control_dt
+        self.preview, self.maps = preview, maps
+        self.base = plan
+        self._action = np.zeros(config.size)
+        self.requested = AppliedResidual()
+        self.applied = AppliedResidual()
+        self._base_applied = plan
+        self.filtered_ticks = 0
+        self.outside_ticks = 0
+        self.adaptations: list[StepAdaptation] = []
+
+    def applied_units(self, plan: FootstepPlan) -> np.ndarray:
+        """The applied residual ``(dx, dy, Δ)`` in action units, the shift in the stance
+        footprint's frame (the observation's ``residual``)."""
+        r, cfg = self.applied, self.config
+        if r.footstep < 1:
+            return np.zeros(3)
+        yaw = float(plan.yaws[r.footstep - 1])
+        c, s = math.cos(yaw), math.sin(yaw)
+        dx, dy = r.shift_m
+        shift = np.array([c * dx + s * dy, -s * dx + c * dy]) / cfg.max_shift_m
+        timing = r.advance_s / cfg.max_retiming_s if cfg.max_retiming_s > 0 else 0.0
+        return np.array([shift[0], shift[1], timing])
+
+    def request(self, action: np.ndarray) -> None:
+        """Set the (clipped, checked) action ``a ∈ [-1, 1]^n`` for the next ticks."""
+        self._action = np.asarray(action, dtype=float).copy()
+
+    def _requested(self, plan: FootstepPlan, j: int, t: float) -> AppliedResidual:
+        """The action as a residual on footprint ``j``: shifts in the stance frame turned to
+        the world, clipped to the kinematic box; the advance clipped to its bounds; both
+        moved from the applied residual towards their targets at most at the rate limits."""
+        cfg, a = self.config, self._action
+        stance_yaw = float(plan.yaws[j - 1]) if j >= 1 else 0.0
+        c, s = math.cos(stance_yaw), math.sin(stance_yaw)
+        rot = np.array([[c, -s], [s, c]])
+        target = rot @ (cfg.max_shift_m * a[:2])
+        now = np.asarray(self.applied.shift_m)
+        step = cfg.max_shift_rate_mps * self.control_dt
+        d = now + np.clip(target - now, -step, step)
+        clipped = kinematic_clip(self.base, j, d, cfg.adaptation)
+        # (the box's frame turns d and back: keep d itself where the box does not bind)
+        d = np.where(np.abs(clipped - d) > 1e-12, clipped, d)
+        lo, hi = _advance_bounds(self.base, j, t, cfg)
+        step_t = cfg.max_retiming_rate * self.control_dt
+        want = cfg.max_retiming_s * float(a[2])
+        advance = self.applied.advance_s + min(max(want - self.applied.advance_s, -step_t), step_t)
+        advance = min(max(advance, lo), hi)
+        d2 = (0.0, 0.0)
+        if cfg.adjusted_steps == 2 and j + 1 < len(plan):
+            d2v = rot @ (cfg.max_shift_m * a[3:5])
+            d2 = (float(d2v[0]), float(d2v[1]))
+        return AppliedResidual(j, (float(d[0]), float(d[1])), float(advance), d2)
+
+    def __call__(self, plan: FootstepPlan, t: float, f: np.ndarray) -> FootstepPlan:
+        cfg = self.config
+        pending = plan.upcoming_indices(t, 1)
+        if not pending:
+            return plan
+        j = pending[0]
+        if j != self.applied.footstep:
+            # A new footprint: the plan executed so far is the base of its residual.
+            self.base = self._base_applied = plan
+            self.applied = AppliedResidual(j)
+        if cfg.base == "adaptation":
+            self.base, adaptation = adapt_plan(self.base, t, f, self.preview, self.maps,
+                                               cfg.adaptation)  # fmt: skip
+            if adaptation is not None:
+                self.adaptations.append(adaptation)
+        swinging = float(plan.t_start[j]) <= t
+        if swinging and float(plan.t_land[j]) - t < cfg.freeze_s - 1e-9:
+            return plan  # too close to the touch-down: the swing goes on as it is
+        self.requested = self._requested(plan, j, t)
+        residual = self.requested
+        unchanged = residual == self.applied and self.base is self._base_applied
+        executed = plan if unchanged else _apply(self.base, residual, t)
+        if cfg.feasibility_filter and j >= 2:
+            lower, upper = plan_region(executed, t, self.preview, self.maps)
+            centre, reach = 0.5 * (lower + upper), (1 - cfg.filter_margin) * 0.5 * (upper - lower)
+            if np.any(np.abs(f - centre) > reach):
+                residual, inside = filtered_residual(
+                    self.base, residual, t, f, self.preview, self.maps, cfg
+                )
+                self.filtered_ticks += residual != self.requested
+                self.outside_ticks += not inside
+                executed = None
+        if residual.is_zero and self.applied.is_zero:
+            # The executed plan has been the base all along: it is the base's own plan.
+            self.applied, self._base_applied = residual, self.base
+            return self.base
+        if residual == self.applied and self.base is self._base_applied:
+            return plan  # nothing changed since the last tick
+        self.applied, self._base_applied = residual, self.base
+        if executed is None or executed is plan:
+            executed = self.base if residual.is_zero else _apply(self.base, residual, t)
+        if executed is plan:
+            return plan
+        return redirect_swing(plan, executed, t)

@@ -1,0 +1,161 @@
+"""The env's action (jis_gym.envs.action): residual on a base planner, feasibility filter.
+
+The bit-for-bit checks run short gaits (a 6-step push-recovery walk, ~7 s simulated): a
+zero action with the filter off reproduces the base exactly, the nominal plan and the
+analytic adaptation alike, and with the filter on a zero action changes the plan only on
+ticks where ``f`` would leave ``F``.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import jis_gym  # noqa: F401 - registers the ids
+from jis_gym.envs.action import ActionConfig, AppliedResidual, FootstepResidual, filtered_residual
+from jis_gym.gait.config import gait_preset
+from jis_gym.gait.footsteps import plan_from_velocity
+from jis_gym.gait.zmp import ZmpPreview
+from jis_gym.mpc.adaptation import plan_region
+from jis_gym.mpc.config import MPCConfig
+from jis_gym.mpc.prediction import FeasibilityMaps
+from jis_gym.sim.simulator import Push
+
+#: The campaign's push-recovery gait, shortened; the push the adaptation answers.
+GAIT = {"gait": "push-recovery", "gait_overrides": {"num_steps": 6}, "max_episode_steps": 1000}
+PUSH = [Push(angle_deg=90.0, magnitude_n=60.0, start_s=3.0, duration_s=0.1)]
+
+
+def _rollout(**kwargs):
+    env = gym.make("jis_gym/HRP4Walk-v1", **GAIT, **kwargs)
+    env.reset(seed=0)
+    zero = None if kwargs.get("mode") == "mpc" else np.zeros(env.action_space.shape)
+    com = []
+    while True:
+        *_, terminated, truncated, info = env.step(zero)
+        com.append(info["com"])
+        if terminated or truncated:
+            break
+    base = env.unwrapped
+    env.close()
+    return np.array(com), info, base
+
+
+@pytest.mark.slow
+def test_zero_action_without_filter_is_the_nominal_plan_bit_for_bit() -> None:
+    plain, info_a, _ = _rollout(mode="mpc")
+    residual, info_b, env = _rollout(action={"base": "nominal", "feasibility_filter": False})
+    np.testing.assert_array_equal(residual, plain)
+    assert info_a["truncation_reason"] == info_b["truncation_reason"] == "plan_end"
+    assert env.plan.footsteps == env.nominal_plan.footsteps
+
+
+@pytest.mark.slow
+def test_zero_action_without_filter_is_the_adaptation_bit_for_bit() -> None:
+    plain, _, mpc_env = _rollout(mode="mpc", controller={"step_adaptation": {}}, pushes=PUSH)
+    residual, _, env = _rollout(action={"base": "adaptation", "feasibility_filter": False},
+                                pushes=PUSH)  # fmt: skip
+    assert len(mpc_env.mpc.adaptations) >= 1  # the push makes the adaptation act
+    assert env.residual.adaptations == mpc_env.mpc.adaptations
+    np.testing.assert_array_equal(residual, plain)
+
+
+@pytest.mark.slow
+def test_filter_changes_a_zero_action_only_where_f_would_leave_F(monkeypatch) -> None:
+    """Every tick on which the filter replaces the (zero) request, ``f`` is outside ``F``
+    (shrunk by the margin) of the base plan; the other ticks leave the base as it is."""
+    seen = []
+    original = FootstepResidual.__call__
+
+    def spy(self, plan, t, f):
+        out = original(self, plan, t, f)
+        seen.append((t, self.requested, self.applied, self.base, np.array(f)))
+        return out
+
+    monkeypatch.setattr(FootstepResidual, "__call__", spy)
+    push = [Push(angle_deg=90.0, magnitude_n=90.0, start_s=3.0, duration_s=0.1)]
+    _, _, env = _rollout(action={"base": "nominal"}, pushes=push)
+    cfg, res = env.action_config, env.residual
+    changed = [(t, b, f) for t, req, app, b, f in seen if app != req]
+    assert changed, "the 90-N push must make the filter act"
+    assert len(changed) == res.filtered_ticks
+    for t, base, f in changed[:5]:
+        lower, upper = plan_region(base, t, res.preview, res.maps)
+        centre, reach = 0.5 * (lower + upper), (1 - cfg.filter_margin) * 0.5 * (upper - lower)
+        assert np.any(np.abs(f - centre) > reach)
+    for _t, req, app, _, _ in seen:
+        if app == req:
+            assert app.is_zero
+
+
+def _plan_and_maps():
+    cfg = MPCConfig()
+    plan = plan_from_velocity(gait_preset("standard"), (0.0, 0.1, 0.0), (0.0, -0.1, 0.0))
+    preview = ZmpPreview(eta=cfg.eta, delta_t_s=cfg.delta_t, control_steps=cfg.control_steps,
+                         preview_steps=cfg.preview_steps)  # fmt: skip
+    maps = FeasibilityMaps.build(cfg.control_steps, cfg.delta_t, cfg.eta)
+    return plan, preview, maps
+
+
+def test_filtered_residual_brings_f_into_F_and_keeps_feasible_requests() -> None:
+    plan, preview, maps = _plan_and_maps()
+    cfg = ActionConfig(base="nominal")
+    j = 3
+    t = float(plan.t_start[j] + 0.25)
+    lower, upper = plan_region(plan, t, preview, maps)
+    centre, half = 0.5 * (lower + upper), 0.5 * (upper - lower)
+    request = AppliedResidual(j, (0.0, 0.0), 0.0)
+    # f inside: the request comes back unchanged.
+    out, inside = filtered_residual(plan, request, t, centre, preview, maps, cfg)
+    assert inside and out == request
+    # f beyond the lateral edge: a shift (and/or an advance) brings it inside.
+    f = centre + np.array([0.0, 1.1]) * half
+    out, inside = filtered_residual(plan, request, t, f, preview, maps, cfg)
+    assert inside and not out.is_zero
+    from jis_gym.envs.action import _apply
+
+    lo, hi = plan_region(_apply(plan, out, t), t, preview, maps)
+    c2, reach = 0.5 * (lo + hi), (1 - cfg.filter_margin) * 0.5 * (hi - lo)
+    assert np.all(np.abs(f - c2) <= reach + 1e-9)
+
+
+def test_rate_limit_and_freeze() -> None:
+    plan, preview, maps = _plan_and_maps()
+    cfg = ActionConfig(base="nominal", feasibility_filter=False, max_shift_rate_mps=0.2,
+                       max_retiming_rate=0.5)  # fmt: skip
+    res = FootstepResidual(plan, cfg, preview, maps, control_dt=0.01)
+    res.request(np.array([1.0, -1.0, 1.0]))
+    j = 2
+    t = float(plan.t_start[j]) + 0.01
+    f = np.zeros(2)
+    previous = AppliedResidual()
+    executed = plan
+    while t < float(executed.t_land[j]) - 1e-9:
+        executed = res(executed, t, f)
+        step = res.applied.vector() - previous.vector()
+        assert np.all(np.abs(step[:2]) <= 0.2 * 0.01 + 1e-12)
+        assert abs(step[2]) <= 0.5 * 0.01 + 1e-12
+        if float(executed.t_land[j]) - t < cfg.freeze_s - 1e-9 and previous.footstep == j:
+            assert res.applied == previous  # frozen
+        previous = res.applied
+        t += 0.01
+    assert res.applied.advance_s > 0.0 and res.applied.shift_m[0] > 0.0
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"base": "oracle"}, "action.base.*nominal.*adaptation"),
+        ({"max_shift_m": 0.5}, r"action.max_shift_m.*\(0, 0.3\] m"),
+        ({"max_retiming_s": -0.1}, r"action.max_retiming_s.*\[0, 0.3\] s"),
+        ({"freeze_s": 0.0}, r"action.freeze_s.*\(0, 1\] s"),
+        ({"filter_margin": 1.0}, r"action.filter_margin.*\[0, 0.9\]"),
+        ({"max_shift_rate_mps": float("nan")}, "action.max_shift_rate_mps"),
+        ({"adjusted_steps": 3}, "action.adjusted_steps.*1 or 2"),
+        ({"filter_advances": ()}, "action.filter_advances"),
+    ],
+)
+def test_action_config_names_the_field_and_the_range(changes, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        ActionConfig(**changes)
