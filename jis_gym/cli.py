@@ -217,6 +217,14 @@ def _add_push_arguments(parser: argparse.ArgumentParser, *, push_time: bool) -> 
                         help="push duration [s] (default 0.1)")  # fmt: skip
 
 
+def _add_policy_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--policy", default=None, metavar="PATH",
+        help="the jis-policy controller's policy, <name>.json + <name>.npz as jis-train "
+        "writes them (default: the policy shipped in the package)",
+    )  # fmt: skip
+
+
 def _eval_parser() -> argparse.ArgumentParser:
     from jis_gym.evaluation.backends import add_backend_arguments
     from jis_gym.evaluation.campaign import PAPER_PUSH_DIRECTIONS_DEG, PAPER_PUSH_FORCES_N
@@ -237,6 +245,7 @@ def _eval_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     gait.add_argument("gait", choices=GAIT_NAMES)
     gait.add_argument("--controller", default="jis", choices=names)
+    _add_policy_argument(gait)
     _add_push_arguments(gait, push_time=True)
     gait.add_argument(
         "--max-duration", type=_positive_float, default=None, help="cap on the simulated time [s]"
@@ -260,6 +269,7 @@ def _eval_parser() -> argparse.ArgumentParser:
     )
     camp.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     add_backend_arguments(camp)
+    _add_policy_argument(camp)
     camp.add_argument("--out", default="push-campaign", help="output folder")
     camp.add_argument(
         "--directions",
@@ -298,6 +308,7 @@ def _eval_parser() -> argparse.ArgumentParser:
                        help=f"controllers (registered: {', '.join(names)})")  # fmt: skip
     table.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     add_backend_arguments(table)
+    _add_policy_argument(table)
     table.add_argument("--out", default="gait-table", help="output folder")
     table.add_argument("--steps", type=int, default=None,
                        help="footsteps per run (default: each gait's preset)")  # fmt: skip
@@ -315,6 +326,7 @@ def _eval_parser() -> argparse.ArgumentParser:
                      help="push grid every 90 deg, forces 30..180 every 30 N")  # fmt: skip
     rep.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     add_backend_arguments(rep)
+    _add_policy_argument(rep)
     rep.add_argument("--controller", nargs="+", default=["jis", "ismpc"],
                      help=f"controllers (registered: {', '.join(names)})")  # fmt: skip
     rep.add_argument(
@@ -357,6 +369,7 @@ def _eval_gait(args: argparse.Namespace) -> int:
         config = ScenarioConfig(
             gait=args.gait, controller=args.controller, push=push,
             max_duration_s=args.max_duration, **scenario_settings(args),
+            policy=args.policy if args.controller == "jis-policy" else None,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -436,7 +449,7 @@ def _eval_campaign(args: argparse.Namespace, argv: list[str] | None) -> int:
         configs = push_campaign_configs(
             args.controller, directions_deg=args.directions, forces_n=args.forces,
             push_time_s=args.push_time, push_duration_s=args.push_duration,
-            speed_mps=args.speed, num_steps=args.steps, **settings,
+            speed_mps=args.speed, num_steps=args.steps, policy=args.policy, **settings,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -503,7 +516,7 @@ def _eval_gait_table(args: argparse.Namespace, argv: list[str] | None) -> int:
         rows, configs, path = run_gait_table(
             args.controller, args.out, workers=args.workers, num_steps=args.steps,
             progress=not args.no_progress, retry_errors=args.retry_errors, command_line=cmd,
-            setup=args.setup, backend=args.backend, address=args.address,
+            setup=args.setup, backend=args.backend, address=args.address, policy=args.policy,
         )  # fmt: skip
     except ValueError as exc:
         print(f"jis-eval: {exc}", file=sys.stderr)
@@ -525,7 +538,7 @@ def _eval_report(args: argparse.Namespace, argv: list[str] | None) -> int:
             args.out, controllers=args.controller, quick=args.quick, workers=args.workers,
             gait_steps=args.steps, push_steps=args.push_steps, directions=args.directions,
             forces=args.forces, videos=not args.no_videos, progress=not args.no_progress,
-            retry_errors=args.retry_errors, command_line=cmd, setup=args.setup,
+            retry_errors=args.retry_errors, command_line=cmd, setup=args.setup, policy=args.policy,
             backend=args.backend, address=args.address, log=lambda text: print(text, flush=True),
         )  # fmt: skip
     except ValueError as exc:

@@ -1,9 +1,19 @@
 """Controllers the evaluation can run, behind one small interface and a name registry.
 
 A controller is reset once per episode with the first measurement and the footstep plan,
-then asked once per control tick for the joint servo references. ``"jis"`` is JIS-MPC;
-IS-MPC (``"ismpc"``) and a learned ``"policy"`` can be added with
-:func:`register_controller` without touching the scenario runner.
+then asked once per control tick for the joint servo references. Registered:
+
+* ``"jis"``: JIS-MPC executing the plan;
+* ``"jis-adapt"``: JIS-MPC with the analytic feasibility-driven step adaptation
+  (:mod:`jis_gym.mpc.adaptation`; its settings from ``MPCConfig.step_adaptation``, else
+  the defaults);
+* ``"jis-policy"``: JIS-MPC with a learned footstep residual
+  (:class:`~jis_gym.training.policy.Policy`, option ``policy``: a path, by default the
+  shipped policy), acting through the environment's own action and observation
+  (:mod:`jis_gym.envs.action`, :mod:`jis_gym.envs.observation`) every decision period;
+* ``"ismpc"``: the IS-MPC (LIP) baseline.
+
+Others can be added with :func:`register_controller` without touching the scenario runner.
 """
 
 from __future__ import annotations
@@ -158,7 +168,7 @@ class MpcController:
         if self.mpc is None:
             raise RuntimeError(f"{type(self).__name__}.step called before reset")
         t0 = time.perf_counter()
-        out = self.mpc.step(measurement.q, measurement.v, measurement.time_s)
+        out = self._mpc_step(measurement)
         timings = dict(out.timings)
         timings.setdefault("total_s", time.perf_counter() - t0)
         return ControllerOutput(
@@ -167,9 +177,108 @@ class MpcController:
             predicted_zmp=out.predicted_zmp, joint_acceleration=out.joint_acceleration,
         )  # fmt: skip
 
+    def _mpc_step(self, measurement: Measurement):
+        return self.mpc.step(measurement.q, measurement.v, measurement.time_s)
+
 
 #: Kept under its first name for callers that imported it.
 JisController = MpcController
+
+
+class AdaptController(MpcController):
+    """JIS-MPC with the analytic step adaptation (``"jis-adapt"``): the settings'
+    ``step_adaptation``, or :class:`~jis_gym.mpc.adaptation.StepAdaptationConfig`'s
+    defaults when it is None."""
+
+    name = "jis-adapt"
+
+    def __init__(self, *, mpc_config: MPCConfig | None = None, control_dt: float = 0.01) -> None:
+        super().__init__(mpc_config=mpc_config, control_dt=control_dt)
+        if self.config.step_adaptation is None:
+            from dataclasses import replace
+
+            from jis_gym.mpc.adaptation import StepAdaptationConfig
+
+            self.config = replace(self.config, step_adaptation=StepAdaptationConfig())
+
+
+class PolicyController(MpcController):
+    """JIS-MPC with a learned footstep residual (``"jis-policy"``).
+
+    Every decision period of the policy's training env (``decision_period``, 0.1 s by
+    default) it builds the environment's observation and sets the residual the policy
+    asks for; the residual and its feasibility filter then act every tick as the MPC's
+    ``plan_hook``, as in ``HRP4Walk`` (:mod:`jis_gym.envs.action`).
+
+    Args:
+        policy: path of a policy (``<name>.json`` + ``<name>.npz``), or a loaded
+            :class:`~jis_gym.training.policy.Policy`; None: the shipped policy.
+    """
+
+    name = "jis-policy"
+
+    def __init__(
+        self, *, mpc_config: MPCConfig | None = None, control_dt: float = 0.01, policy=None
+    ) -> None:
+        from jis_gym.config import replace_nested
+        from jis_gym.envs.action import ActionConfig
+        from jis_gym.training.policy import Policy
+
+        super().__init__(mpc_config=mpc_config, control_dt=control_dt)
+        self.policy = policy if isinstance(policy, Policy) else Policy.load(policy)
+        kwargs = self.policy.env_kwargs
+        action = kwargs.get("action") or {}
+        self.action_config = (
+            action if isinstance(action, ActionConfig)
+            else replace_nested(ActionConfig(), action, path="policy action.")
+        )  # fmt: skip
+        period = kwargs.get("decision_period", 0.1)
+        if period == "footstep":
+            raise ValueError("jis-policy: policies with decision_period='footstep' are not "
+                             "supported by the evaluation")  # fmt: skip
+        self.decision_ticks = max(1, round(float(period) / control_dt))
+        if self.action_config.size != self.policy.action_size:
+            raise ValueError(
+                f"jis-policy: the policy acts with {self.policy.action_size} numbers, its "
+                f"action config with {self.action_config.size}"
+            )
+
+    def reset(self, measurement: Measurement, plan: FootstepPlan) -> None:
+        from jis_gym.envs.action import FootstepResidual
+        from jis_gym.envs.observation import Observer
+
+        super().reset(measurement, plan)
+        self.residual = FootstepResidual(plan, self.action_config, self.mpc.preview,
+                                         self.mpc.maps, self.control_dt)  # fmt: skip
+        self.mpc.plan_hook = self.residual
+        self.observer = Observer(self.model, self.action_config.size, self.config.eta)
+        if self.observer.space.shape[0] != self.policy.observation_size:
+            raise ValueError(
+                f"jis-policy: the policy observes {self.policy.observation_size} numbers, "
+                f"the environment gives {self.observer.space.shape[0]}"
+            )
+        g = plan.config
+        self._command = np.array([g.velocity_mps, g.lateral_velocity_mps, g.yaw_rate_rps])
+        self._previous_action = np.zeros(self.action_config.size)
+        self._region = None
+        self._ticks = 0
+
+    def _mpc_step(self, measurement: Measurement):
+        if self._ticks % self.decision_ticks == 0:
+            obs = self.observer(measurement, self._region, self.mpc.plan, self._command,
+                                self._previous_action,
+                                self.residual.applied_units(self.mpc.plan))  # fmt: skip
+            action = np.clip(self.policy(obs), -1.0, 1.0)
+            self.residual.request(action)
+            self._previous_action = action
+        self._ticks += 1
+        out = super()._mpc_step(measurement)
+        self._region = out.region
+        return out
+
+    @property
+    def step_adaptations(self) -> int:
+        return len(self.residual.adaptations) if self.mpc is not None else 0
 
 
 class IsMpcController(MpcController):
@@ -188,4 +297,6 @@ class IsMpcController(MpcController):
 
 
 register_controller("jis", MpcController)
+register_controller("jis-adapt", AdaptController)
+register_controller("jis-policy", PolicyController)
 register_controller("ismpc", IsMpcController)

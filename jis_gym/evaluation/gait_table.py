@@ -62,10 +62,10 @@ def scenario_label(config: dict[str, Any] | ScenarioConfig) -> str:
 
 def gait_table_configs(
     controllers: Iterable[str] = ("jis", "ismpc"), *, num_steps: int | None = None,
-    setup: SetupName = DEFAULT_SETUP,
+    setup: SetupName = DEFAULT_SETUP, policy: str | None = None,
 ) -> list[ScenarioConfig]:  # fmt: skip
     """The gait-table runs: every controller × :data:`GAITS`, then JIS-MPC's ablations,
-    all in the loop ``setup``."""
+    all in the loop ``setup``; ``policy``: the ``"jis-policy"`` runs' (None: shipped)."""
     gait_changes = {} if num_steps is None else {"num_steps": num_steps}
     runs = []
     for ctrl in controllers:  # each controller's gaits, JIS-MPC's ablations after its own
@@ -74,7 +74,7 @@ def gait_table_configs(
             runs += [(ctrl, gait, mpc) for gait, mpc in ABLATIONS]
     configs = [
         ScenarioConfig(gait=gait, controller=ctrl, setup=setup, gait_config=gait_changes,
-                       mpc=mpc)  # fmt: skip
+                       mpc=mpc, policy=policy if ctrl == "jis-policy" else None)  # fmt: skip
         for ctrl, gait, mpc in runs
     ]
     return [
@@ -243,6 +243,7 @@ def run_gait_table(
     setup: SetupName = DEFAULT_SETUP,
     backend: Backend = DEFAULT_BACKEND,
     address: str | None = None,
+    policy: str | None = None,
 ) -> tuple[list[dict[str, Any]], list[ScenarioConfig], Path]:
     """Run (or resume) the gait table in ``out_dir``; returns its rows, configs and the .md.
 
@@ -251,7 +252,7 @@ def run_gait_table(
     has to be a folder every node sees (a shared file system) for them to land there.
     """
     out = Path(out_dir)
-    configs = gait_table_configs(controllers, num_steps=num_steps, setup=setup)
+    configs = gait_table_configs(controllers, num_steps=num_steps, setup=setup, policy=policy)
     plot_dir = out / PLOTS_DIR
     plot_dir.mkdir(parents=True, exist_ok=True)
     fn = run_fn or functools.partial(run_gait_scenario, plot_dir=str(plot_dir))

@@ -403,7 +403,7 @@ def videos_markdown(entries: list[dict[str, Any]]) -> str:
 def report_push_configs(
     controllers: Iterable[str], *, quick: bool = False,
     directions: Iterable[float] | None = None, forces: Iterable[float] | None = None,
-    num_steps: int = 8, setup: SetupName = DEFAULT_SETUP,
+    num_steps: int = 8, setup: SetupName = DEFAULT_SETUP, policy: str | None = None,
 ) -> list[ScenarioConfig]:  # fmt: skip
     dirs = (
         directions
@@ -413,7 +413,7 @@ def report_push_configs(
     fs = forces if forces is not None else (QUICK_PUSH_FORCES_N if quick else PAPER_PUSH_FORCES_N)
     return push_campaign_configs(list(controllers), directions_deg=list(dirs),
                                  forces_n=list(fs), num_steps=num_steps,
-                                 setup=setup)  # fmt: skip
+                                 setup=setup, policy=policy)  # fmt: skip
 
 
 def run_report(
@@ -435,6 +435,7 @@ def run_report(
     setup: SetupName = DEFAULT_SETUP,
     backend: Backend = DEFAULT_BACKEND,
     address: str | None = None,
+    policy: str | None = None,
 ) -> Path:
     """Run (or resume) every stage in ``out_dir`` and write ``out_dir/report.md``; every run
     closes the loop as the named ``setup`` (:data:`jis_gym.setups.LOOP_SETUPS`). The push
@@ -450,7 +451,7 @@ def run_report(
     # 1. push campaign
     push_configs = report_push_configs(controllers, quick=quick, directions=directions,
                                        forces=forces, num_steps=push_steps,
-                                       setup=setup)  # fmt: skip
+                                       setup=setup, policy=policy)  # fmt: skip
     dirs = sorted({c.push.angle_deg for c in push_configs})
     fs = sorted({c.push.magnitude_n for c in push_configs})
     _say(log, f"[1/4] push campaign: {len(push_configs)} runs ({len(controllers)} controllers × "
@@ -472,7 +473,7 @@ def run_report(
     gait_rows, gait_configs, gait_md = run_gait_table(
         controllers, out / GAIT_DIR, workers=workers, num_steps=gait_steps, progress=progress,
         retry_errors=retry_errors, command_line=cmd, setup=setup, backend=backend,
-        address=address,
+        address=address, policy=policy,
     )  # fmt: skip
     _say(log, f"      {len(gait_rows)} runs -> {gait_md}")
 

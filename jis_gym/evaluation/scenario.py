@@ -114,6 +114,8 @@ class ScenarioConfig:
             takes its horizons and height from it).
         world: the simulated world (default: the setup's).
         push: a push on the torso, or None.
+        policy: with ``controller="jis-policy"``, the path of its policy (``<name>.json`` +
+            ``<name>.npz``); None: the shipped policy.
         max_duration_s: cap on the simulated time [s]; None: plan end + settle_after_s.
         settle_after_s: simulated time after the plan's end [s].
         name: label; derived from the settings when empty (:attr:`label`).
@@ -126,6 +128,7 @@ class ScenarioConfig:
     mpc: MPCConfig | Mapping[str, Any] = field(default_factory=dict)
     world: WorldConfig | Mapping[str, Any] = field(default_factory=dict)
     push: Push | None = None
+    policy: str | None = None
     max_duration_s: float | None = None
     settle_after_s: float = 1.0
     name: str = ""
@@ -159,11 +162,18 @@ class ScenarioConfig:
             )
         if self.push is not None and not isinstance(self.push, Push):
             raise ValueError(f"push must be a Push or None, got {type(self.push).__name__}")
-        if self.mpc.step_adaptation is not None and self.controller != "jis":
+        if self.mpc.step_adaptation is not None and self.controller not in ("jis", "jis-adapt"):
             raise ValueError(
-                "mpc.step_adaptation: implemented for the 'jis' controller, not "
-                f"{self.controller!r}"
+                "mpc.step_adaptation: implemented for the 'jis' and 'jis-adapt' controllers, "
+                f"not {self.controller!r}"
             )
+        if self.policy is not None:
+            if self.controller != "jis-policy":
+                raise ValueError(f"policy: only for controller 'jis-policy', not "
+                                 f"{self.controller!r}")  # fmt: skip
+            if not isinstance(self.policy, str) or not self.policy:
+                raise ValueError(f"policy must be a path or None, got {self.policy!r}")
+            object.__setattr__(self, "policy", str(self.policy))
         if self.max_duration_s is not None and not (
             _is_number(self.max_duration_s) and self.max_duration_s > 0
         ):
@@ -353,8 +363,9 @@ def start_closed_loop(config: ScenarioConfig) -> ClosedLoopStart:
     sim = Simulator(config.world)
     measurement = sim.measure()
     plan = plan_for(config, measurement)
+    options = {"policy": config.policy} if config.controller == "jis-policy" else {}
     controller = make_controller(
-        config.controller, mpc_config=config.mpc, control_dt=sim.dt
+        config.controller, mpc_config=config.mpc, control_dt=sim.dt, **options
     )
     controller.reset(measurement, plan)
     return ClosedLoopStart(sim, measurement, plan, controller)
@@ -543,7 +554,7 @@ def run_scenario(
     metrics["completed_plan"] = fell_at is None and metrics["duration_s"] >= plan.end_time - 1e-9
     if hasattr(controller, "qp_failures"):
         metrics["qp_failures"] = int(controller.qp_failures)
-    if config.mpc.step_adaptation is not None:
+    if config.mpc.step_adaptation is not None or config.controller in ("jis-adapt", "jis-policy"):
         metrics["step_adaptations"] = int(controller.step_adaptations)
     if video_path is not None:
         metrics["video"] = str(video_path)

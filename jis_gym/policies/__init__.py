@@ -1,0 +1,1 @@
+"""Trained policies shipped with jis-gym (``<name>.json`` + ``<name>.npz``, no pickle)."""

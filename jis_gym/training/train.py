@@ -1,0 +1,363 @@
+"""``jis-train``: train a footstep-residual policy with Stable-Baselines3, resumably.
+
+    jis-train --algo ppo --seed 0 --out runs/ppo-s0               # PPO, the shipped config
+    jis-train --algo sac --seed 0 --out runs/sac-s0 --timesteps 50000
+    jis-train --algo ppo --seed 0 --out runs/ppo-s0                # again: resumes
+    jis-train --algo ppo --seeds 0 1 2 --out runs/ppo --backend ray --address auto
+
+A thin layer over SB3, kept to what SB3 does not do itself:
+
+* **Hyperparameters** from a YAML file in rl-zoo3's format (``training/ppo.yml``,
+  ``training/sac.yml``, shipped as :mod:`jis_gym.hyperparams`), read with PyYAML: the env
+  id is the top-level key; ``n_envs``, ``n_timesteps``, ``normalize`` (obs + reward
+  ``VecNormalize``) and ``policy`` as in rl-zoo3, the rest goes to the algorithm. The same
+  file drives ``python -m rl_zoo3.train --algo ppo --env jis_gym/HRP4PushRecovery-v1
+  --gym-packages jis_gym --conf-file training/ppo.yml`` (Optuna tuning, enjoy,
+  record-video).
+* **Checkpoints** every ``--save-freq`` steps: model (with its optimiser), ``VecNormalize``
+  statistics and, for off-policy algorithms, the replay buffer (SB3's
+  ``CheckpointCallback``). **Resume**: an ``--out`` folder that holds checkpoints continues
+  from the newest, with the timestep count, optimiser and normalisation state, until
+  ``n_timesteps`` in all; after ``kill -9`` at most ``--save-freq`` steps are lost.
+* **Evaluation** on a fixed set of pushes (``--eval-freq``; SB3's ``EvalCallback``, which
+  keeps the best model), a TensorBoard log (``<out>/tb``), a progress bar, seeds.
+* **Export**: at the end, the final and the best model are written as pickle-free policies
+  (:mod:`jis_gym.training.policy`) that ``jis-eval --controller jis-policy --policy PATH``
+  and :class:`~jis_gym.training.policy.Policy` load.
+* **Several seeds** (``--seeds``) run as separate processes, or as Ray tasks with
+  ``--backend ray`` (one run per task, each with its own ``n_envs`` CPUs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import re
+import sys
+import time
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+__all__ = ["TrainConfig", "eval_pushes", "latest_checkpoint", "load_hyperparams", "main", "train"]
+
+#: Algorithms with a shipped hyperparameter file.
+ALGOS = ("ppo", "sac")
+CHECKPOINT_PREFIX = "rl_model"
+_CHECKPOINT = re.compile(rf"^{CHECKPOINT_PREFIX}_(\d+)_steps\.zip$")
+#: Keys of an rl-zoo3 entry that are not the algorithm's keyword arguments.
+_ZOO_KEYS = ("n_envs", "n_timesteps", "normalize", "policy", "env_wrapper", "frame_stack")
+
+
+def load_hyperparams(path: str | Path, env_id: str | None = None) -> tuple[str, dict[str, Any]]:
+    """``(env_id, entry)`` of an rl-zoo3 hyperparameter file (PyYAML ``safe_load``).
+
+    Raises:
+        ValueError: not a mapping of env ids to mappings, or ``env_id`` not in it.
+    """
+    import yaml
+
+    data = yaml.safe_load(Path(path).read_text())
+    entries = isinstance(data, dict) and data and all(isinstance(v, dict) for v in data.values())
+    if not entries:
+        raise ValueError(f"{path}: expected rl-zoo3's format, {{env_id: {{name: value}}}}")
+    if env_id is None:
+        env_id = next(iter(data))
+    if env_id not in data:
+        raise ValueError(f"{path}: no entry for env {env_id!r}; entries: {list(data)}")
+    return env_id, dict(data[env_id])
+
+
+def default_hyperparams(algo: str) -> Path:
+    """The shipped hyperparameter file of ``algo``."""
+    if algo not in ALGOS:
+        raise ValueError(f"--algo must be one of {list(ALGOS)}, got {algo!r}")
+    return Path(str(resources.files("jis_gym.hyperparams").joinpath(f"{algo}.yml")))
+
+
+def eval_pushes() -> list[list[dict[str, float]]]:
+    """The fixed pushes of the evaluation callback: 8 directions at 70 N, 0.1 s, at 2.55 s
+    (not the campaign's 3 s: training never sees the evaluation's push time)."""
+    return [[{"angle_deg": a, "magnitude_n": 70.0, "start_s": 2.55, "duration_s": 0.1}]
+            for a in range(0, 360, 45)]  # fmt: skip
+
+
+def latest_checkpoint(folder: Path) -> tuple[Path, int] | None:
+    """The newest ``rl_model_<N>_steps.zip`` in ``folder`` and its ``N``."""
+    if not folder.is_dir():
+        return None
+    found = [(int(m.group(1)), p) for p in folder.iterdir() if (m := _CHECKPOINT.match(p.name))]
+    if not found:
+        return None
+    steps, path = max(found)
+    return path, steps
+
+
+class TrainConfig:
+    """What one training run needs: the algorithm, the hyperparameter entry, the output."""
+
+    def __init__(
+        self,
+        algo: str,
+        hyperparams: Path,
+        out: Path,
+        seed: int,
+        *,
+        timesteps: int | None = None,
+        save_freq: int = 5000,
+        eval_freq: int = 10000,
+        eval_episodes: int = 8,
+        progress: bool = True,
+        env_id: str | None = None,
+    ) -> None:
+        if algo not in ALGOS:
+            raise ValueError(f"--algo must be one of {list(ALGOS)}, got {algo!r}")
+        checks = (("--save-freq", save_freq, 1), ("--eval-freq", eval_freq, 0),
+                  ("--eval-episodes", eval_episodes, 1), ("--seed", seed, 0))  # fmt: skip
+        for name, value, low in checks:
+            if not isinstance(value, int) or value < low:
+                raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+        self.algo, self.out, self.seed = algo, Path(out), seed
+        self.hyperparams_path = Path(hyperparams)
+        self.env_id, entry = load_hyperparams(hyperparams, env_id)
+        self.entry = entry
+        self.n_envs = int(entry.get("n_envs", 1))
+        self.timesteps = int(timesteps if timesteps is not None else entry.get("n_timesteps", 1e5))
+        if self.n_envs < 1 or self.timesteps < 1:
+            raise ValueError(f"n_envs and n_timesteps must be >= 1, got {self.n_envs}, "
+                             f"{self.timesteps}")  # fmt: skip
+        self.save_freq, self.eval_freq, self.eval_episodes = save_freq, eval_freq, eval_episodes
+        self.progress = progress
+
+
+def _gym_make(env_id: str, **kwargs: Any):
+    """``gym.make`` after registering jis-gym's envs (in a fresh worker process too)."""
+    import gymnasium as gym
+
+    import jis_gym  # noqa: F401  (registers the envs)
+
+    return gym.make(env_id, **kwargs)
+
+
+def _make_env(env_id: str, seed: int, n_envs: int, env_kwargs: dict[str, Any] | None = None):
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    vec_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
+    return make_vec_env(functools.partial(_gym_make, env_id), n_envs=n_envs, seed=seed,
+                        vec_env_cls=vec_cls, env_kwargs=env_kwargs or {})  # fmt: skip
+
+
+def train(cfg: TrainConfig) -> dict[str, Any]:
+    """Train (or resume) one run; returns its record (also ``<out>/training.json``)."""
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.callbacks import (
+        CheckpointCallback,
+        EvalCallback,
+        ProgressBarCallback,
+    )
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from jis_gym.training.policy import export_policy
+
+    torch.set_num_threads(1)
+    algo_cls = {"ppo": PPO, "sac": SAC}[cfg.algo]
+    out, ckpt_dir = cfg.out, cfg.out / "checkpoints"
+    out.mkdir(parents=True, exist_ok=True)
+    entry = dict(cfg.entry)
+    normalize = entry.pop("normalize", False)
+    policy = entry.pop("policy", "MlpPolicy")
+    for key in _ZOO_KEYS:
+        entry.pop(key, None)
+    env = _make_env(cfg.env_id, cfg.seed, cfg.n_envs)
+    resumed = latest_checkpoint(ckpt_dir)
+    if resumed is not None:
+        path, steps = resumed
+        vn_path = ckpt_dir / f"{CHECKPOINT_PREFIX}_vecnormalize_{steps}_steps.pkl"
+        if normalize:
+            if not vn_path.is_file():
+                raise FileNotFoundError(f"{vn_path}: the checkpoint's VecNormalize is missing")
+            env = VecNormalize.load(str(vn_path), env)  # our own file (see Loading, README)
+        model = algo_cls.load(path, env=env, device="cpu", tensorboard_log=str(out / "tb"))
+        rb_path = ckpt_dir / f"{CHECKPOINT_PREFIX}_replay_buffer_{steps}_steps.pkl"
+        if hasattr(model, "load_replay_buffer") and rb_path.is_file():
+            model.load_replay_buffer(rb_path)
+        print(f"jis-train: resuming {out} from {path.name} ({model.num_timesteps} steps)")
+    else:
+        if normalize:
+            env = VecNormalize(env, gamma=float(entry.get("gamma", 0.99)))
+        model = algo_cls(policy, env, seed=cfg.seed, device="cpu", verbose=0,
+                         tensorboard_log=str(out / "tb"), **entry)  # fmt: skip
+    callbacks = [CheckpointCallback(
+        save_freq=max(cfg.save_freq // cfg.n_envs, 1), save_path=str(ckpt_dir),
+        name_prefix=CHECKPOINT_PREFIX, save_replay_buffer=hasattr(model, "replay_buffer"),
+        save_vecnormalize=bool(normalize),
+    )]  # fmt: skip
+    if cfg.eval_freq > 0:
+        pushes = eval_pushes()[: cfg.eval_episodes]
+        eval_envs = [_eval_env(cfg.env_id, p) for p in pushes]
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        eval_env = DummyVecEnv(eval_envs)
+        if normalize:
+            eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
+        callbacks.append(EvalCallback(
+            eval_env, n_eval_episodes=len(pushes), eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
+            log_path=str(out / "eval"), best_model_save_path=str(out / "best"),
+            deterministic=True, verbose=0,
+        ))  # fmt: skip
+    if cfg.progress:
+        callbacks.append(ProgressBarCallback())
+    remaining = cfg.timesteps - model.num_timesteps
+    t0 = time.perf_counter()
+    if remaining > 0:
+        model.learn(total_timesteps=remaining, callback=callbacks,
+                    reset_num_timesteps=resumed is None, tb_log_name=cfg.algo)  # fmt: skip
+    wall = time.perf_counter() - t0
+    model.save(out / "final_model")
+    vec_norm = env if isinstance(env, VecNormalize) else None
+    if vec_norm is not None:
+        vec_norm.save(str(out / "final_vecnormalize.pkl"))
+    record = _record(cfg, model, wall, resumed)
+    export_policy(model, vec_norm, metadata=record).save(out / "policy_final")
+    best = out / "best" / "best_model.zip"
+    if best.is_file():
+        best_model = algo_cls.load(best, device="cpu")
+        export_policy(best_model, vec_norm, metadata=record | {"model": "best"}).save(
+            out / "policy_best"
+        )
+    env.close()
+    _append_wall(out, record)
+    return record
+
+
+def _eval_env(env_id: str, pushes: list[dict[str, float]]):
+    def make():
+        import gymnasium as gym
+        from stable_baselines3.common.monitor import Monitor
+
+        import jis_gym  # noqa: F401
+        from jis_gym.sim.simulator import Push
+
+        return Monitor(gym.make(env_id, pushes=[Push(**p) for p in pushes]))
+
+    return make
+
+
+def _record(cfg: TrainConfig, model, wall_s: float, resumed) -> dict[str, Any]:
+    import gymnasium as gym
+
+    spec = gym.spec(cfg.env_id)
+    return {
+        "env_id": cfg.env_id, "env_kwargs": dict(spec.kwargs),
+        "max_episode_steps": spec.max_episode_steps, "algo": cfg.algo, "seed": cfg.seed,
+        "timesteps": int(model.num_timesteps), "hyperparams": cfg.entry,
+        "hyperparams_file": cfg.hyperparams_path.name,
+        "command": "jis-train " + " ".join(sys.argv[1:]),
+        "resumed_from_steps": None if resumed is None else resumed[1],
+        "wall_time_s_this_call": round(wall_s, 1),
+    }  # fmt: skip
+
+
+def _append_wall(out: Path, record: dict[str, Any]) -> None:
+    """Keep the run's record with the wall time summed over resumed calls."""
+    path = out / "training.json"
+    previous = json.loads(path.read_text()) if path.is_file() else {}
+    calls = previous.get("calls", []) + [record["wall_time_s_this_call"]]
+    path.write_text(json.dumps(record | {"calls": calls, "wall_time_s": round(sum(calls), 1)},
+                               indent=1, default=str))  # fmt: skip
+
+
+def _train_one(args_dict: dict[str, Any]) -> dict[str, Any]:
+    return train(TrainConfig(**args_dict))
+
+
+def main(argv: list[str] | None = None) -> int:
+    from jis_gym.evaluation.backends import add_backend_arguments, backend_settings
+
+    parser = argparse.ArgumentParser(
+        prog="jis-train", description=__doc__.split("\n\n")[0].split(": ", 1)[-1],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )  # fmt: skip
+    parser.add_argument("--algo", choices=ALGOS, default="ppo")
+    parser.add_argument(
+        "--conf-file",
+        type=Path,
+        default=None,
+        help="rl-zoo3 hyperparameter YAML (default: the shipped one of --algo)",
+    )
+    parser.add_argument("--env", default=None, help="env id in the file (default: its first)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        help="run folder; holding checkpoints, it resumes from the newest",
+    )
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        default=None,
+        help="several runs, <out>/seed-<s> each (parallel; see --backend)",
+    )
+    parser.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help="total env steps (default: the file's n_timesteps)",
+    )
+    parser.add_argument("--save-freq", type=int, default=5000, help="checkpoint every N steps")
+    parser.add_argument(
+        "--eval-freq",
+        type=int,
+        default=10000,
+        help="evaluate on the fixed pushes every N steps (0: never)",
+    )
+    parser.add_argument("--eval-episodes", type=int, default=8, help="fixed pushes, 1..8")
+    parser.add_argument("--no-progress", action="store_true")
+    add_backend_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        backend = backend_settings(args)
+        conf = args.conf_file or default_hyperparams(args.algo)
+        common = dict(algo=args.algo, hyperparams=conf, timesteps=args.timesteps,
+                      save_freq=args.save_freq, eval_freq=args.eval_freq,
+                      eval_episodes=min(args.eval_episodes, 8), env_id=args.env)  # fmt: skip
+        if args.seeds is None:
+            runs = [dict(common, out=args.out, seed=args.seed, progress=not args.no_progress)]
+        else:
+            runs = [dict(common, out=args.out / f"seed-{s}", seed=s, progress=False)
+                    for s in args.seeds]  # fmt: skip
+        for r in runs:
+            TrainConfig(**r)  # validate everything before starting anything
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"jis-train: {exc}", file=sys.stderr)
+        return 2
+    if len(runs) == 1:
+        record = _train_one(runs[0])
+        print(f"jis-train: {record['timesteps']} steps; policy in {args.out}/policy_final.json")
+        return 0
+    if backend.get("backend") == "ray":
+        import ray
+
+        ray.init(address=backend.get("address"), ignore_reinit_error=True, log_to_driver=False)
+        n_envs = TrainConfig(**runs[0]).n_envs
+        task = ray.remote(num_cpus=n_envs, max_retries=1)(_train_one)
+        records = ray.get([task.remote(r) for r in runs])
+    else:
+        import concurrent.futures as cf
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")  # each run starts its own SubprocVecEnv workers
+        with cf.ProcessPoolExecutor(max_workers=len(runs), mp_context=ctx) as pool:
+            records = list(pool.map(_train_one, runs))
+    for rec in records:
+        print(f"jis-train: seed {rec['seed']}: {rec['timesteps']} steps")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

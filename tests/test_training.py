@@ -1,0 +1,133 @@
+"""jis-train and the pickle-free policy files (jis_gym.training)."""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import jis_gym  # noqa: F401 - registers the ids
+from jis_gym.training.policy import Policy, export_policy
+from jis_gym.training.train import latest_checkpoint, load_hyperparams, main
+
+ENV_ID = "jis_gym/HRP4Walk-v1"
+
+
+def _vec_env():
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    venv = DummyVecEnv([lambda: gym.make(ENV_ID, decision_period=0.01, max_episode_steps=4)])
+    return VecNormalize(venv)
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_exported_policy_acts_as_the_sb3_model(algo: str) -> None:
+    from stable_baselines3 import PPO, SAC
+
+    venv = _vec_env()
+    rng = np.random.default_rng(0)
+    n = venv.observation_space.shape[0]
+    venv.obs_rms.mean = rng.normal(0.0, 0.3, n)
+    venv.obs_rms.var = rng.uniform(0.5, 2.0, n)
+    kwargs = {"policy_kwargs": {"net_arch": [16, 16]}}
+    model = (PPO if algo == "ppo" else SAC)("MlpPolicy", venv, seed=0, device="cpu", **kwargs)
+    for p in model.policy.parameters():  # not the near-zero initial output layer
+        p.data.normal_(0.0, 0.3)
+    policy = export_policy(model, venv, metadata={"env_id": ENV_ID})
+    obs = rng.normal(0.0, 1.0, (7, n)).astype(np.float32)
+    expected, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
+    np.testing.assert_allclose(policy(obs), expected, atol=1e-5)
+    venv.close()
+
+
+def test_policy_files_load_without_pickle(tmp_path: Path, monkeypatch) -> None:
+    from stable_baselines3 import PPO
+
+    venv = _vec_env()
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs={"net_arch": [8]})
+    prefix = export_policy(model, venv, metadata={"env_id": ENV_ID}).save(tmp_path / "p")
+    obs = np.ones(venv.observation_space.shape[0], dtype=np.float32)
+    want = Policy.load(prefix)(obs)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("policy loading must not unpickle")
+
+    monkeypatch.setattr(pickle, "loads", refuse)
+    monkeypatch.setattr(pickle, "load", refuse)
+    monkeypatch.setattr(pickle, "Unpickler", refuse)
+    np.testing.assert_array_equal(Policy.load(tmp_path / "p.json")(obs), want)
+    # An object array (which needs pickle) is refused, not loaded.
+    monkeypatch.undo()
+    np.savez(tmp_path / "bad.npz", weight_0=np.array([object()], dtype=object))
+    (tmp_path / "bad.json").write_text((tmp_path / "p.json").read_text())
+    with pytest.raises(ValueError, match="allow_pickle"):
+        Policy.load(tmp_path / "bad")
+    (tmp_path / "old.json").write_text(json.dumps({"format": "something-else/0"}))
+    np.savez(tmp_path / "old.npz", x=np.zeros(1))
+    with pytest.raises(ValueError, match="format"):
+        Policy.load(tmp_path / "old")
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        Policy.load(tmp_path / "missing")
+    venv.close()
+
+
+def test_hyperparameter_files_and_bad_input(tmp_path: Path, capsys) -> None:
+    from jis_gym.training.train import default_hyperparams
+
+    for algo in ("ppo", "sac"):
+        env_id, entry = load_hyperparams(default_hyperparams(algo))
+        assert env_id == "jis_gym/HRP4PushRecovery-v1" and entry["normalize"] is True
+        assert gym.spec(env_id).max_episode_steps == 100
+    bad = tmp_path / "bad.yml"
+    bad.write_text("- just\n- a list\n")
+    assert main(["--out", str(tmp_path / "r"), "--conf-file", str(bad)]) == 2
+    assert "rl-zoo3's format" in capsys.readouterr().err
+    assert main(["--out", str(tmp_path / "r"), "--save-freq", "0"]) == 2
+    assert "--save-freq must be an integer >= 1" in capsys.readouterr().err
+    assert latest_checkpoint(tmp_path) is None
+
+
+@pytest.mark.slow
+def test_training_resumes_after_kill_9(tmp_path: Path) -> None:
+    """A run killed with SIGKILL continues from its newest checkpoint: the timestep count,
+    the optimiser (in the model file) and the VecNormalize statistics go on."""
+    conf = tmp_path / "tiny.yml"
+    conf.write_text(
+        "jis_gym/HRP4Walk-v1:\n  n_envs: 1\n  n_timesteps: 192\n  policy: MlpPolicy\n"
+        "  normalize: true\n  n_steps: 32\n  batch_size: 32\n  n_epochs: 1\n"
+        "  policy_kwargs:\n    net_arch: [8]\n"
+    )
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "jis_gym.training.train", "--out", str(out), "--conf-file",
+           str(conf), "--save-freq", "32", "--eval-freq", "0", "--no-progress"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 240
+    while (
+        latest_checkpoint(out / "checkpoints") is None
+        or latest_checkpoint(out / "checkpoints")[1] < 64
+    ):
+        assert proc.poll() is None, proc.stderr.read().decode()
+        assert time.monotonic() < deadline, "no checkpoint within 240 s"
+        time.sleep(0.2)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    _, killed_at = latest_checkpoint(out / "checkpoints")
+    assert killed_at < 192
+    vn = out / "checkpoints" / f"rl_model_vecnormalize_{killed_at}_steps.pkl"
+    assert vn.is_file()
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert f"resuming {out} from rl_model_{killed_at}_steps.zip" in done.stdout
+    record = json.loads((out / "training.json").read_text())
+    assert record["resumed_from_steps"] == killed_at
+    assert record["timesteps"] >= 192
+    assert Policy.load(out / "policy_final").obs_mean is not None
