@@ -159,3 +159,36 @@ def test_rate_limit_and_freeze() -> None:
 def test_action_config_names_the_field_and_the_range(changes, match) -> None:
     with pytest.raises(ValueError, match=match):
         ActionConfig(**changes)
+
+
+@pytest.mark.slow
+def test_policy_controller_runs_the_env_loop(tmp_path) -> None:
+    """The evaluation's jis-policy controller and HRP4Walk driven by the same policy walk
+    the same trajectory (one observation, one residual and filter, one closed loop)."""
+    from jis_gym.evaluation.scenario import ScenarioConfig, run_scenario
+    from jis_gym.training.policy import Policy
+
+    rng = np.random.default_rng(0)
+    env = gym.make("jis_gym/HRP4Walk-v1", gait="push-recovery",
+                   gait_overrides={"num_steps": 3}, max_episode_steps=10000)  # fmt: skip
+    n_obs, n_act = env.observation_space.shape[0], env.action_space.shape[0]
+    policy = Policy(
+        weights=(rng.normal(0, 0.2, (16, n_obs)), rng.normal(0, 0.5, (n_act, 16))),
+        biases=(np.zeros(16), np.full(n_act, 0.1)), activations=("tanh",),
+        metadata={"env_id": "jis_gym/HRP4Walk-v1", "env_kwargs": {}},
+    )  # fmt: skip
+    prefix = policy.save(tmp_path / "policy")
+    obs, _ = env.reset(seed=0)
+    com = []
+    while True:
+        obs, _, terminated, truncated, info = env.step(np.clip(policy(obs), -1.0, 1.0))
+        com.append(info["com"])
+        if terminated or truncated:
+            break
+    env.close()
+    assert info["truncation_reason"] == "plan_end"
+    config = ScenarioConfig(gait="push-recovery", controller="jis-policy", policy=str(prefix),
+                            gait_config={"num_steps": 3, "velocity_mps": 0.2})  # fmt: skip
+    result = run_scenario(config)
+    logged = np.asarray(result.log.com)[9::10][: len(com)]
+    np.testing.assert_array_equal(logged, np.array(com))
