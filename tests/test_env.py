@@ -640,7 +640,7 @@ def test_default_setup_is_paper_and_servo_is_selectable() -> None:
 
 def test_unknown_controller_name_lists_the_valid_ones() -> None:
     """An unknown controller name raises with the list of valid names."""
-    with pytest.raises(ValueError, match="jis, ismpc"):
+    with pytest.raises(ValueError, match="jis, jis-adapt, ismpc"):
         gym.make("jis_gym/HRP4Walk-v1", controller="lqr")
 
 

@@ -36,14 +36,17 @@ from jis_gym.envs.reward import (
     outside_cost,
     tracking_cost,
 )
+from jis_gym.evaluation.controllers import (
+    ControllerOutput,
+    ResidualController,
+    make_controller,
+)
 from jis_gym.gait.config import GAIT_PRESETS, GaitConfig, first_support_for, gait_preset
 from jis_gym.gait.footsteps import FootstepPlan, plan_from_velocity
+from jis_gym.loop import ClosedLoop
 from jis_gym.mpc.config import MPCConfig
-from jis_gym.mpc.controller import ControlOutput, JisMpc
-from jis_gym.robot import description as desc
-from jis_gym.robot.model import RobotModel
 from jis_gym.setups import loop_setup
-from jis_gym.sim.simulator import Measurement, Push, SimulationDiverged, Simulator
+from jis_gym.sim.simulator import Measurement, Push, Simulator
 
 __all__ = [
     "ActionConfig",
@@ -86,8 +89,8 @@ class StepTimings:
 
     Attributes:
         mpc_time_s: MPC time [s] summed over the ticks of the call: QP preparation and
-            solve (:attr:`jis_gym.mpc.controller.ControlOutput.mpc_time_s`); 0 for ``reset``.
-        qp_solve_time_s: the QP solver alone [s], summed (``ControlOutput.solve_time_s``).
+            solve (``ControllerOutput.compute_time_s``); 0 for ``reset``.
+        qp_solve_time_s: the QP solver alone [s], summed (``ControllerOutput.solve_time_s``).
         wall_time_s: the whole call [s]: MPC, simulator, reward, observation and info (for
             ``reset`` also the construction of the MPC), without ``render_mode="human"``'s
             window update.
@@ -370,7 +373,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         self.setup = loop_setup(setup)
         self.setup_name = setup
         self.mpc_config = self._make_controller(controller)
-        if self.mpc_config.step_adaptation is not None and self.controller_name != "jis":
+        if self.mpc_config.step_adaptation is not None and self.controller_name == "ismpc":
             raise ValueError("controller.step_adaptation: implemented for 'jis' only")
         if self.mpc_config.step_adaptation is not None and mode != "mpc":
             # In residual mode the adaptation is the residual's base (action.base).
@@ -423,8 +426,17 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         usable = [m for m in RENDER_MODES if m != "human" or viewer_unavailable_reason() is None]
         self.metadata = {**type(self).metadata, "render_modes": usable, "render_fps": fps}
 
-        self.robot = RobotModel()
-        self._torso = self.sim.model.body(desc.TORSO_FRAME).id
+        # The controller of the loop, from the evaluation's registry (one per env: reset
+        # builds its MPC on each episode's plan); in residual mode the residual's.
+        if mode == "residual":
+            self.controller = ResidualController(
+                mpc_config=self.mpc_config, control_dt=self.control_dt, action=action
+            )
+        else:
+            self.controller = make_controller(self.controller_name, mpc_config=self.mpc_config,
+                                              control_dt=self.control_dt)  # fmt: skip
+        self.robot = self.controller.model
+        self.loop: ClosedLoop | None = None
         self._width, self._height, self._camera = width, height, camera
         self._renderer = None
         self._viewer = None
@@ -443,7 +455,6 @@ class HRP4WalkEnv(gym.Env, EzPickle):
 
         self._closed = False
         self._needs_reset = True
-        self.mpc: JisMpc | Any | None = None  # JisMpc or IsMpc (same interface)
         #: Wall-clock cost of the last reset or step (see Timings).
         self.last_timings = StepTimings()
 
@@ -494,8 +505,10 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             f"or a sequence of Push, got {pushes!r}"
         )
 
-    #: Low-level controllers by name; both share MPCConfig's horizons and CoM height.
-    CONTROLLERS: tuple[str, ...] = ("jis", "ismpc")
+    #: Low-level controllers by name (:mod:`jis_gym.evaluation.controllers`); they share
+    #: MPCConfig's horizons and CoM height. ``"jis-adapt"`` is ``"jis"`` with the step
+    #: adaptation.
+    CONTROLLERS: tuple[str, ...] = ("jis", "jis-adapt", "ismpc")
 
     def _make_controller(self, controller) -> MPCConfig:
         self.controller_name = "jis"
@@ -519,6 +532,12 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         # The setup's loop settings at the gait's CoM height, with the given changes.
         reference = self.setup.mpc_config(com_height=self.gait_config.com_height_m)
         return replace_nested(reference, controller, path="controller.")
+
+    @property
+    def mpc(self) -> Any:
+        """The controller's MPC (:class:`~jis_gym.mpc.controller.JisMpc` or
+        :class:`~jis_gym.ismpc.controller.IsMpc`); None before the first reset."""
+        return self.controller.mpc
 
     @property
     def dt(self) -> float:
@@ -554,21 +573,11 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             sole_height_m=float(m.sole_positions[:, 2].mean()),
         )  # fmt: skip
         self.plan = self.nominal_plan
-        if self.controller_name == "ismpc":
-            from jis_gym.ismpc.controller import IsMpc
-
-            self.mpc = IsMpc(self.robot, self.plan, self.mpc_config, m.q,
-                             control_dt=self.control_dt)  # fmt: skip
-        else:
-            self.mpc = JisMpc(self.robot, self.plan, self.mpc_config, m.q,
-                              control_dt=self.control_dt)  # fmt: skip
-        self.residual = None
-        if self.mode == "residual":
-            self.residual = FootstepResidual(self.plan, self.action_config, self.mpc.preview,
-                                             self.mpc.maps, self.control_dt)  # fmt: skip
-            self.mpc.plan_hook = self.residual
+        self.controller.reset(m, self.plan)
+        self.loop = ClosedLoop(self.sim, self.controller, m)
+        self.residual = getattr(self.controller, "residual", None)
         self._measurement = m
-        self._output: ControlOutput | None = None
+        self._output: ControllerOutput | None = None
         self._previous_action = np.zeros(self.action_space.shape, dtype=np.float64)
         self._consecutive_failures = 0
         self._needs_reset = False
@@ -584,7 +593,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._closed:
             raise RuntimeError("the environment is closed")
-        if self._needs_reset or self.mpc is None:
+        if self._needs_reset or self.loop is None:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
         t_call = time.perf_counter()
         if self.mode == "mpc":
@@ -593,7 +602,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             act = np.zeros(self.action_space.shape)
         else:
             act = self._check_action(action)
-            self.residual.request(act)
+            self.controller.request(act)
         filtered_before = self.residual.filtered_ticks if self.residual is not None else 0
 
         w = self.reward_weights
@@ -609,23 +618,19 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         stop_time = self._stop_time()
         cmd = self._velocity_command()[:2]
         while True:
-            t = m.time_s
-            out = self.mpc.step(m.q, m.v, t)
+            tick = self.loop.tick()
+            out = tick.output
             # The plan the MPC executed: changed by the step adaptation (mode="mpc") or by the
             # residual and its filter (mode="residual", JisMpc.plan_hook).
-            self.plan = self.mpc.plan
-            mpc_time += out.mpc_time_s
+            self.plan = self.controller.plan
+            mpc_time += out.compute_time_s
             solve_time += out.solve_time_s
             self._output = out
-            self._consecutive_failures = 0 if out.qp_ok else self._consecutive_failures + 1
-            try:
-                m = self.sim.step(out.q_ref, out.qdot_ref, out.joint_acceleration)
-            except SimulationDiverged as exc:
-                termination, detail = "diverged", str(exc)
-            except ValueError as exc:  # non-finite controller output
-                termination, detail = "diverged", f"controller output: {exc}"
+            self._consecutive_failures = 0 if out.ok else self._consecutive_failures + 1
             ticks += 1
-            if termination is not None:
+            m = tick.measurement
+            if tick.end == "diverged":
+                termination, detail = tick.end, tick.detail
                 break
             self._measurement = m
             n = out.region.normalised_offset()
@@ -639,8 +644,12 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                 * self.control_dt
                 * tracking_cost(m.com_velocity[:2], self._velocity_reference(m, cmd))
             )
-            termination, detail = self._check_termination(m)
-            if termination is not None:
+            if tick.end is not None:
+                termination, detail = tick.end, tick.detail
+                break
+            if self._consecutive_failures >= self.max_qp_failures:
+                termination = "qp_failure"
+                detail = f"{self._consecutive_failures} consecutive QP failures"
                 break
             terms["alive"] += w.alive * self.control_dt
             if m.time_s >= stop_time - 1e-9:
@@ -749,7 +758,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         _, col = support_of(self.plan, m.time_s)
         return rot2(yaw_of(m.sole_rotations[col])) @ cmd
 
-    def _observation(self, m: Measurement, out: ControlOutput | None) -> np.ndarray:
+    def _observation(self, m: Measurement, out: ControllerOutput | None) -> np.ndarray:
         return self.observer(
             m, None if out is None else out.region, self.plan, self._velocity_command(),
             self._previous_action,
@@ -757,21 +766,6 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         )  # fmt: skip
 
     # ------------------------------------------------------------------ episode end, info
-    def _check_termination(self, m: Measurement) -> tuple[str | None, str]:
-        if not (np.all(np.isfinite(m.qpos)) and np.all(np.isfinite(m.qvel))
-                and np.all(np.isfinite(m.com))):  # fmt: skip
-            return "diverged", "non-finite state"
-        if m.com[2] < FALL_COM_HEIGHT_M:
-            return "fall", f"CoM height {m.com[2]:.3f} m < {FALL_COM_HEIGHT_M} m"
-        tilt = math.acos(max(-1.0, min(1.0, float(self.sim.data.xmat[self._torso][8]))))
-        if tilt > FALL_TILT_RAD:
-            return "fall", f"torso tilt {math.degrees(tilt):.1f} deg > 45 deg"
-        if m.other_contact:
-            return "fall", "a robot geom other than the soles touches the floor"
-        if self._consecutive_failures >= self.max_qp_failures:
-            return "qp_failure", f"{self._consecutive_failures} consecutive QP failures"
-        return None, ""
-
     def _residual_info(self) -> dict[str, Any]:
         r = self.residual
         requested = r.requested if r is not None else AppliedResidual()
@@ -787,7 +781,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         }
 
     def _info(
-        self, m: Measurement, out: ControlOutput | None, reward_terms: dict[str, float]
+        self, m: Measurement, out: ControllerOutput | None, reward_terms: dict[str, float]
     ) -> dict[str, Any]:
         info: dict[str, Any] = {
             "time_s": m.time_s,
@@ -807,7 +801,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             info.update(
                 f=r.f.copy(), region_lower=r.lower.copy(), region_upper=r.upper.copy(),
                 region_centre=r.centre.copy(), f_offset=r.normalised_offset(),
-                f_inside=r.contains_f, qp_status=out.qp_status, qp_ok=out.qp_ok,
+                f_inside=r.contains_f, qp_status=out.status, qp_ok=out.ok,
             )  # fmt: skip
         else:
             nan2 = np.full(2, np.nan)

@@ -56,6 +56,8 @@ class ControllerOutput:
         predicted_zmp: optional ``(C, 2)`` ZMP over the horizon.
         joint_acceleration: optional ``(20,)`` commanded ``q̈_j`` [rad/s²], what an
             acceleration-actuated simulation applies (None: only servo references).
+        region: the MPC's feasibility region and ``f`` this tick (eq. 18), if it has one.
+        solve_time_s: the QP solver's own time [s] (NaN without one).
     """
 
     q_ref: np.ndarray
@@ -66,6 +68,8 @@ class ControllerOutput:
     timings: dict[str, float] = field(default_factory=dict)
     predicted_zmp: np.ndarray | None = None
     joint_acceleration: np.ndarray | None = None
+    region: Any = None
+    solve_time_s: float = math.nan
 
 
 @runtime_checkable
@@ -175,6 +179,7 @@ class MpcController:
             q_ref=out.q_ref, qdot_ref=out.qdot_ref, ok=bool(out.qp_ok), status=str(out.qp_status),
             compute_time_s=float(out.mpc_time_s), timings=timings,
             predicted_zmp=out.predicted_zmp, joint_acceleration=out.joint_acceleration,
+            region=out.region, solve_time_s=float(out.solve_time_s),
         )  # fmt: skip
 
     def _mpc_step(self, measurement: Measurement):
@@ -202,13 +207,51 @@ class AdaptController(MpcController):
             self.config = replace(self.config, step_adaptation=StepAdaptationConfig())
 
 
-class PolicyController(MpcController):
+class ResidualController(MpcController):
+    """JIS-MPC executing a footstep residual on a base planner behind the feasibility
+    filter (:class:`~jis_gym.envs.action.FootstepResidual` as the MPC's ``plan_hook``): the
+    controller of ``HRP4Walk``'s ``mode="residual"``, whose agent sets the action with
+    :meth:`request`.
+
+    Args:
+        action: the residual's settings (default :class:`~jis_gym.envs.action.ActionConfig`).
+    """
+
+    name = "jis-residual"
+
+    def __init__(
+        self, *, mpc_config: MPCConfig | None = None, control_dt: float = 0.01, action=None
+    ) -> None:
+        from jis_gym.envs.action import ActionConfig
+
+        super().__init__(mpc_config=mpc_config, control_dt=control_dt)
+        self.action_config = ActionConfig() if action is None else action
+        self.residual = None
+
+    def reset(self, measurement: Measurement, plan: FootstepPlan) -> None:
+        from jis_gym.envs.action import FootstepResidual
+
+        super().reset(measurement, plan)
+        self.residual = FootstepResidual(plan, self.action_config, self.mpc.preview,
+                                         self.mpc.maps, self.control_dt)  # fmt: skip
+        self.mpc.plan_hook = self.residual
+
+    def request(self, action: np.ndarray) -> None:
+        """Set the (checked, clipped) action for the next ticks."""
+        self.residual.request(action)
+
+    @property
+    def step_adaptations(self) -> int:
+        return len(self.residual.adaptations) if self.residual is not None else 0
+
+
+class PolicyController(ResidualController):
     """JIS-MPC with a learned footstep residual (``"jis-policy"``).
 
     Every decision period of the policy's training env (``decision_period``, 0.1 s by
-    default) it builds the environment's observation and sets the residual the policy
-    asks for; the residual and its feasibility filter then act every tick as the MPC's
-    ``plan_hook``, as in ``HRP4Walk`` (:mod:`jis_gym.envs.action`).
+    default) it builds the environment's observation
+    (:class:`~jis_gym.envs.observation.Observer`) and requests the action the policy
+    gives; the residual and its filter then act every tick, as in ``HRP4Walk``.
 
     Args:
         policy: path of a policy (``<name>.json`` + ``<name>.npz``), or a loaded
@@ -224,14 +267,13 @@ class PolicyController(MpcController):
         from jis_gym.envs.action import ActionConfig
         from jis_gym.training.policy import Policy
 
-        super().__init__(mpc_config=mpc_config, control_dt=control_dt)
-        self.policy = policy if isinstance(policy, Policy) else Policy.load(policy)
-        kwargs = self.policy.env_kwargs
+        policy = policy if isinstance(policy, Policy) else Policy.load(policy)
+        kwargs = policy.env_kwargs
         action = kwargs.get("action") or {}
-        self.action_config = (
-            action if isinstance(action, ActionConfig)
-            else replace_nested(ActionConfig(), action, path="policy action.")
-        )  # fmt: skip
+        if not isinstance(action, ActionConfig):
+            action = replace_nested(ActionConfig(), action, path="policy action.")
+        super().__init__(mpc_config=mpc_config, control_dt=control_dt, action=action)
+        self.policy = policy
         period = kwargs.get("decision_period", 0.1)
         if period == "footstep":
             raise ValueError("jis-policy: policies with decision_period='footstep' are not "
@@ -244,13 +286,9 @@ class PolicyController(MpcController):
             )
 
     def reset(self, measurement: Measurement, plan: FootstepPlan) -> None:
-        from jis_gym.envs.action import FootstepResidual
         from jis_gym.envs.observation import Observer
 
         super().reset(measurement, plan)
-        self.residual = FootstepResidual(plan, self.action_config, self.mpc.preview,
-                                         self.mpc.maps, self.control_dt)  # fmt: skip
-        self.mpc.plan_hook = self.residual
         self.observer = Observer(self.model, self.action_config.size, self.config.eta)
         if self.observer.space.shape[0] != self.policy.observation_size:
             raise ValueError(
@@ -269,16 +307,12 @@ class PolicyController(MpcController):
                                 self._previous_action,
                                 self.residual.applied_units(self.mpc.plan))  # fmt: skip
             action = np.clip(self.policy(obs), -1.0, 1.0)
-            self.residual.request(action)
+            self.request(action)
             self._previous_action = action
         self._ticks += 1
         out = super()._mpc_step(measurement)
         self._region = out.region
         return out
-
-    @property
-    def step_adaptations(self) -> int:
-        return len(self.residual.adaptations) if self.mpc is not None else 0
 
 
 class IsMpcController(MpcController):

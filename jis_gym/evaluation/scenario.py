@@ -29,6 +29,7 @@ from jis_gym.evaluation.metrics import (
     point_in_convex_polygon,
 )
 from jis_gym.gait.config import GAIT_NAMES, GaitConfig, GaitName, gait_preset
+from jis_gym.loop import FALL_COM_HEIGHT_M, FALL_TILT_DEG
 from jis_gym.mpc.config import MPCConfig
 from jis_gym.setups import DEFAULT_SETUP, SetupName, loop_setup
 from jis_gym.sim.simulator import Push
@@ -72,8 +73,6 @@ def json_safe(x: Any) -> Any:
     return x
 
 
-FALL_COM_HEIGHT_M = 0.5
-FALL_TILT_DEG = 45.0
 
 
 def _same_numbers(x: Any) -> Any:
@@ -446,8 +445,8 @@ def run_scenario(
 
     The controller's own exceptions propagate; a diverging simulation counts as a fall.
     """
+    from jis_gym.loop import ClosedLoop
     from jis_gym.robot import description as desc
-    from jis_gym.sim.simulator import SimulationDiverged
 
     wall0 = time.perf_counter()
     sim, m, plan, controller = start_closed_loop(config)
@@ -479,15 +478,14 @@ def run_scenario(
         from tqdm import tqdm
 
         bar = tqdm(total=n_ticks, desc=config.label, unit="tick", leave=False)
-    tilt_limit = math.radians(FALL_TILT_DEG)
+    loop = ClosedLoop(sim, controller, m)
     try:
         for _ in range(n_ticks):
             t0 = time.perf_counter()
-            out = controller.step(m)
-            try:
-                m = sim.step(out.q_ref, out.qdot_ref, out.joint_acceleration)
-            except SimulationDiverged:
-                fell_at, reason = sim.time_s, "simulation diverged"
+            step = loop.tick()
+            out, m = step.output, step.measurement
+            if step.end == "diverged":
+                fell_at, reason = sim.time_s, f"simulation diverged ({step.detail})"
                 break
             tick = time.perf_counter() - t0
             timing_rows.append(out.timings)
@@ -498,7 +496,7 @@ def run_scenario(
             else:
                 inside = False
             R = geometry.torso_rotation()
-            tilt = math.acos(float(np.clip(R[2, 2], -1.0, 1.0)))
+            tilt = step.torso_tilt_rad
             pitch = math.asin(float(np.clip(-R[2, 0], -1.0, 1.0)))
             rows.append({
                 "time": m.time_s, "com": m.com, "zmp": m.zmp, "contact": m.contact,
@@ -512,13 +510,8 @@ def run_scenario(
                 frames_written += 1
             if bar is not None:
                 bar.update(1)
-            if m.com[2] < FALL_COM_HEIGHT_M:
-                fell_at, reason = m.time_s, f"CoM below {FALL_COM_HEIGHT_M} m"
-            elif tilt > tilt_limit:
-                fell_at, reason = m.time_s, f"torso tilt above {FALL_TILT_DEG:g} deg"
-            elif m.other_contact:
-                fell_at, reason = m.time_s, "non-sole contact with the floor"
-            if fell_at is not None:
+            if step.end is not None:  # the loop's fall checks (jis_gym.loop.fall_reason)
+                fell_at, reason = m.time_s, step.detail
                 break
     finally:
         if bar is not None:
