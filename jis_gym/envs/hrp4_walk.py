@@ -278,15 +278,13 @@ class HRP4WalkEnv(gym.Env, EzPickle):
     pushes                 None | "none" | "random"  None        random pushes
                            | PushDistribution | dict
                            | sequence of Push
-    controller             "jis" | "ismpc" |         None        the low-level controller:
-                           MPCConfig | dict | None               a name, or JIS-MPC settings
-                                                                 (a dict without com_height
-                                                                 takes the gait's; with
-                                                                 mode="mpc" it may set
-                                                                 step_adaptation, the
-                                                                 feasibility-driven footstep
-                                                                 baseline, jis_gym.mpc.
-                                                                 adaptation)
+    controller             "jis" | "jis-adapt" |     None        the low-level controller
+                           "ismpc" | MPCConfig |                 (jis_gym.evaluation.
+                           dict | None                           controllers): a name, or
+                                                                 JIS-MPC settings (a dict
+                                                                 without com_height takes the
+                                                                 gait's); "jis-adapt" and
+                                                                 "ismpc" with mode="mpc" only
     setup                  "paper" | "servo"         "paper"     how the loop is closed
                                                                  (jis_gym.setups): world and,
                                                                  unless an MPCConfig is given,
