@@ -56,7 +56,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from jis_gym.gait.footsteps import FootstepPlan
-from jis_gym.gait.swing import redirect_swing
 from jis_gym.gait.zmp import ZmpPreview
 from jis_gym.mpc.prediction import FeasibilityMaps
 
@@ -285,8 +284,10 @@ def adapt_plan(
         return plan, None
     if score[:2] >= _misses(f, lower, upper, margin):
         return plan, None  # no candidate does better than the plan
-    # The swing in flight is redirected without a jump of its reference.
-    adapted = redirect_swing(plan, _shifted(p0, j, d, t), t)
+    # (The swing reference retargets as FootstepPlan.adjusted / retimed say: the analytic
+    # baseline is kept as measured; the environment's residual redirects without a jump,
+    # jis_gym.gait.swing.redirect_swing.)
+    adapted = _shifted(p0, j, d, t)
     return adapted, StepAdaptation(
         time_s=float(t), footstep=int(j), advance_s=float(advance),
         shift_m=(float(d[0]), float(d[1])), f=(float(f[0]), float(f[1])),
