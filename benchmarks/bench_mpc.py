@@ -1,11 +1,15 @@
-"""Timing of JIS-MPC in the closed loop.
+"""Timing of JIS-MPC (or the IS-MPC baseline) in the closed loop.
 
-Run: ``python benchmarks/bench_mpc.py [--ticks N] [--gait standard] [--solver osqp]
-[--full-qp] [--setup {paper,servo}] [--adapt-steps] [--mpc.FIELD VALUE] [--world.FIELD VALUE]``.
+Run: ``python benchmarks/bench_mpc.py [--ticks N] [--gait standard] [--controller {jis,ismpc}]
+[--solver osqp] [--full-qp] [--setup {paper,servo}] [--adapt-steps] [--mpc.FIELD VALUE]
+[--world.FIELD VALUE]``.
 Walks the gait in MuJoCo for N control ticks (default 300, i.e. 3 s) and prints median and
 p95 [ms] of one MPC iteration (``ControlOutput.mpc_time_s``: QP preparation + solve), of a
-full control tick (controller + simulator), the breakdown of ``ControlOutput.timings``, and
-the real-time factor (simulated time / wall time of the ticks), with the machine it ran on.
+full control tick (controller + simulator), the breakdown of ``ControlOutput.timings``, the
+ratio of the median MPC iteration to the median simulator tick (both of this run: on a loaded
+machine the ratio is the figure to compare), and the real-time factor (simulated time / wall
+time of the ticks), with the machine it ran on. ``--controller ismpc`` times the IS-MPC
+baseline (:mod:`jis_gym.ismpc`: LIP MPC and whole-body tracking QP) on the same loop.
 ``--full-qp`` solves the QP with all its equality rows (``JisMpc.reduce_equalities =
 False``), for comparison. If the robot falls before N ticks, the ticks up to the fall are
 reported (and said so). ``--setup`` closes the loop as :data:`jis_gym.setups.LOOP_SETUPS`
@@ -29,12 +33,16 @@ import jis_gym  # noqa: F401 - headless MUJOCO_GL before mujoco loads
 from jis_gym.cli import CONFIG_ALIASES, add_settings_arguments, scenario_settings
 from jis_gym.evaluation.scenario import ScenarioConfig, plan_for
 from jis_gym.gait.config import GAIT_NAMES
+from jis_gym.ismpc.controller import IsMpc
 from jis_gym.mpc.controller import JisMpc
 from jis_gym.robot.model import RobotModel
 from jis_gym.sim.simulator import SimulationDiverged, Simulator
 
 #: Short names of settings: ``jis-eval``'s, and the QP backend and ZMP height model.
 ALIASES = CONFIG_ALIASES | {"mpc.solver": "--solver", "mpc.zmp_height": "--zmp-height"}
+
+#: The controllers timed: JIS-MPC and the IS-MPC baseline (same interface, ``step(q, v, t)``).
+CONTROLLERS = {"jis": JisMpc, "ismpc": IsMpc}
 
 
 def _stats(values_s: list[float]) -> str:
@@ -49,6 +57,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--ticks", type=int, default=300, help="control ticks (default 300)")
     parser.add_argument("--gait", default="standard", choices=GAIT_NAMES)
+    parser.add_argument(
+        "--controller", default="jis", choices=list(CONTROLLERS),
+        help="jis (JIS-MPC, default) or ismpc (the IS-MPC baseline)",
+    )  # fmt: skip
     parser.add_argument("--warmup", type=int, default=5, help="ticks left out of the stats")
     parser.add_argument(
         "--full-qp", action="store_true",
@@ -58,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.ticks <= args.warmup:
         parser.error("--ticks must exceed --warmup")
+    if args.full_qp and args.controller != "jis":
+        parser.error("--full-qp is a JIS-MPC option")
 
     try:
         scenario = ScenarioConfig(gait=args.gait, **scenario_settings(args))
@@ -67,8 +81,12 @@ def main(argv: list[str] | None = None) -> int:
     m = sim.measure()
     plan = plan_for(scenario, m)
     config = scenario.mpc
-    mpc = JisMpc(RobotModel(), plan, config, m.q, sim.dt)
-    mpc.reduce_equalities = not args.full_qp
+    if args.controller == "ismpc" and config.step_adaptation is not None:
+        parser.error("--adapt-steps is a JIS-MPC option")
+    mpc = CONTROLLERS[args.controller](RobotModel(), plan, config, m.q, sim.dt)
+    if args.controller == "jis":
+        mpc.reduce_equalities = not args.full_qp
+    name = {"jis": "JIS-MPC", "ismpc": "IS-MPC"}[args.controller]
 
     mpc_t, tick_t, ctrl_t, sim_t = [], [], [], []
     breakdown: dict[str, list[float]] = {}
@@ -96,9 +114,12 @@ def main(argv: list[str] | None = None) -> int:
             fell = (m.time_s, "CoM below 0.5 m" if m.com[2] < 0.5 else "non-sole contact")
             break
     n = len(tick_t)
-    print(f"bench_mpc: JIS-MPC closed loop, gait {args.gait!r}, {n} ticks timed "
+    qp_kind = "LIP QP + tracking QP" if args.controller == "ismpc" else (
+        "full QP" if args.full_qp else "reduced QP"
+    )  # fmt: skip
+    print(f"bench_mpc: {name} closed loop, gait {args.gait!r}, {n} ticks timed "
           f"(after {args.warmup} warm-up), control period {sim.dt * 1e3:.0f} ms, solver "
-          f"{config.solver}, {'full' if args.full_qp else 'reduced'} QP, setup "
+          f"{config.solver}, {qp_kind}, setup "
           f"{args.setup!r}, ZMP height {config.zmp_height!r}, {sim.config.contact} contact, "
           f"physics step {sim.config.physics_dt_s * 1e3:g} ms"
           f"{', step adaptation' if config.step_adaptation is not None else ''}")  # fmt: skip
@@ -114,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  full control tick               {_stats(tick_t)}")
     for name, vals in breakdown.items():
         print(f"    timings[{name!r}]{' ' * max(1, 18 - len(name))}{_stats(vals)}")
+    if mpc_t and sim_t:
+        ratio = np.median(mpc_t) / np.median(sim_t)
+        print(f"  MPC iteration / simulator step  {ratio:7.2f} (medians, this run)")
     qp_fail = mpc.qp_failures
     print(f"  QP failures                     {qp_fail} of {mpc.ticks} ticks")
     if wall > 0:

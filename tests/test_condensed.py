@@ -562,3 +562,40 @@ def test_relanding_tilt_is_validated():
         MPCConfig(relanding_tilt_rad=-0.01)
     with pytest.raises(ValueError, match="relanding_tilt_rad"):
         MPCConfig(relanding_tilt_rad=0.5)
+
+
+@pytest.mark.parametrize("support", ["legs", "dense"])
+def test_contact_null_spaces_kernel(support):
+    """The compiled null spaces of the contact rows: ``E_i Z_i = 0``, ``Z_iᵀ Z_i = I``,
+    ``E_i w_p^i = b_i`` with ``w_p^i`` orthogonal to ``Z_i`` (the minimum-norm solution), and
+    the unit vectors of the coordinates no row involves kept as they are."""
+    from jis_gym.mpc.condensed import _contact_null_spaces
+
+    rng = np.random.default_rng(5)
+    counts = np.array([6, 12, 6, 3, 12, 9, 6, 0, 6, 12])
+    k_max, kz = counts.max(), NV - counts.min()
+    E = np.zeros((C, k_max, NV))
+    b = np.zeros((C, k_max))
+    free = np.arange(6, 14)  # chest and arms: no sole row involves them
+    for i, k in enumerate(counts):
+        rows = rng.normal(size=(k, NV))
+        if support == "legs":
+            rows[:, free] = 0.0
+        E[i, :k], b[i, :k] = rows, rng.normal(size=k)
+    Z, w_p = np.empty((C, NV, kz)), np.empty((C, NV))
+    d_min, d_max = _contact_null_spaces(E, b, counts, Z, w_p)
+    assert d_min > 1e-6 * d_max
+    for i, k in enumerate(counts):
+        Zi = Z[i, :, : NV - k]
+        np.testing.assert_allclose(E[i, :k] @ Zi, 0.0, atol=1e-12)
+        np.testing.assert_allclose(Zi.T @ Zi, np.eye(NV - k), atol=1e-12)
+        np.testing.assert_allclose(E[i, :k] @ w_p[i], b[i, :k], atol=1e-12)
+        np.testing.assert_allclose(Zi.T @ w_p[i], 0.0, atol=1e-12)
+        assert not Z[i, :, NV - k :].any()
+        if support == "legs" and k:
+            # the free coordinates keep their unit vectors (exactly)
+            np.testing.assert_array_equal(np.sort(np.abs(Zi[free]).max(axis=1)), 1.0)
+    # A block with fewer involved coordinates than rows is reported rank deficient.
+    E[3, :3] = 0.0
+    E[3, :3, 0] = [1.0, 2.0, 3.0]
+    assert _contact_null_spaces(E, b, counts, Z, w_p)[0] == 0.0

@@ -293,6 +293,28 @@ def test_horizon_sample_matches_kinematics(robot: RobotModel, random_states) -> 
             np.testing.assert_allclose(position, kin.frames[name].position, atol=1e-12)
 
 
+def test_horizon_sample_does_not_read_stale_data(robot: RobotModel, random_states) -> None:
+    """Each sample is a function of its own ``(q, ν)`` only: evaluated after other states
+    (the controller walks the horizon on one Pinocchio data) it gives what a fresh model
+    gives. (Pinocchio's dccrba reads the CoM velocity from the data: it must be current.)"""
+    from jis_gym.mpc.condensed import HorizonKinematics
+
+    fresh = RobotModel()
+    names = (
+        "com_jacobian", "com_drift", "momentum_jacobian", "momentum_drift", "foot_jacobian",
+        "foot_drift", "torso_jacobian", "torso_drift", "com_height",
+    )  # fmt: skip
+    for (q, v), (q_other, v_other) in zip(random_states[:10], random_states[10:20], strict=True):
+        robot.com_state(q_other, v_other)
+        robot.kinematics(q_other, 2.0 * v_other)
+        used, new = HorizonKinematics.allocate(2, robot.nv), HorizonKinematics.allocate(2, robot.nv)
+        robot.horizon_sample(q, v, used, 1)
+        fresh.data = fresh.model.createData()
+        fresh.horizon_sample(q, v, new, 1)
+        for name in names:
+            np.testing.assert_array_equal(getattr(used, name)[1], getattr(new, name)[1], name)
+
+
 def test_impulse_response_free_and_held(robot: RobotModel, random_states) -> None:
     """A push on the torso: free, it changes the momentum by exactly the impulse (linear,
     and its moment about the CoM); with a sole held, that sole does not move and the

@@ -9,6 +9,12 @@ then a Hadamard product with the precomputed mask ``(ΨᵀΨ) ⊗ 1``. The const
 the same form (``M``, ``Φ_u``, ``Ψ_p`` combinations of per-sample rows, eq. 12-16), which
 :meth:`CondensedQP.build_reduced` uses to project everything on the contact null spaces
 sample by sample.
+
+The reduced build runs every control tick. Its loops over samples and rows (the null spaces
+of the contact rows, the residuals and gradient, the masked Hessian sum, the constraint
+rows) are compiled with numba (the ``_`` kernels at the end of the module): as numpy calls
+they were ~150 small operations of 2-15 us each, whatever they computed. The products with
+real flops (the Gram matrices of the cost groups, ``X^i [Z_i | w_p^i]``) stay in BLAS.
 """
 
 from __future__ import annotations
@@ -16,8 +22,9 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
-import scipy.linalg as sla
+from scipy.linalg.blas import dsyrk as _dsyrk
 
 from jis_gym.mpc.config import ZMP_HEIGHTS
 from jis_gym.mpc.prediction import (
@@ -153,6 +160,7 @@ class CondensedQP:
         self.maps = maps
         self.mg = mass * gravity
         self.mass, self.gravity = mass, gravity
+        self._inv_mg = 1.0 / self.mg
         if zmp_height not in ZMP_HEIGHTS:
             raise ValueError(f"zmp_height must be one of {ZMP_HEIGHTS}, got {zmp_height!r}")
         self.zmp_height = zmp_height
@@ -203,12 +211,37 @@ class CondensedQP:
         self._add_hessian(H0, self._mask_p, self._J_p[:, 16:], self._w_p[16:])
         self._add_hessian(H0, self._mask_v, self._J_v[:, : self.nj], self._w_v[: self.nj])
         self._H_constant = H0
-        # Reduced build (:meth:`build_reduced`): per-sample rows X^i of the tasks that are
-        # not joint rows — torso (3), soles (12), CoM z, angular momentum (3), CoM x, y —
-        # and the null-space patterns (with their Hessian masks) by contact pattern.
-        self._X = np.zeros((C, 21, nv))
+        # Reduced build (:meth:`build_reduced`): per-sample rows X^i of the tasks — torso
+        # (3), soles (12), CoM z, the joints (S = [0 I], constant), angular momentum (3),
+        # CoM x, y — and the contact layouts and null-space patterns by contact pattern.
+        self._m_g = 21 + self.nj  # rows of G
+        self._X = np.zeros((C, self._m_g, nv))
+        self._X[:, 16 : 16 + self.nj] = self._selector
+        self._rows_position = slice(0, 16 + self.nj)
+        self._rows_velocity = slice(16, 19 + self.nj)
+        self._rows_feasibility = slice(19 + self.nj, 21 + self.nj)
+        self._group_rows = (self._rows_position, self._rows_velocity, self._rows_feasibility)
+        # The groups' Ψ (position, velocity, feasibility) and their weights on their own
+        # rows of G (zero elsewhere).
+        self._Psi_groups = np.array([self.Psi_p, self.Psi_v, self.Psi_f])
+        self._W_groups = np.zeros((3, self._m_g))
+        self._W_groups[0, self._rows_position] = self._w_p
+        self._W_groups[1, self._rows_velocity] = self._w_v
+        if tracking == "feasibility":
+            self._W_groups[2, self._rows_feasibility] = self._w_f
+        self._no_momentum_reference = np.zeros((C, 3))
+        self._no_rows = np.zeros(0, dtype=np.int64)
+        self._inv_mg_constant = np.full(C, self._inv_mg)
+        self._D = np.zeros((C, self._m_g))  # drifts of the rows of G (0 for the joints)
         self._sw = (np.sqrt(self._w_p), np.sqrt(self._w_v), np.sqrt(self._w_f))
         self._pattern_cache: dict = {}
+        self._layout_cache: dict = {}
+        # Drifts of the position and velocity groups of the full build (eq. 8-9); the joint
+        # columns stay 0.
+        self._d_p = np.zeros((C, self._w_p.size))
+        self._d_v = np.zeros((C, self._w_v.size))
+        # f^j = α x_c^j + β ẋ_c^j of the free response: α x_c + (α j δ + β) ẋ_c (Section VI).
+        self._f_ramp = maps.alpha * self._ramp[:, None] + maps.beta
 
     # ------------------------------------------------------------------ cost
     @staticmethod
@@ -243,6 +276,19 @@ class CondensedQP:
         upper = self._limits_tiled[1] - q_free
         q = q_free if w is None else q_free + self.joint_limit_product(w)
         return self._A_limits, lower, upper, q
+
+    def joint_limit_rows_within(
+        self, ts: TaskState, w: np.ndarray, margin: float, exclude=None
+    ) -> np.ndarray:
+        """Indices of the rows of :meth:`joint_limit_rows` whose joint ``w`` brings within
+        ``margin`` of a limit (a negative margin: beyond it by more than ``−margin``),
+        ``exclude`` (indices) left out."""
+        q_min, q_max = self._limits
+        return _limit_rows_within(
+            self.Psi_p, np.reshape(w, (self.C, self.nv)), ts.joint_position, ts.joint_velocity,
+            self._ramp, q_min, q_max, float(margin),
+            self._no_rows if exclude is None else np.asarray(exclude, dtype=np.int64),
+        )  # fmt: skip
 
     def joint_limit_product(self, w: np.ndarray) -> np.ndarray:
         """``A w`` for the rows ``A`` of :meth:`joint_limit_rows`: ``Σ_i Ψ_{ji} u^i``."""
@@ -303,14 +349,18 @@ class CondensedQP:
             # Only the joint-limit rows change: rebuild them from the kept products.
             G, pattern = reuse.products
             sel = self._limit_selection(limit_rows)
-            R = self._limit_products(G, sel)
-            A_lim = R.reshape(sel.size, -1).take(pattern.columns, axis=1)
-            shift = R[:, :, pattern.kz].sum(axis=1)
+            A_lim, shift = np.empty((sel.size, pattern.columns.size)), np.empty(sel.size)
+            _constraint_rows(
+                G, False, np.empty((0, self.C, pattern.kz + 1)), self.maps.Phi_u, self.maps.M,
+                self._inv_mg_constant, self.Psi_p, sel, pattern.columns, pattern.sample, A_lim,
+                shift,
+            )  # fmt: skip
             _, lo_lim, up_lim, _ = self.joint_limit_rows(ts)
             m_z = 2 * self.C
             old = reuse.data
-            data = dataclasses.replace(
-                old, A_in=np.vstack([old.A_in[:m_z], A_lim]),
+            data = QPData(
+                H=old.H, g=old.g, A_eq=old.A_eq, b_eq=old.b_eq,
+                A_in=np.concatenate([old.A_in[:m_z], A_lim]),
                 l=np.concatenate([old.l[:m_z], lo_lim[sel] - shift]),
                 u=np.concatenate([old.u[:m_z], up_lim[sel] - shift]),
             )  # fmt: skip
@@ -326,11 +376,6 @@ class CondensedQP:
             return np.arange(self.C * self.nj)
         return np.asarray(limit_rows, dtype=int)
 
-    def _limit_products(self, G, sel, out=None) -> np.ndarray:
-        """Joint-limit rows (16) ``(j, r)`` on G's layout: ``Σ_i Ψ_{ji} (S Z_i)_r``."""
-        j, r = np.divmod(sel, self.nj)
-        return np.multiply(self.Psi_p[j][:, :, None], G[16 + r], out=out)
-
     def _project(self, A, Z, w_p, valid):
         """``(A Z, A w_p)`` for rows ``A`` (``m × C nv``), kept columns only."""
         C, nv, kz = self.C, self.nv, Z.shape[2]
@@ -343,26 +388,24 @@ class CondensedQP:
         return AZ, A @ w_p
 
     def _build_reduced(self, hk, ts, limit_rows, rank_tol) -> ReducedQP | None:
-        """:meth:`build_reduced` from the per-sample products ``[J^i; S] [Z_i | w_p^i]``.
+        """:meth:`build_reduced` from the per-sample products ``G^i = [J^i; S] [Z_i | w_p^i]``.
 
         Every cost and constraint row is a combination ``Σ_i c_i X^i ν̇^i`` of per-sample rows
         ``X^i`` (task Jacobians, ``S = [0 I]``) with coefficients from ``Ψ``, ``M``, ``Φ_u``
         (eq. 7-16): projecting ``X^i`` on ``Z_i`` (and applying it to ``w_p^i``) once per
         sample and then combining gives ``A Z`` and ``A w_p`` without forming any
-        ``C nv``-wide row.
+        ``C nv``-wide row. The row layout of (17) and the null-space bookkeeping are those
+        of the contact pattern (:meth:`_contact_layout`, cached); the loops over rows and
+        samples are compiled (:func:`_contact_null_spaces`, :func:`_cost_gradient`,
+        :func:`_masked_hessian`, :func:`_constraint_rows`).
         """
         C, nv, nj = self.C, self.nv, self.nj
-        groups = self._contact_groups(hk, ts)
-        local = [grp for grp in groups if grp[0] >= 0]
-        if not local:
-            return None
-        pattern = self._pattern(local)
+        layout = self._contact_layout(ts)
+        pattern = layout.pattern
         if pattern is None:
             return None
-        ns = pattern.null_spaces(
-            np.concatenate([E for _, E, _ in local]), np.concatenate([b for _, _, b in local]),
-            rank_tol,
-        )  # fmt: skip
+        E_rows, b_rows = self._local_contact_rows(layout, hk, ts)
+        ns = pattern.null_spaces_rows(E_rows, b_rows, rank_tol)
         if ns is None:
             return None
         Z, w_p = ns
@@ -370,82 +413,76 @@ class CondensedQP:
         Zw = np.empty((C, nv, kz + 1))
         Zw[:, :, :kz] = Z
         Zw[:, :, kz] = w_p.reshape(C, nv)
+        # G (C, m_g, kz + 1): rows of sample i, torso 0:3, soles 3:15, CoM z 15, joints
+        # 16:16+nj (S Z_i, the selector rows of X are constant), angular momentum, CoM x, y;
+        # their last column X^i w_p^i.
         X = self._X
         X[:, 0:3] = hk.torso_jacobian
         X[:, 3:15] = hk.foot_jacobian.reshape(C, 12, nv)
         X[:, 15] = hk.com_jacobian[:, 2]
-        X[:, 16:19] = hk.momentum_jacobian
-        X[:, 19:21] = hk.com_jacobian[:, :2]
-        # G (rows, i, kz + 1): position tasks 0:16, joints 16:16+nj (S Z_i: rows of Z_i),
-        # angular momentum, CoM x, y; last column X^i w_p^i.
-        m_g = 21 + nj
-        G = np.empty((m_g, C, kz + 1))
-        XZ = np.matmul(X, Zw)
-        G[:16] = XZ[:, :16].transpose(1, 0, 2)
-        G[16 : 16 + nj] = Zw[:, 6:].transpose(1, 0, 2)
-        G[16 + nj :] = XZ[:, 16:].transpose(1, 0, 2)
-        Gv = G.reshape(m_g, -1).take(pattern.columns, axis=1)  # (m_g, n_r)
-        Gw = G[:, :, kz]  # (m_g, C)
+        X[:, 16 + nj : 19 + nj] = hk.momentum_jacobian
+        X[:, 19 + nj :] = hk.com_jacobian[:, :2]
+        G = np.matmul(X, Zw)
+        Gv = G.take(pattern.g_index)  # (m_g, n_r): the rows on the variables y
+        n_r = Gv.shape[1]
 
-        # Cost: r = (Ψ ⊗ J)(w_p + Z y) + e, Jacobians J Z, residual e + Ψ (J w_p); the
-        # position group is rows 0:16+nj of G, the velocity group 16:19+nj.
-        e_p, e_v, e_f = self._residuals(hk, ts)
-        sw_p, sw_v, sw_f = self._sw
-        cost = [(self.Psi_p, slice(0, 16 + nj), e_p, sw_p),
-                (self.Psi_v, slice(16, 19 + nj), e_v, sw_v)]  # fmt: skip
-        if self.tracking == "feasibility":
-            cost.append((self.Psi_f, slice(19 + nj, 21 + nj), e_f, sw_f))
-        H = None
-        coef = np.zeros((m_g, C))  # gradient: Σ_groups √w Ψᵀ(√w e) per row and sample
-        for (Psi, rows, e, sw), mask in zip(cost, pattern.masks, strict=False):
-            e = e + Psi @ Gw[rows].T
-            A = Gv[rows] * sw[:, None]
-            K = A.T @ A
-            K *= mask
-            if H is None:
-                H = K
-            else:
-                H += K
-            coef[rows] += (Psi.T @ (e * sw)).T * sw[:, None]
-        n_r = H.shape[0]
-        H.flat[:: n_r + 1] += self._w_acc  # Z_iᵀ Z_i = I
-        g = np.einsum("rn,rn->n", Gv, coef[:, pattern.sample])
+        # Cost: r_g = (Ψ_g ⊗ J)(w_p + Z y) + e_g per group (position: rows 0:16+nj, eq. 8;
+        # velocity: 16:19+nj, eq. 9; feasibility: the CoM x, y rows, Section VI-B).
+        g = np.empty(n_r)
+        l_ref = ts.angular_momentum_reference
+        _cost_gradient(
+            G, pattern.columns, pattern.sample, self._Psi_groups, self._W_groups, self._ramp,
+            self._f_ramp[:, 0], self.maps.alpha,
+            self._task_values(ts.torso_pose, ts.foot_pose, ts.com, ts.joint_position),
+            self._task_values(ts.torso_velocity, ts.foot_velocity, ts.com_velocity,
+                              ts.joint_velocity), ts.torso_reference,
+            ts.foot_reference.reshape(C, 12), float(ts.com_height), ts.joint_reference,
+            ts.angular_momentum, self._no_momentum_reference if l_ref is None else l_ref,
+            ts.f_centre, ts.com[:2], ts.com_velocity[:2], self._horizon_drifts(hk), g,
+        )  # fmt: skip
+        # Hessian: Σ_g ((J Z)ᵀ W_g (J Z)) ∘ ((Ψ_gᵀΨ_g) ⊗ 1) + w_a I (Z_iᵀ Z_i = I).
+        groups = pattern.masks.shape[0]  # 2 without the feasibility term (tracking="zmp")
+        K = np.empty((groups, n_r, n_r))  # K[grp]: upper triangle of the Gram matrix, F order
+        for grp in range(groups):
+            A = Gv[self._group_rows[grp]] * self._sw[grp][:, None]
+            _dsyrk(1.0, A.T, trans=0, lower=0, c=K[grp].T, overwrite_c=1)
+        H = np.empty((n_r, n_r))
+        _masked_hessian(K, pattern.masks, pattern.sample, self._w_acc, H)
 
-        # Constraints on G's layout: stability (15), the contact rows (17) that are not
-        # eliminated, ZMP (12), joint limits (16); then A Z, A w_p.
-        dense = [grp for grp in groups if grp[0] < 0]
-        m_d = sum(b.size for _, _, b in dense)
+        # Constraints: stability (15), the contact rows (17) that are not eliminated, ZMP
+        # (12), joint limits (16); their rows on y and values at w_p.
+        dense = self._dense_contact_rows(layout, hk, ts)
+        m_d = layout.dense_rows
         m_eq = 2 + m_d
-        sel = None if self._limits is None else self._limit_selection(limit_rows)
-        m = m_eq + 2 * C + (0 if sel is None else sel.size)
-        Rw = np.empty((m, C, kz + 1))
-        Gc, Gm = G[19 + nj :], G[16 + nj : 19 + nj]
-        np.multiply(self.maps.Phi_u[None, :, None], Gc, out=Rw[:2])
-        if dense:
-            A_d = np.concatenate([A for _, A, _ in dense]).reshape(m_d, C, nv).transpose(1, 0, 2)
-            np.matmul(A_d, Zw, out=Rw[2:m_eq].transpose(1, 0, 2))
-        diag = np.arange(C)
+        sel = self._no_rows if self._limits is None else self._limit_selection(limit_rows)
+        m = m_eq + 2 * C + sel.size
+        R_dense = np.empty((m_d, C, kz + 1))
+        if m_d:
+            A_d = dense[0][0] if len(dense) == 1 else np.concatenate([A for A, _ in dense])
+            np.matmul(A_d.reshape(m_d, C, nv).transpose(1, 0, 2), Zw,
+                      out=R_dense.transpose(1, 0, 2))  # fmt: skip
         M, inv_mg = self.zmp_coefficients(hk)
-        inv_mg_col = np.reshape(inv_mg, (-1, 1))
-        for axis, (l_axis, sign) in enumerate(((1, -1.0), (0, 1.0))):
-            Zr = Rw[m_eq + axis * C : m_eq + (axis + 1) * C]
-            np.multiply(M[:, :, None], Gc[axis][None], out=Zr)
-            Zr[diag, diag] += sign * inv_mg_col * Gm[l_axis]
-        if sel is not None:
-            self._limit_products(G, sel, out=Rw[m_eq + 2 * C :])
-        AZ = Rw.reshape(m, -1).take(pattern.columns, axis=1)
-        shift = Rw[:, :, kz].sum(axis=1)
+        AZ, shift = np.empty((m, n_r)), np.empty(m)
+        _constraint_rows(
+            G, True, R_dense, self.maps.Phi_u, M, self._inv_mg_samples(inv_mg), self.Psi_p, sel,
+            pattern.columns, pattern.sample, AZ, shift,
+        )  # fmt: skip
 
-        x0, xd0 = ts.com[:2], ts.com_velocity[:2]
-        b_eq = np.concatenate([self._stability_rhs(hk, ts)] + [b for _, _, b in dense])
-        zmp_const = self._zmp_consts(hk, x0, xd0, (M, inv_mg))
-        lower = [ts.zmp_min[0] - zmp_const[0], ts.zmp_min[1] - zmp_const[1]]
-        upper = [ts.zmp_max[0] - zmp_const[0], ts.zmp_max[1] - zmp_const[1]]
-        if sel is not None:
+        b_eq = np.empty(m_eq)
+        b_eq[:2] = self._stability_rhs(hk, ts)
+        r = 2
+        for _, b in dense:
+            b_eq[r : r + b.size] = b
+            r += b.size
+        zmp_const = self._zmp_consts(hk, ts.com[:2], ts.com_velocity[:2], (M, inv_mg))
+        m_in = m - m_eq
+        lower, upper = np.empty(m_in), np.empty(m_in)
+        np.subtract(ts.zmp_min, zmp_const, out=lower[: 2 * C].reshape(2, C))
+        np.subtract(ts.zmp_max, zmp_const, out=upper[: 2 * C].reshape(2, C))
+        if sel.size:
             _, lo_lim, up_lim, _ = self.joint_limit_rows(ts)
-            lower.append(lo_lim[sel])
-            upper.append(up_lim[sel])
-        lower, upper = np.concatenate(lower), np.concatenate(upper)
+            lo_lim.take(sel, out=lower[2 * C :])
+            up_lim.take(sel, out=upper[2 * C :])
         if self.tracking != "feasibility":
             # Ablation: ZMP tracks the box centre; its rows are those of (12), projected.
             for axis in range(2):
@@ -453,26 +490,164 @@ class CondensedQP:
                 Zr, r = AZ[rows], zmp_const[axis] - ts.zmp_centre[axis] + shift[rows]
                 H += self._w_zmp * (Zr.T @ Zr)
                 g += self._w_zmp * (Zr.T @ r)
-        data = QPData(
-            H=H, g=g, A_eq=AZ[:m_eq], b_eq=b_eq - shift[:m_eq], A_in=AZ[m_eq:],
-            l=lower - shift[m_eq:], u=upper - shift[m_eq:],
-        )  # fmt: skip
+        b_eq -= shift[:m_eq]
+        lower -= shift[m_eq:]
+        upper -= shift[m_eq:]
+        data = QPData(H=H, g=g, A_eq=AZ[:m_eq], b_eq=b_eq, A_in=AZ[m_eq:], l=lower, u=upper)
         return ReducedQP(data, w_p, Z, pattern.valid, (G, pattern))
 
-    def _pattern(self, local) -> _NullSpacePattern | None:
-        """The :class:`_NullSpacePattern` of the one-sample contact rows ``local``, with the
-        masks ``(ΨᵀΨ) ⊗ 1`` of each cost group on its kept columns (cached: the contact
-        pattern changes a few times per step)."""
-        key = tuple((owner, b.size) for owner, _, b in local)
+    @staticmethod
+    def _task_values(torso, feet, com, joints) -> np.ndarray:
+        """``(16 + nj,)`` position-group task rows (torso, soles, CoM z, joints) of the
+        given values (the current ones or their rates)."""
+        return np.concatenate([torso, feet.reshape(12), com[2:3], joints])
+
+    def _inv_mg_samples(self, inv_mg) -> np.ndarray:
+        """``1 / (m (g + z̄̈_i))`` per sample (``(C,)``)."""
+        if isinstance(inv_mg, float):
+            return self._inv_mg_constant
+        return np.asarray(inv_mg, dtype=float)
+
+    def _horizon_drifts(self, hk: HorizonKinematics) -> np.ndarray:
+        """``(C, m_g)`` drifts ``J̇^i ν̄^i`` of the task rows of ``G`` (0 for the joints)."""
+        nj = self.nj
+        D = self._D
+        D[:, 0:3] = hk.torso_drift
+        D[:, 3:15] = hk.foot_drift.reshape(self.C, 12)
+        D[:, 15] = hk.com_drift[:, 2]
+        D[:, 16 + nj : 19 + nj] = hk.momentum_drift
+        D[:, 19 + nj :] = hk.com_drift[:, :2]
+        return D
+
+    # ------------------------------------------------------------ contact rows (17)
+    def _contact_layout(self, ts: TaskState) -> _ContactLayout:
+        """The row layout of the contact constraints (17) for the contact pattern of ``ts``
+        (:meth:`_contact_groups`' rows, as specifications; cached by the pattern)."""
+        contact = np.asarray(ts.contact, dtype=bool)
+        key = (contact.tobytes(), contact.shape)
+        if self.touchdown:
+            key += (np.asarray(ts.airborne, bool).tobytes(), np.asarray(ts.tilted, bool).tobytes())
+        layout = self._layout_cache.get(key)
+        if layout is None:
+            if len(self._layout_cache) > 64:
+                self._layout_cache.clear()
+            layout = self._layout_cache[key] = self._make_contact_layout(ts)
+        return layout
+
+    def _make_contact_layout(self, ts: TaskState) -> _ContactLayout:
+        """:meth:`_contact_groups` as specifications ``(owner, kind, foot, j, rows)``."""
+        C = self.C
+        contact = np.asarray(ts.contact, dtype=bool).tolist()
+        specs = []
+        for foot in range(2):
+            pending = False
+            for j in range(1, C + 1):
+                if not contact[j - 1][foot]:
+                    pending = False
+                    continue
+                landing = self.touchdown and j == 1 and bool(ts.airborne[foot])
+                if landing or (self.touchdown and j > 1 and not contact[j - 2][foot]):
+                    specs.append((0 if j == 1 else -1, "land", foot, j, self._TOUCHDOWN.size))
+                if landing:
+                    if ts.tilted[foot]:
+                        specs.append((0, "slide", foot, j, self._SLIDE.size))
+                    pending = True
+                    continue
+                if j > 1 and contact[j - 2][foot] and not pending:
+                    specs.append((j - 1, "hold", foot, j, 6))
+                else:
+                    specs.append((0 if j == 1 else -1, "first", foot, j, 6))
+                pending = False
+        local = [s for s in specs if s[0] >= 0]
+        dense = [s for s in specs if s[0] < 0]
+        extra = [s for s in local if s[1] in ("land", "slide")]
+        # Source rows of the local rows: the sole Jacobians J^i (C · 12 rows), δ J^0 of
+        # both soles (12), the touch-down and slide rows computed per tick, a zero row.
+        n_plain = 12 * C + 12
+        n_src = n_plain + sum(s[4] for s in extra) + 1
+        source, r_extra = [], n_plain
+        for _, kind, foot, j, rows in local:
+            if kind == "hold":
+                source.append(12 * (j - 1) + 6 * foot + np.arange(6))
+            elif kind == "first":
+                source.append(12 * C + 6 * foot + np.arange(6))
+            else:
+                source.append(r_extra + np.arange(rows))
+                r_extra += rows
+        pattern = None
+        ep_index = None
+        if local:
+            owner = np.concatenate([np.full(s[4], s[0]) for s in local])
+            pattern = self._pattern_for(owner)
+        if pattern is not None:
+            # E_i padded to k_max rows (as _NullSpacePattern.null_spaces lays them out).
+            ep_index = np.full((self.C, pattern.k_max), n_src - 1)
+            ep_index[pattern.owner, pattern.pos] = np.concatenate(source)[pattern.order]
+            ep_index = ep_index.reshape(-1)
+        return _ContactLayout(
+            pattern=pattern, ep_index=ep_index, n_src=n_src, extra=extra, dense=dense,
+            dense_rows=sum(s[4] for s in dense),
+        )  # fmt: skip
+
+    def _local_contact_rows(self, layout: _ContactLayout, hk, ts):
+        """``(E_rows, b_rows)``: the one-sample rows of (17) of each sample, ``E_i`` zero-padded
+        to ``(C, k_max, nv)`` and their right-hand sides ``(C, k_max)``."""
+        C, nv, dt = self.C, self.nv, self.dt
+        n_plain = 12 * C + 12
+        src = np.empty((layout.n_src, nv))
+        b_src = np.empty(layout.n_src)
+        src[: 12 * C] = hk.foot_jacobian.reshape(12 * C, nv)
+        np.negative(hk.foot_drift.reshape(-1), out=b_src[: 12 * C])
+        # First sample of a contact (j = 1): ṗ^1 = ṗ^0 + δ (J^0 ν̇^0 + J̇^0 ν̄^0) = 0.
+        np.multiply(dt, hk.foot_jacobian[0].reshape(12, nv), out=src[12 * C : n_plain])
+        b_src[12 * C : n_plain] = (-ts.foot_velocity - dt * hk.foot_drift[0]).reshape(-1)
+        r = n_plain
+        for _, kind, foot, j, rows in layout.extra:
+            if kind == "land":
+                A_land, b = self._touchdown_rows(hk, ts, foot, j)
+                src[r : r + rows] = A_land[:, :nv]
+            else:
+                sl = self._SLIDE
+                src[r : r + rows] = dt * hk.foot_jacobian[0, foot][sl]
+                b = -ts.foot_velocity[foot, sl] - dt * hk.foot_drift[0, foot, sl]
+            b_src[r : r + rows] = b
+            r += rows
+        src[-1] = 0.0
+        b_src[-1] = 0.0
+        k_max = layout.pattern.k_max
+        E_rows = src.take(layout.ep_index, axis=0).reshape(C, k_max, nv)
+        return E_rows, b_src.take(layout.ep_index).reshape(C, k_max)
+
+    def _dense_contact_rows(self, layout: _ContactLayout, hk, ts):
+        """``[(A, b)]``: the rows of (17) that involve more than one sample, ``A (r, C nv)``."""
+        out = []
+        nv, dt = self.nv, self.dt
+        for _, kind, foot, j, _ in layout.dense:
+            if kind == "land":
+                out.append(self._touchdown_rows(hk, ts, foot, j))
+                continue
+            b = -ts.foot_velocity[foot] - dt * hk.foot_drift[:j, foot].sum(axis=0)
+            A = np.zeros((6, self.n))
+            A[:, : j * nv] = dt * hk.foot_jacobian[:j, foot].transpose(1, 0, 2).reshape(6, j * nv)
+            out.append((A, b))
+        return out
+
+    def _pattern_for(self, owner: np.ndarray) -> _NullSpacePattern | None:
+        """The :class:`_NullSpacePattern` of one-sample contact rows of samples ``owner``,
+        with the masks ``(ΨᵀΨ) ⊗ 1`` of each cost group on its kept columns (cached: the
+        contact pattern changes a few times per step)."""
+        key = owner.tobytes()
         if key in self._pattern_cache:
             return self._pattern_cache[key]
-        owner = np.concatenate([np.full(b.size, i) for i, _, b in local])
         pattern = _NullSpacePattern.of(owner, self.C, self.nv)
         if pattern is not None:
-            # ((ΨᵀΨ) ⊗ 1) on the kept columns: entry (a, b) is (ΨᵀΨ) at their samples.
+            # The groups' Ψᵀ Ψ: the mask (ΨᵀΨ) ⊗ 1 of the kept columns is (ΨᵀΨ) at their samples.
             P = [self.Psi_p, self.Psi_v] + ([self.Psi_f] if self.tracking == "feasibility" else [])
-            ix = np.ix_(pattern.sample, pattern.sample)
-            pattern.masks = [(Psi.T @ Psi)[ix] for Psi in P]
+            pattern.masks = np.array([Psi.T @ Psi for Psi in P])
+            # Flat indices in G (C, m_g, kz + 1) of the rows on the variables y (m_g, n_r).
+            width = pattern.kz + 1
+            first = pattern.sample * (self._m_g * width) + (pattern.columns % width)
+            pattern.g_index = first[None, :] + width * np.arange(self._m_g)[:, None]
         if len(self._pattern_cache) > 64:
             self._pattern_cache.clear()
         self._pattern_cache[key] = pattern
@@ -481,20 +656,18 @@ class CondensedQP:
     def _residuals(self, hk: HorizonKinematics, ts: TaskState):
         """Residuals ``e`` (``(C, m)``) at ``w = 0`` of the position, velocity and
         feasibility groups of :meth:`_cost_groups` (the last one None with ZMP tracking)."""
-        C = self.C
+        C, nj = self.C, self.nj
         # Position-level tasks (eq. 8): residual e_j = r^0 + j δ ṙ^0 + (Ψ d)_j − r_d^j.
-        d_p = np.concatenate(
-            [hk.torso_drift, hk.foot_drift.reshape(C, 12), hk.com_drift[:, 2:3],
-             np.zeros((C, self.nj))], axis=1,
-        )  # fmt: skip
-        r0 = np.concatenate(
-            [ts.torso_pose, ts.foot_pose.reshape(12), [ts.com[2]], ts.joint_position]
-        )
-        rdot0 = np.concatenate(
-            [ts.torso_velocity, ts.foot_velocity.reshape(12), [ts.com_velocity[2]],
-             ts.joint_velocity]
-        )  # fmt: skip
-        r_des = np.empty((C, 16 + self.nj))
+        d_p = self._d_p
+        d_p[:, 0:3] = hk.torso_drift
+        d_p[:, 3:15] = hk.foot_drift.reshape(C, 12)
+        d_p[:, 15] = hk.com_drift[:, 2]
+        r0, rdot0 = np.empty(16 + nj), np.empty(16 + nj)
+        r0[0:3], rdot0[0:3] = ts.torso_pose, ts.torso_velocity
+        r0[3:15], rdot0[3:15] = ts.foot_pose.reshape(12), ts.foot_velocity.reshape(12)
+        r0[15], rdot0[15] = ts.com[2], ts.com_velocity[2]
+        r0[16:], rdot0[16:] = ts.joint_position, ts.joint_velocity
+        r_des = np.empty((C, 16 + nj))
         r_des[:, 0:3] = ts.torso_reference
         r_des[:, 3:15] = ts.foot_reference.reshape(C, 12)
         r_des[:, 15] = ts.com_height
@@ -502,18 +675,19 @@ class CondensedQP:
         e_p = r0 + self._ramp[:, None] * rdot0 + self.Psi_p @ d_p - r_des
 
         # Velocity-level tasks: joint velocities and angular momentum (eq. 9).
-        d_v = np.concatenate([np.zeros((C, self.nj)), hk.momentum_drift], axis=1)
-        v0 = np.concatenate([ts.joint_velocity, ts.angular_momentum])
+        d_v = self._d_v
+        d_v[:, nj:] = hk.momentum_drift
+        v0 = np.empty(nj + 3)
+        v0[:nj], v0[nj:] = ts.joint_velocity, ts.angular_momentum
         e_v = v0 + self.Psi_v @ d_v
         if ts.angular_momentum_reference is not None:
-            e_v[:, self.nj :] -= ts.angular_momentum_reference
+            e_v[:, nj:] -= ts.angular_momentum_reference
 
         e_f = None
         if self.tracking == "feasibility":
             # ‖f^j − f̃^j‖², f^j = α x_c^j + β ẋ_c^j (Section VI).
-            a, b = self.maps.alpha, self.maps.beta
             x0, xd0 = ts.com[:2], ts.com_velocity[:2]
-            f_free = a * x0 + (a * self._ramp[:, None] + b) * xd0  # (C, 2)
+            f_free = self.maps.alpha * x0 + self._f_ramp * xd0  # (C, 2)
             e_f = f_free + self.Psi_f @ hk.com_drift[:, :2] - ts.f_centre.T
         return e_p, e_v, e_f
 
@@ -606,7 +780,7 @@ class CondensedQP:
         with ``z̄_i = z_c`` and ``z̄̈_i = 0`` it is (10) exactly.
         """
         if self.zmp_height == "constant":
-            return self.maps.M, 1.0 / self.mg
+            return self.maps.M, self._inv_mg
         load = np.maximum(
             self.gravity + hk.com_height_acceleration, self.MIN_VERTICAL_LOAD * self.gravity
         )
@@ -636,15 +810,15 @@ class CondensedQP:
             rows.append(Z.reshape(C, C * nv))
         return rows, self._zmp_consts(hk, x0, xd0, coefficients)
 
-    def _zmp_consts(self, hk: HorizonKinematics, x0, xd0, coefficients=None) -> list[np.ndarray]:
-        """``z_const`` of :meth:`_zmp_rows` for x and y: free response and drift terms."""
+    def _zmp_consts(self, hk: HorizonKinematics, x0, xd0, coefficients=None) -> np.ndarray:
+        """``z_const`` ``(2, C)`` of :meth:`_zmp_rows` for x and y: free response and drift
+        terms, ``μ + M ẍ_c^drift ∓ l̇_{y,x}^drift / (m g)``."""
         M, inv_mg = self.zmp_coefficients(hk) if coefficients is None else coefficients
-        consts = []
-        for axis, (l_axis, sign) in enumerate(((1, -1.0), (0, 1.0))):
-            mu = x0[axis] + self._ramp0 * xd0[axis]
-            consts.append(
-                mu + M @ hk.com_drift[:, axis] + sign * inv_mg * hk.momentum_drift[:, l_axis]
-            )
+        consts = self._ramp0 * xd0[:, None]
+        consts += x0[:, None]
+        consts += (M @ hk.com_drift[:, :2]).T
+        consts[0] -= inv_mg * hk.momentum_drift[:, 1]
+        consts[1] += inv_mg * hk.momentum_drift[:, 0]
         return consts
 
     def _contact_rows(self, hk: HorizonKinematics, ts: TaskState):
@@ -747,6 +921,339 @@ class CondensedQP:
         return A, ts.foot_reference[j - 1, foot, rows] - free
 
 
+@dataclass(frozen=True)
+class _ContactLayout:
+    """Row layout of the contact constraints (17) for one contact pattern (cached by
+    :meth:`CondensedQP._contact_layout`).
+
+    The rows of :meth:`CondensedQP._contact_groups` as specifications
+    ``(owner, kind, foot, j, rows)``: ``kind`` ``"hold"`` (``J^{j−1} ν̇^{j−1} = −J̇ ν̄``),
+    ``"first"`` (the full sum from ``ṗ^0``), ``"land"`` (touch-down rows) or ``"slide"``
+    (x, y, yaw of a tilted sole); ``owner`` the one sample the rows involve, −1 for several.
+
+    Attributes:
+        pattern: null-space bookkeeping of the one-sample rows (None: nothing to eliminate).
+        ep_index: ``(C · k_max,)`` row of the per-tick row source (sole Jacobians, ``δ J^0``,
+            the ``extra`` rows, a zero row) of each padded column of the ``E_iᵀ``.
+        n_src: rows of that source; extra: its per-tick one-sample rows (land, slide).
+        dense: the rows that involve several samples, in row order; dense_rows: their count.
+    """
+
+    pattern: _NullSpacePattern | None
+    ep_index: np.ndarray | None
+    n_src: int
+    extra: list
+    dense: list
+    dense_rows: int
+
+
+# ------------------------------------------------------------ compiled kernels
+# Two loops of the reduced build that numpy can only express as dozens of small calls
+# (each ~2-15 us in the closed loop, whatever it computes): the null spaces of the contact
+# rows of every sample, and the masked sum of the cost groups' Gram matrices. numba compiles
+# them once (cached on disk); everything with real flops stays in BLAS / LAPACK.
+
+
+@numba.njit(cache=True)
+def _contact_null_spaces(E, rhs, counts, Z, w_p):  # pragma: no cover - compiled
+    """Null spaces of the one-sample contact rows (17) of each sample, by Householder QR.
+
+    Args:
+        E: ``(nb, k_max, n)`` the rows ``E_i`` of block ``i``, its first ``counts[i]`` rows
+            used; rhs: ``(nb, k_max)`` their right-hand sides ``b_i``.
+        Z: ``(nb, n, kz)`` output: an orthonormal basis ``Z_i`` of ``{x : E_i x = 0}`` in its
+            first ``n − counts[i]`` columns (the others zero); w_p: ``(nb, n)`` output,
+            ``w_p^i = E_i⁺ b_i``, the minimum-norm solution of ``E_i x = b_i``.
+
+    Returns:
+        ``(min, max)`` of ``|R_jj|`` over the blocks (rank test of the caller); min is 0 when
+        a block has fewer nonzero coordinates than rows.
+
+    The QR is of ``E_iᵀ`` restricted to its support, the coordinates some row involves (a
+    sole's rows: the base and that leg's joints): the others are left alone by every
+    reflector, so ``Z_i`` holds their unit vectors as they are, and the QR is of at most
+    18 × 12 instead of 26 × 12. ``E_iᵀ = Q_i [R_i; 0]``: ``Z_i`` is ``Q_i [0; I]`` and
+    ``w_p^i = Q_i [R_i⁻ᵀ b_i; 0]``.
+    """
+    nb, k_max, n = E.shape
+    kz = Z.shape[2]
+    V = np.empty((k_max, n))  # columns of E_iᵀ on the support: reflectors below R's diagonal
+    tau = np.empty(k_max)
+    support = np.empty(n, np.bool_)
+    perm = np.empty(n, np.int64)  # support coordinates first, then the others
+    W = np.empty((n, n))  # null-space columns on the support (rows of W: columns of Z_i)
+    y = np.empty(n)
+    d_min, d_max = np.inf, 0.0
+    for i in range(nb):
+        k = counts[i]
+        s = 0
+        for r in range(n):
+            support[r] = False
+            for c in range(k):
+                if E[i, c, r] != 0.0:
+                    support[r] = True
+                    break
+            if support[r]:
+                perm[s] = r
+                s += 1
+        if s < k:
+            return 0.0, 1.0
+        t = s
+        for r in range(n):
+            if not support[r]:
+                perm[t] = r
+                t += 1
+        for c in range(k):
+            for r in range(s):
+                V[c, r] = E[i, c, perm[r]]
+        # Householder QR (LAPACK's dgeqr2: H_j = I − τ_j v_j v_jᵀ, v_j[j] = 1).
+        for j in range(k):
+            vj = V[j]
+            alpha = vj[j]
+            sigma = 0.0
+            for r in range(j + 1, s):
+                sigma += vj[r] * vj[r]
+            if sigma == 0.0:
+                tau[j] = 0.0
+                beta = alpha
+            else:
+                beta = -np.copysign(np.sqrt(alpha * alpha + sigma), alpha)
+                tau[j] = (beta - alpha) / beta
+                scale = 1.0 / (alpha - beta)
+                for r in range(j + 1, s):
+                    vj[r] *= scale
+            vj[j] = beta
+            for c in range(j + 1, k):
+                vc = V[c]
+                dot = vc[j]
+                for r in range(j + 1, s):
+                    dot += vj[r] * vc[r]
+                dot *= tau[j]
+                vc[j] -= dot
+                for r in range(j + 1, s):
+                    vc[r] -= dot * vj[r]
+        for j in range(k):
+            d = abs(V[j, j])
+            d_min = min(d_min, d)
+            d_max = max(d_max, d)
+        # y = [R⁻ᵀ b; 0] (R[c, j] = V[j, c], c ≤ j), and the unit vectors of the null space.
+        for r in range(s):
+            y[r] = 0.0
+        for j in range(k):
+            acc = rhs[i, j]
+            for c in range(j):
+                acc -= V[j, c] * y[c]
+            y[j] = acc / V[j, j]
+        m = s - k
+        for c in range(m):
+            wc = W[c]
+            for r in range(s):
+                wc[r] = 0.0
+            wc[k + c] = 1.0
+        # Apply Q_i = H_0 H_1 ⋯ H_{k−1} (from the last reflector).
+        for j in range(k - 1, -1, -1):
+            t_j = tau[j]
+            if t_j == 0.0:
+                continue
+            vj = V[j]
+            for c in range(m):
+                wc = W[c]
+                dot = wc[j]
+                for r in range(j + 1, s):
+                    dot += vj[r] * wc[r]
+                dot *= t_j
+                wc[j] -= dot
+                for r in range(j + 1, s):
+                    wc[r] -= dot * vj[r]
+            dot = y[j]
+            for r in range(j + 1, s):
+                dot += vj[r] * y[r]
+            dot *= t_j
+            y[j] -= dot
+            for r in range(j + 1, s):
+                y[r] -= dot * vj[r]
+        Zi = Z[i]
+        for r in range(n):
+            for c in range(kz):
+                Zi[r, c] = 0.0
+            w_p[i, r] = 0.0
+        for r in range(s):
+            pr = perm[r]
+            w_p[i, pr] = y[r]
+            for c in range(m):
+                Zi[pr, c] = W[c, r]
+        for u in range(n - s):
+            Zi[perm[s + u], m + u] = 1.0
+    return d_min, d_max
+
+
+@numba.njit(cache=True)
+def _masked_hessian(K, masks, sample, w_acc, H):  # pragma: no cover - compiled
+    """``H = Σ_g K_g ∘ (M_g ⊗ 1) + w_a I`` in one pass (the reduced Hessian of the cost).
+
+    Args:
+        K: ``(groups, n, n)`` Gram matrices ``(J Z)ᵀ W_g (J Z)`` of the cost groups, each its
+            upper triangle in Fortran order (BLAS dsyrk's output): entry ``(a, b)``,
+            ``a ≤ b``, is ``K[g, b, a]``;
+        masks: ``(groups, C, C)`` their ``Ψ_gᵀ Ψ_g``; sample: ``(n,)`` the sample of each
+        variable; w_acc: the acceleration weight; H: ``(n, n)`` output (both triangles).
+    """
+    groups, n = K.shape[0], H.shape[0]
+    for b in range(n):
+        sb = sample[b]
+        for a in range(b + 1):
+            sa = sample[a]
+            h = 0.0
+            for grp in range(groups):
+                h += K[grp, b, a] * masks[grp, sa, sb]
+            H[a, b] = h
+            H[b, a] = h
+        H[b, b] += w_acc
+
+
+@numba.njit(cache=True)
+def _cost_gradient(
+    G, columns, sample, Psi, weights, ramp, f_ramp, alpha, r0, rdot0, torso_reference,
+    foot_reference, com_height, joint_reference, l0, l_ref, f_centre, com, com_velocity, drift,
+    g,
+):  # fmt: skip  # pragma: no cover - compiled
+    """Gradient of the reduced cost at ``y = 0``: ``g = Σ_g Σ_j (J Z)ᵀ W_g e_g^j``.
+
+    Args:
+        G: ``(C, m_g, kz + 1)`` per-sample products ``X^i [Z_i | w_p^i]`` (task rows: torso
+            0:3, soles 3:15, CoM z 15, joints 16:16+nj, angular momentum, CoM x, y);
+        columns, sample: the variables' columns on ``G``'s ``(C, kz + 1)`` layout and samples;
+        Psi: ``(3, C, C)`` ``Ψ`` of the position, velocity and feasibility groups; weights:
+            ``(3, m_g)`` their weights on their rows (0 elsewhere);
+        ramp: ``(C,)`` ``j δ``; f_ramp: ``(C,)`` ``α j δ + β``; alpha: ``α``;
+        r0, rdot0: ``(16 + nj,)`` position-group task values and rates at ``t_k`` (eq. 8);
+        torso_reference ``(C, 3)``, foot_reference ``(C, 12)``, com_height, joint_reference
+            ``(nj,)``: its references; l0: ``(3,)`` angular momentum ``l^0``; l_ref: ``(C, 3)``
+            its reference ``l_d^j`` (eq. 9);
+        f_centre: ``(2, C)`` ``f̃^j``; com, com_velocity: ``(2,)`` CoM x, y state (Section VI);
+        drift: ``(C, m_g)`` the drifts ``J̇^i ν̄^i`` of the task rows (0 for the joints);
+        g: ``(n_r,)`` output.
+
+    The residuals are those of eq. (8)-(9) and Section VI-B: ``e_g^j = free_g^j − ref_g^j +
+    Σ_i Ψ_g[j, i] (drift^i + X^i w_p^i)``.
+    """
+    C, m_g, width = G.shape
+    kz = width - 1
+    n_p = r0.shape[0]  # position rows 0:n_p, joints n_p − nj:n_p
+    nj = joint_reference.shape[0]
+    D = np.empty((C, m_g))
+    for i in range(C):
+        for r in range(m_g):
+            D[i, r] = drift[i, r] + G[i, r, kz]
+    free = np.zeros((3, C, m_g))
+    for j in range(C):
+        for r in range(n_p):
+            free[0, j, r] = r0[r] + ramp[j] * rdot0[r]
+        for r in range(3):
+            free[0, j, r] -= torso_reference[j, r]
+        for r in range(12):
+            free[0, j, 3 + r] -= foot_reference[j, r]
+        free[0, j, 15] -= com_height
+        for r in range(nj):
+            free[0, j, 16 + r] -= joint_reference[r]
+            free[1, j, 16 + r] = rdot0[16 + r]  # joint velocities q̇_j^0
+        for r in range(3):
+            free[1, j, n_p + r] = l0[r] - l_ref[j, r]  # angular momentum l^0 − l_d^j
+        for a in range(2):
+            free[2, j, n_p + 3 + a] = alpha * com[a] + f_ramp[j] * com_velocity[a] - f_centre[a, j]
+    coef = np.zeros((C, m_g))  # Σ_g Ψ_gᵀ W_g e_g
+    for grp in range(3):
+        for j in range(C):
+            for r in range(m_g):
+                w = weights[grp, r]
+                if w == 0.0:
+                    continue
+                e = free[grp, j, r]
+                for i in range(C):
+                    e += Psi[grp, j, i] * D[i, r]
+                e *= w
+                for i in range(C):
+                    coef[i, r] += Psi[grp, j, i] * e
+    for c in range(columns.shape[0]):
+        i = sample[c]
+        k = columns[c] - i * width
+        acc = 0.0
+        for r in range(m_g):
+            acc += G[i, r, k] * coef[i, r]
+        g[c] = acc
+
+
+@numba.njit(cache=True)
+def _constraint_rows(
+    G, with_equalities, dense, Phi_u, M, inv_mg, Psi_p, limit_rows, columns, sample, AZ, shift
+):  # fmt: skip  # pragma: no cover - compiled
+    """Constraint rows on the variables ``y`` (``A Z``) and their values at ``w_p`` (``A w_p``).
+
+    Rows, in order: with ``with_equalities``, stability (15) in x and y, the contact rows (17)
+    that involve several samples (``dense`` ``(m_d, C, kz + 1)``, their products formed by the
+    caller), ZMP (12) in x (``C`` rows) and y; then the joint-limit rows (16) ``limit_rows``
+    (indices ``(j − 1) nj + joint``). ``G`` as in :func:`_cost_gradient` (joints from row 16,
+    the angular momentum and CoM x, y its last five rows); ``M`` ``(C, C)`` and ``inv_mg``
+    ``(C,)`` the ZMP model's ``M`` and ``1 / (m (g + z̄̈))``. Output ``AZ`` ``(m, n_r)``,
+    ``shift`` ``(m,)``.
+    """
+    C, m_g, width = G.shape
+    kz = width - 1
+    nj = m_g - 21
+    com0, mom0 = m_g - 2, m_g - 5
+    m_head = 2 + dense.shape[0] + 2 * C if with_equalities else 0
+    row = np.empty((C, width))
+    for q in range(m_head + limit_rows.shape[0]):
+        if q >= m_head:  # joint limit: q_j^j = Σ_i Ψ_ji q̈_j^i + ...
+            j, joint = divmod(limit_rows[q - m_head], nj)
+            for i in range(C):
+                for k in range(width):
+                    row[i, k] = Psi_p[j, i] * G[i, 16 + joint, k]
+        elif q < 2:  # stability: Σ_i Φ_u,i ẍ_c^i
+            for i in range(C):
+                for k in range(width):
+                    row[i, k] = Phi_u[i] * G[i, com0 + q, k]
+        elif q < 2 + dense.shape[0]:
+            for i in range(C):
+                for k in range(width):
+                    row[i, k] = dense[q - 2, i, k]
+        else:  # ZMP: x_z^j = Σ_i M_ji ẍ_c^i ∓ l̇_{y,x}^j / (m g)
+            axis, j = divmod(q - 2 - dense.shape[0], C)
+            for i in range(C):
+                for k in range(width):
+                    row[i, k] = M[j, i] * G[i, com0 + axis, k]
+            sign = -1.0 if axis == 0 else 1.0
+            for k in range(width):
+                row[j, k] += sign * inv_mg[j] * G[j, mom0 + 1 - axis, k]
+        total = 0.0
+        for i in range(C):
+            total += row[i, kz]
+        shift[q] = total
+        for c in range(columns.shape[0]):
+            i = sample[c]
+            AZ[q, c] = row[i, columns[c] - i * width]
+
+
+@numba.njit(cache=True)
+def _limit_rows_within(Psi_p, w, q0, qd0, ramp, q_min, q_max, margin, exclude):  # pragma: no cover
+    """Rows ``j nj + joint`` of (16) whose predicted position ``q_j^{j+1} = q_j^0 + (j+1) δ
+    q̇_j^0 + Σ_i Ψ_{j i} q̈_j^i`` (accelerations ``w[:, 6:]``) is within ``margin`` of a limit
+    (beyond it by more than ``−margin`` for a negative margin), the rows ``exclude`` left out.
+    """
+    C, nj = w.shape[0], q0.shape[0]
+    hit = np.zeros(C * nj, np.bool_)
+    for j in range(C):
+        for r in range(nj):
+            q = q0[r] + ramp[j] * qd0[r]
+            for i in range(C):
+                q += Psi_p[j, i] * w[i, 6 + r]
+            if q - q_min[r] < margin or q_max[r] - q < margin:
+                hit[j * nj + r] = True
+    for e in exclude:
+        hit[e] = False
+    return np.nonzero(hit)[0]
+
+
 # ------------------------------------------------------------ block-local equalities
 @dataclass(frozen=True)
 class ReducedQP:
@@ -833,8 +1340,8 @@ class _NullSpacePattern:
     ``order`` sorts the rows by block (stable); ``pos`` is each sorted row's place in its
     block; ``counts`` the rows per block; ``kz = block − min counts``; ``valid`` the kept
     columns of the padded ``(nb, kz)`` layout, ``columns`` the same on a ``(nb, kz + 1)``
-    layout, ``sample`` the block of each; ``z_take`` / ``z_zero`` gather ``Z`` from ``Q``;
-    ``u_index`` places the ``R_i`` in a block-diagonal matrix (``u_buffer``).
+    layout, ``sample`` the block of each. :meth:`CondensedQP._pattern_for` adds the cost
+    groups' ``Ψ_gᵀ Ψ_g`` (``masks``) and the gather of the task rows (``g_index``).
     """
 
     nb: int
@@ -845,15 +1352,11 @@ class _NullSpacePattern:
     counts: np.ndarray
     k_max: int
     kz: int
-    pad: np.ndarray
     valid: np.ndarray
     columns: np.ndarray
     sample: np.ndarray
-    z_take: np.ndarray
-    z_zero: np.ndarray
-    u_index: np.ndarray
-    u_buffer: np.ndarray
-    masks: list = field(default_factory=list)
+    masks: np.ndarray | None = None
+    g_index: np.ndarray | None = None
 
     @classmethod
     def of(cls, owner: np.ndarray, nb: int, block: int) -> _NullSpacePattern | None:
@@ -869,55 +1372,30 @@ class _NullSpacePattern:
         keep = np.arange(kz)[None, :] < (block - counts)[:, None]  # (nb, kz)
         valid = np.flatnonzero(keep.reshape(-1))
         bi, ci = np.divmod(valid, kz)
-        # Z_i = Q_i[:, k_i:], padded to kz columns: Z[i, r, c] = Q[i, r, k_i + c].
-        src = np.minimum(counts[:, None] + np.arange(kz)[None, :], block - 1)  # (nb, kz)
-        z_take = (np.arange(nb)[:, None, None] * block * block
-                  + np.arange(block)[None, :, None] * block + src[:, None, :])  # fmt: skip
-        z_zero = np.flatnonzero(np.broadcast_to(~keep[:, None, :], z_take.shape))
-        pad = (np.arange(k_max)[None, :] >= counts[:, None]).astype(float)
-        # Flat positions of the blocks R_i in the transposed (C-ordered) block-diagonal
-        # (nb k_max)² matrix U = diag(R_i).
-        rows = np.arange(nb)[:, None, None] * k_max + np.arange(k_max)[None, :, None]
-        cols = np.arange(nb)[:, None, None] * k_max + np.arange(k_max)[None, None, :]
-        u_index = (cols * nb * k_max + rows).reshape(-1)
         return cls(
             nb=nb, block=block, order=order, owner=owner, pos=pos, counts=counts, k_max=k_max,
-            kz=kz, pad=pad, valid=valid, columns=bi * (kz + 1) + ci, sample=bi,
-            z_take=z_take.reshape(-1), z_zero=z_zero, u_index=u_index,
-            u_buffer=np.zeros((nb * k_max) ** 2),
+            kz=kz, valid=valid, columns=bi * (kz + 1) + ci, sample=bi,
         )  # fmt: skip
 
     def null_spaces(self, E: np.ndarray, b: np.ndarray, rank_tol: float):
         """``(Z, w_p)`` for rows ``E`` (``(r, block)``), right-hand sides ``b`` in the order
         of ``owner``; None if a block's rows are rank deficient."""
-        nb, block, k_max, owner, pos = self.nb, self.block, self.k_max, self.owner, self.pos
-        E, b = E[self.order], b[self.order]
-        # E_i (k_i × block) zero-padded to k_max rows: one batched QR of the E_iᵀ. The padding
-        # columns of E_iᵀ are zero, their Householder reflectors the identity, so the first k_i
-        # columns of Q_i span the rows of E_i and the others their orthogonal complement.
-        Ep = np.zeros((nb, block, k_max))
-        Ep[owner, :, pos] = E
-        Q, R = np.linalg.qr(Ep, mode="complete")  # Q (nb, block, block)
-        d = np.abs(R[owner, pos, pos])
-        if d.min() <= rank_tol * max(d.max(), 1.0):
+        E_rows = np.zeros((self.nb, self.k_max, self.block))
+        E_rows[self.owner, self.pos] = E[self.order]
+        rhs = np.zeros((self.nb, self.k_max))
+        rhs[self.owner, self.pos] = b[self.order]
+        return self.null_spaces_rows(E_rows, rhs, rank_tol)
+
+    def null_spaces_rows(self, E_rows: np.ndarray, rhs: np.ndarray, rank_tol: float):
+        """``(Z, w_p)`` for the rows ``E_i`` of each block given zero-padded, ``E_rows``
+        ``(nb, k_max, block)``, with their right-hand sides ``rhs`` ``(nb, k_max)``; None if a
+        block's rows are rank deficient (:func:`_contact_null_spaces`)."""
+        Z = np.empty((self.nb, self.block, self.kz))
+        w_p = np.empty((self.nb, self.block))
+        d_min, d_max = _contact_null_spaces(E_rows, rhs, self.counts, Z, w_p)
+        if d_min <= rank_tol * max(d_max, 1.0):
             return None
-        # E_i = R_iᵀ Q_iᵀ (first k_i columns): w_p = Q₁ R⁻ᵀ b, padded with a unit diagonal
-        # (the padding rows and columns of R_i are exactly zero).
-        # One triangular solve with the block-diagonal matrix of the R_i (one BLAS call
-        # instead of a batched LU).
-        ar = np.arange(k_max)
-        Rp = R[:, :k_max, :k_max].copy()
-        Rp[:, ar, ar] += self.pad
-        N = nb * k_max
-        self.u_buffer[self.u_index] = Rp.reshape(-1)  # off-block entries stay zero
-        rhs = np.zeros((nb, k_max))
-        rhs[owner, pos] = b
-        # u_buffer holds Uᵀ in C order: U.T is the Fortran-ordered U (no copy for BLAS).
-        z = sla.blas.dtrsv(self.u_buffer.reshape(N, N).T, rhs.reshape(-1), lower=0, trans=1)
-        w_p = np.matmul(Q[:, :, :k_max], z.reshape(nb, k_max, 1)).reshape(-1)
-        Z = np.ascontiguousarray(Q).reshape(-1).take(self.z_take)
-        Z[self.z_zero] = 0.0
-        return Z.reshape(nb, block, self.kz), w_p
+        return Z, w_p.reshape(-1)
 
 
 def _reduce_block_equalities(data: QPData, block: int, rank_tol: float):

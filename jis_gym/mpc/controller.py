@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 import pinocchio as pin
 
@@ -24,7 +25,7 @@ from jis_gym.mpc.condensed import CondensedQP, HorizonKinematics, ReducedQP, Tas
 from jis_gym.mpc.config import MPCConfig
 from jis_gym.mpc.kalman import ComKalmanFilter
 from jis_gym.mpc.prediction import FeasibilityMaps
-from jis_gym.mpc.qp import QPProblem, QPResult, blas_threads, make_solver
+from jis_gym.mpc.qp import QPProblem, blas_threads, make_solver
 from jis_gym.robot import description as desc
 from jis_gym.robot.model import RobotModel
 
@@ -91,6 +92,8 @@ class ControlOutput:
     timings: dict[str, float] = field(default_factory=dict)
 
 
+_log3 = pin.log3
+
 #: The world's vertical axis.
 _VERTICAL = np.array([0.0, 0.0, 1.0])
 
@@ -124,23 +127,36 @@ def turn_towards_heading(
     soles the plan has in contact at ``t``, so that the model's contacts stay on their
     footprints. The base twist is in the base frame (Pinocchio), so it turns with the base.
     """
-    R_model = pin.Quaternion(q_model[6], *q_model[3:6]).toRotationMatrix()
-    R_meas = pin.Quaternion(q_meas[6], *q_meas[3:6]).toRotationMatrix()
-    yaw_error = pin.log3(R_meas @ R_model.T)[2]
-    turn = _yaw_rotation(fraction * yaw_error)
+    # In quaternions (x, y, z, w), on Python floats: the relative rotation
+    # R_meas R_modelᵀ = q_meas ⊗ q_model⁻¹, its rotation vector's vertical component (the
+    # yaw error), and the turn (cos a/2, 0, 0, sin a/2) composed with q_model.
+    x, y, z, w = q_model[3:7].tolist()
+    xm, ym, zm, wm = q_meas[3:7].tolist()
+    rw = wm * w + xm * x + ym * y + zm * z
+    rx = -wm * x + w * xm - ym * z + zm * y
+    ry = -wm * y + w * ym - zm * x + xm * z
+    rz = -wm * z + w * zm - xm * y + ym * x
+    if rw < 0.0:  # the same rotation, angle in [0, π]
+        rw, rx, ry, rz = -rw, -rx, -ry, -rz
+    sin_half = math.sqrt(rx * rx + ry * ry + rz * rz)
+    # log3: angle θ = 2 atan2(sin θ/2, cos θ/2) about the axis r_v / sin θ/2
+    yaw_error = 2.0 * math.atan2(sin_half, rw) * rz / sin_half if sin_half > 0.0 else 0.0
+    angle = fraction * yaw_error
+    tw, tz = math.cos(0.5 * angle), math.sin(0.5 * angle)
     support = plan.contact_flags(np.array([t]))[0]
     names = [n for n, c in zip(desc.SOLE_FRAMES, support, strict=True) if c] or list(
         desc.SOLE_FRAMES
     )
 
     positions = model.frame_positions(q_model, names)
-    pivot = positions.sum(axis=0) / len(names)  # their mean (np.mean's wrapper is slower)
+    px, py, pz = (positions.sum(axis=0) / len(names)).tolist()  # the pivot: their mean
     q_new = q_model.copy()
-    quat = pin.Quaternion(turn @ R_model)
-    q_new[3:7] = [quat.x, quat.y, quat.z, quat.w]
+    q_new[3:7] = (tw * x - tz * y, tw * y + tz * x, tw * z + tz * w, tw * w - tz * z)
     # The pivot is a mean of points fixed to the body, so turning the body about it moves
     # the base origin to pivot + turn (base − pivot): no second kinematics pass.
-    q_new[:3] = pivot + turn @ (q_model[:3] - pivot)
+    c, s = math.cos(angle), math.sin(angle)
+    bx, by, bz = q_model[:3].tolist()
+    q_new[:3] = (px + c * (bx - px) - s * (by - py), py + s * (bx - px) + c * (by - py), bz)
     return q_new
 
 
@@ -211,7 +227,15 @@ class JisMpc(FootstepPlanHolder):
         self.solver = make_solver(config.solver)
         self.kalman = ComKalmanFilter()
         self._hk = HorizonKinematics.allocate(C, nv)
+        self._v_bars = np.empty((C, nv))  # ν̄^i of the auxiliary trajectory
+        # Rows of the previous solution a shift of s samples takes (the last one held).
+        self._shift_rows = [np.minimum(np.arange(C) + s, C - 1) for s in range(C)]
         self._offsets = config.delta_t * np.arange(1, C + 1)
+        self._offsets0 = np.concatenate([[0.0], self._offsets])  # j δ, j = 0..C
+        # Instants the contact flags are read at (see _task_state): t_{k+j}, just before,
+        # and t_{k+j−1}.
+        self._contact_shifts = np.array([[0.0], [-self.CLOSED_CONTACT_S], [-config.delta_t]])
+        self._contact_queries = np.empty((3, C))
         self._windows = np.arange(1, C + 1)[:, None] + np.arange(C)[None, :]  # samples j..j+C−1
         self.q_joint_reference = np.asarray(q0[7:], dtype=float).copy()
         self.plan_hook: Callable[[FootstepPlan, float, np.ndarray], FootstepPlan] | None = None
@@ -307,8 +331,7 @@ class JisMpc(FootstepPlanHolder):
         )  # fmt: skip
         result = self.solver.solve(problem)
         if reduced is not None and result.x is not None:
-            # (a plain copy of the fields: dataclasses.replace costs ~10 us per call)
-            result = QPResult(**(vars(result) | {"x": reduced.expand(result.x)}))
+            result = result.with_x(reduced.expand(result.x))
         return result
 
     #: A sole whose origin is this far above its footprint has not touched down yet [m]
@@ -329,16 +352,13 @@ class JisMpc(FootstepPlanHolder):
         """Rows of (16) whose joint the previous (shifted) plan brings near a limit."""
         if not self.config.joint_limits:
             return None
-        _, lower, upper, _ = self.qp.joint_limit_rows(ts)
-        z = self.qp.joint_limit_product(guess)
-        near = (z - lower < self.LIMIT_WATCH_RAD) | (upper - z < self.LIMIT_WATCH_RAD)
-        return np.flatnonzero(near)
+        return self.qp.joint_limit_rows_within(ts, guess, self.LIMIT_WATCH_RAD)
 
     def _shifted_solution(self, t: float) -> np.ndarray:
         """Previous solution resampled at ``t + i δ`` (piecewise constant, last one held)."""
         shift = int(round((t - self._solution_time) / self.config.delta_t - 0.5 + 1e-9))
-        idx = np.minimum(np.arange(self.C) + max(shift, 0), self.C - 1)
-        return self.solution[idx]
+        shift = min(max(shift, 0), self.C - 1)
+        return self.solution[self._shift_rows[shift]]
 
     # ------------------------------------------------------------ one tick
     def step(self, q: np.ndarray, v: np.ndarray, t: float) -> ControlOutput:
@@ -354,23 +374,13 @@ class JisMpc(FootstepPlanHolder):
         # Sample 0 also gives the task state (full Kinematics); the others are written
         # straight into hk. ν̄^i = ν + δ Σ_{l<i} a_l (accumulated in order, as sequential
         # sums) and the configuration steps δ ν̄^i + δ²/2 a_i are formed for all i at once.
-        v_bars = np.add.accumulate(np.concatenate([v[None], dt * guess[:-1]]), axis=0)
+        v_bars = self._v_bars
+        v_bars[0] = v
+        np.multiply(dt, guess[:-1], out=v_bars[1:])
+        np.add.accumulate(v_bars, axis=0, out=v_bars)
         steps = dt * v_bars + 0.5 * dt * dt * guess
-        kin0 = model.kinematics(q, v)
-        hk.com_jacobian[0] = kin0.com_jacobian
-        hk.com_drift[0] = kin0.com_drift
-        hk.momentum_jacobian[0] = kin0.centroidal_matrix[3:]
-        hk.momentum_drift[0] = kin0.centroidal_drift[3:]
-        for s, name in enumerate(desc.SOLE_FRAMES):
-            hk.foot_jacobian[0, s] = kin0.frames[name].jacobian
-            hk.foot_drift[0, s] = kin0.frames[name].drift
-        hk.torso_jacobian[0] = kin0.frames[desc.TORSO_FRAME].jacobian[3:]
-        hk.torso_drift[0] = kin0.frames[desc.TORSO_FRAME].drift[3:]
-        q_bar = q
-        for i in range(1, C):
-            q_bar = model.integrate(q_bar, steps[i - 1])
-            model.horizon_sample(q_bar, v_bars[i], hk, i)
-        hk.com_height[0] = kin0.com[2]  # z̄_0: the current state (z̄_i, i ≥ 1: horizon_sample)
+        kin0 = model.kinematics(q, v, hk)  # sample 0 (z̄_0: the current state)
+        model.auxiliary_horizon(q, v_bars, steps, hk)
         if cfg.zmp_height == "auxiliary":
             # z̄̈_i = J_c,z^i ν̄̇^i + (J̇_c ν̄)_z^i along the auxiliary trajectory.
             hk.com_height_acceleration[:] = (
@@ -409,11 +419,8 @@ class JisMpc(FootstepPlanHolder):
             for _ in range(3):
                 if limit_rows is None or not result.found:
                     break
-                _, lower, upper, _ = self.qp.joint_limit_rows(ts)
-                z = self.qp.joint_limit_product(result.x)
-                outside = (z < lower - 1e-7) | (z > upper + 1e-7)
-                outside[limit_rows] = False  # rows already in the QP
-                violated = np.flatnonzero(outside)
+                # (rows already in the QP excluded)
+                violated = self.qp.joint_limit_rows_within(ts, result.x, -1e-7, limit_rows)
                 if violated.size == 0:
                     break
                 limit_rows = np.union1d(limit_rows, violated)
@@ -433,8 +440,10 @@ class JisMpc(FootstepPlanHolder):
 
         # Servo references: integrate the first acceleration over one control period.
         h = self.control_dt
-        self.q_ref = np.clip(
-            self.q_ref + h * self.qdot_ref + 0.5 * h * h * u, self._servo_lower, self._servo_upper
+        # (np.clip is minimum(maximum()) behind a slower wrapper)
+        self.q_ref = np.minimum(
+            np.maximum(self.q_ref + h * self.qdot_ref + 0.5 * h * h * u, self._servo_lower),
+            self._servo_upper,
         )
         self.qdot_ref = self.qdot_ref + h * u
         self._q_int = model.integrate(q, h * v + 0.5 * h * h * w[0])
@@ -461,29 +470,31 @@ class JisMpc(FootstepPlanHolder):
     # ------------------------------------------------------------ pieces
     def _task_state(self, kin0, q, v, t, com, com_vel) -> TaskState:
         C = self.C
-        times = t + self._offsets
+        times0 = t + self._offsets0  # t_{k+j}, j = 0..C
+        times = times0[1:]
         plan = self._plan
-        position, yaw = feet_pose_reference(plan, np.concatenate([[t], times]))
+        position, yaw = feet_pose_reference(plan, times0)
         # Torso yaw reference: the mean of the feet yaws (as torso_yaw_reference).
         torso_yaw = yaw[0] + 0.5 * wrap_angle(yaw[1] - yaw[0])
 
-        foot_pose = np.zeros((2, 6))
-        foot_velocity = np.zeros((2, 6))
-        foot_reference = np.zeros((C, 2, 6))
+        foot_pose = np.empty((2, 6))
+        foot_velocity = np.empty((2, 6))
+        frames = kin0.frames
         for s, name in enumerate(desc.SOLE_FRAMES):
-            fk = kin0.frames[name]
+            fk = frames[name]
             foot_pose[s, :3] = fk.position
             # Orientation coordinates: rotation vector w.r.t. the reference at t_k.
-            foot_pose[s, 3:] = pin.log3(fk.rotation @ _yaw_rotation(yaw[s, 0]).T)
+            foot_pose[s, 3:] = _log3(fk.rotation @ _yaw_rotation(yaw[s, 0]).T)
             foot_velocity[s] = fk.jacobian @ v
-            foot_reference[:, s, :3] = position[s, 1:]
-            foot_reference[:, s, 5] = yaw[s, 1:] - yaw[s, 0]
+        foot_reference = np.zeros((C, 2, 6))
+        foot_reference[:, :, :3] = position[:, 1:].transpose(1, 0, 2)
+        foot_reference[:, :, 5] = (yaw[:, 1:] - yaw[:, :1]).T
 
-        tk = kin0.frames[desc.TORSO_FRAME]
-        torso_pose = pin.log3(tk.rotation @ _yaw_rotation(torso_yaw[0]).T)
+        tk = frames[desc.TORSO_FRAME]
+        torso_pose = _log3(tk.rotation @ _yaw_rotation(torso_yaw[0]).T)
         torso_reference = np.zeros((C, 3))
         torso_reference[:, 2] = torso_yaw[1:] - torso_yaw[0]
-        momentum_reference = self._turning_momentum(kin0, q, np.diff(torso_yaw))
+        momentum_reference = self._turning_momentum(kin0, q, torso_yaw[1:] - torso_yaw[:-1])
 
         # "interval": a sole is held still over every sampling interval it is in contact at
         # either end of, ṗ^j = 0 where the plan has contact at t_{k+j} or t_{k+j−1}, so that
@@ -492,31 +503,42 @@ class JisMpc(FootstepPlanHolder):
         # A contact phase is closed: a sole is at rest at the instants it lands and lifts
         # off, so a sample on a lift-off holds it too (the plan reads that instant as the
         # swing's first).
+        # (One query of the plan for all the instants: t_{k+j}, just before, and t_{k+j−1}.)
         interval = self.config.contact_sampling == "interval"
-        just_before = times - self.CLOSED_CONTACT_S
-        contact = plan.contact_flags(times) | plan.contact_flags(just_before)
+        n_queries = 3 if interval else 2
+        queries = self._contact_queries[:n_queries]
+        np.add(times, self._contact_shifts[:n_queries], out=queries)
+        instants = queries.reshape(-1)
+        flags = plan.contact_flags(instants).reshape(-1, C, 2)
+        contact = flags[0] | flags[1]
         if interval:
-            contact = contact | plan.contact_flags(times - self.config.delta_t)
+            contact = contact | flags[2]
         if self.config.double_support_contact == "support":
-            support = plan.support_flags(times) | plan.support_flags(just_before)
+            flags = plan.support_flags(instants).reshape(-1, C, 2)
+            support = flags[0] | flags[1]
             if interval:
-                support = support | plan.support_flags(times - self.config.delta_t)
+                support = support | flags[2]
             contact &= support
         # Touch-down pending: the sole is more than AIRBORNE_M above its reference now.
         airborne = foot_pose[:, 2] - position[:, 0, 2] > self.AIRBORNE_M
         # A sole held by (17) while rolled or pitched on an edge stays there (17 only zeroes
         # its velocity): land it again, keeping its horizontal position and yaw.
         limit = self.config.relanding_tilt_rad
-        tilt = np.abs(foot_pose[:, 3:5]).max(axis=1)
-        tilted = (limit > 0.0) & (tilt > limit) & contact[0] & ~airborne
-        airborne = airborne | tilted
+        if limit > 0.0:
+            tilt = np.abs(foot_pose[:, 3:5]).max(axis=1)
+            tilted = (tilt > limit) & contact[0] & ~airborne
+            airborne = airborne | tilted
+        else:
+            tilted = np.zeros(2, dtype=bool)
         sample = self.preview(plan, t)
-        b = sample.bounds
-        zmp_min = np.array([b.x_min, b.y_min])  # (2, P)
-        zmp_max = np.array([b.x_max, b.y_max])
-        # f̃^j, j = 1..C: tail x̃_u^{k+j+C} and the bounds over samples j..j+C−1.
-        win_min, win_max = zmp_min[:, self._windows], zmp_max[:, self._windows]  # (2, C, C)
-        f_centre = self.maps.centre(sample.tails[1:].T, win_min, win_max)  # (2, C)
+        # Moving-box bounds (eq. 12) as (2, P) rows x, y: the box around its centre.
+        half, centre = self._half_box(plan), sample.centre.T
+        zmp_min, zmp_max = np.empty(centre.shape), np.empty(centre.shape)  # C-ordered rows
+        np.subtract(centre, half, out=zmp_min)
+        np.add(centre, half, out=zmp_max)
+        # f̃^j, j = 1..C: tail x̃_u^{k+j+C} and the boxes over samples j..j+C−1.
+        windows = centre[:, self._windows]  # (2, C, C)
+        f_centre = self.maps.centre_of_boxes(sample.tails[1:].T, windows)  # (2, C)
         self._region_inputs = (sample.tails[0], zmp_min[:, :C], zmp_max[:, :C])
         return TaskState(
             com=com, com_velocity=com_vel, angular_momentum=kin0.momentum[3:],
@@ -529,6 +551,12 @@ class JisMpc(FootstepPlanHolder):
             zmp_centre=sample.centre[:C].T, dcm_tail=sample.tails[0], f_centre=f_centre,
             angular_momentum_reference=momentum_reference,
         )  # fmt: skip
+
+    @staticmethod
+    def _half_box(plan: FootstepPlan) -> np.ndarray:
+        """``(2, 1)`` half size of the plan's moving ZMP box (x, y) [m]."""
+        box = plan.config.zmp_box_m
+        return np.array([[0.5 * box[0]], [0.5 * box[1]]])
 
     def _turning_momentum(self, kin0, q, yaw_steps: np.ndarray) -> np.ndarray | None:
         """``l_d^j``: the vertical angular momentum of the whole body turning, as one rigid
@@ -563,20 +591,49 @@ class JisMpc(FootstepPlanHolder):
 
     def _predictions(self, w, hk, ts):
         """CoM and ZMP over the horizon from the linear prediction models (eq. 7, 10)."""
-        C, dt = self.C, self.config.delta_t
-        acc = np.einsum("ijn,in->ij", hk.com_jacobian, w) + hk.com_drift  # (C, 3)
-        com = np.zeros((C + 1, 3))
-        vel = ts.com_velocity.copy()
-        com[0] = ts.com
-        for i in range(C):
-            com[i + 1] = com[i] + dt * vel + 0.5 * dt * dt * acc[i]
-            vel = vel + dt * acc[i]
-        ldot = np.einsum("ijn,in->ij", hk.momentum_jacobian, w) + hk.momentum_drift
+        C = self.C
         # The QP's ZMP model: 1/η² and 1/(m g), or eq. (6) about the auxiliary trajectory.
         M, inv_mg = self.qp.zmp_coefficients(hk)
-        h = -np.diag(M)
-        zmp = np.stack(
-            [com[:C, 0] - h * acc[:, 0] - inv_mg * ldot[:, 1],
-             com[:C, 1] - h * acc[:, 1] + inv_mg * ldot[:, 0]], axis=1,
+        com, zmp = np.empty((C + 1, 3)), np.empty((C, 2))
+        _predict_com_zmp(
+            hk.com_jacobian, hk.com_drift, hk.momentum_jacobian, hk.momentum_drift, w, ts.com,
+            ts.com_velocity, self.config.delta_t, -np.diag(M), np.broadcast_to(inv_mg, (C,)),
+            com, zmp,
         )  # fmt: skip
         return com, zmp
+
+
+@numba.njit(cache=True)
+def _predict_com_zmp(
+    com_jacobian, com_drift, momentum_jacobian, momentum_drift, w, com0, vel0, dt, height,
+    inv_mg, com, zmp,
+):  # fmt: skip  # pragma: no cover - compiled
+    """CoM ``(C + 1, 3)`` and ZMP ``(C, 2)`` over the horizon for the accelerations ``w``.
+
+    ``p̈^i = J_c^i ν̇^i + J̇_c ν̄^i``, then eq. (7) sample by sample; the ZMP of eq. (10)
+    ``x_z = x_c − h_i ẍ_c − l̇_y / (m g)``, ``y_z = y_c − h_i ÿ_c + l̇_x / (m g)`` with
+    ``h_i = 1/η²`` (or ``z̄_i / (g + z̄̈_i)``) and ``l̇ = A_l^i ν̇^i + Ȧ_l ν̄^i``.
+    """
+    C, nv = w.shape
+    vel = np.empty(3)
+    acc = np.empty(3)
+    ldot = np.empty(2)
+    for a in range(3):
+        com[0, a] = com0[a]
+        vel[a] = vel0[a]
+    for i in range(C):
+        for a in range(3):
+            s = com_drift[i, a]
+            for k in range(nv):
+                s += com_jacobian[i, a, k] * w[i, k]
+            acc[a] = s
+        for a in range(2):
+            s = momentum_drift[i, a]
+            for k in range(nv):
+                s += momentum_jacobian[i, a, k] * w[i, k]
+            ldot[a] = s
+        zmp[i, 0] = com[i, 0] - height[i] * acc[0] - inv_mg[i] * ldot[1]
+        zmp[i, 1] = com[i, 1] - height[i] * acc[1] + inv_mg[i] * ldot[0]
+        for a in range(3):
+            com[i + 1, a] = com[i, a] + dt * vel[a] + 0.5 * dt * dt * acc[a]
+            vel[a] += dt * acc[a]

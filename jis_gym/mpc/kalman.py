@@ -100,6 +100,18 @@ def _vec3(name: str, value: Any) -> np.ndarray:
     return arr
 
 
+def _floats3(name: str, value: Any) -> list[float]:
+    """``value`` as three finite Python floats (validated as :func:`_vec3`, cheaper: the
+    filter's arithmetic on 3-vectors runs on Python floats, the same IEEE operations)."""
+    if type(value) is np.ndarray and value.shape == (3,) and value.dtype == np.float64:
+        x = value.tolist()
+    else:
+        x = _vec3(name, value).tolist()
+    if not (math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2])):
+        _vec3(name, value)  # raises, naming the entries
+    return x
+
+
 class ComKalmanFilter:
     """Double-integrator Kalman filter of CoM position and velocity (3 axes).
 
@@ -125,7 +137,6 @@ class ComKalmanFilter:
         self.config = config
         self._pos = np.zeros(3)
         self._vel = np.zeros(3)
-        self._tmp = np.zeros(3)
         self._initialized = False
         # shared 2x2 covariance [[p00, p01], [p01, p11]]
         self._p00 = config.initial_cov_pos
@@ -166,16 +177,14 @@ class ComKalmanFilter:
         """Propagate the state with the double integrator over ``dt`` seconds."""
         if not self._initialized:
             raise RuntimeError("ComKalmanFilter.predict: call reset() (or update()) first")
-        a = _vec3("acceleration", acceleration)
+        ax, ay, az = _floats3("acceleration", acceleration)
         dt = self._check_dt(dt)
         c = self.config
-        # x <- F x + G a
-        np.multiply(self._vel, dt, out=self._tmp)
-        self._pos += self._tmp
-        np.multiply(a, 0.5 * dt * dt, out=self._tmp)
-        self._pos += self._tmp
-        np.multiply(a, dt, out=self._tmp)
-        self._vel += self._tmp
+        # x <- F x + G a (per axis: p + dt v + dt²/2 a, v + dt a)
+        (px, py, pz), (vx, vy, vz) = self._pos.tolist(), self._vel.tolist()
+        h = 0.5 * dt * dt
+        self._pos[:] = (px + vx * dt + ax * h, py + vy * dt + ay * h, pz + vz * dt + az * h)
+        self._vel[:] = (vx + ax * dt, vy + ay * dt, vz + az * dt)
         # P <- F P F^T + Q,  F = [[1, dt], [0, 1]]
         p00, p01, p11 = self._p00, self._p01, self._p11
         s = dt / c.dt_ref if c.scale_process_noise_with_dt else 1.0
@@ -185,8 +194,8 @@ class ComKalmanFilter:
 
     def update(self, measured_position, measured_velocity) -> tuple[np.ndarray, np.ndarray]:
         """Correct with a measurement of CoM position and velocity; returns (p, v)."""
-        zp = _vec3("measured_position", measured_position)
-        zv = _vec3("measured_velocity", measured_velocity)
+        zp = _floats3("measured_position", measured_position)
+        zv = _floats3("measured_velocity", measured_velocity)
         if not self._initialized:
             self.reset(zp, zv)
             return self.position, self.velocity
@@ -201,11 +210,12 @@ class ComKalmanFilter:
         k01 = p00 * i01 + p01 * i11
         k10 = p01 * i00 + p11 * i01
         k11 = p01 * i01 + p11 * i11
-        # innovations (tiny temporaries)
-        yp = zp - self._pos
-        yv = zv - self._vel
-        self._pos += k00 * yp + k01 * yv
-        self._vel += k10 * yp + k11 * yv
+        # innovations y = z - x, per axis: p + k00 y_p + k01 y_v, v + k10 y_p + k11 y_v
+        pos, vel = self._pos.tolist(), self._vel.tolist()
+        yp = [z - x for z, x in zip(zp, pos, strict=True)]
+        yv = [z - x for z, x in zip(zv, vel, strict=True)]
+        self._pos[:] = [x + (k00 * a + k01 * b) for x, a, b in zip(pos, yp, yv, strict=True)]
+        self._vel[:] = [x + (k10 * a + k11 * b) for x, a, b in zip(vel, yp, yv, strict=True)]
         # Joseph form: P <- (I-K) P (I-K)^T + K R K^T (symmetric, PSD-preserving)
         a00, a01, a10, a11 = 1.0 - k00, -k01, -k10, 1.0 - k11
         b00 = a00 * p00 + a01 * p01

@@ -108,3 +108,9 @@ class FeasibilityMaps:
         """
         lo, hi = self.region(dcm_tail, zmp_min, zmp_max)
         return 0.5 * (lo + hi)
+
+    def centre_of_boxes(self, dcm_tail: np.ndarray, zmp_centre: np.ndarray) -> np.ndarray:
+        """:meth:`centre` for ZMP bounds that are boxes about ``zmp_centre`` (``(..., C)``,
+        the moving box of Section IV-A): ``f̃ = x̃_u − Φ_u M^{-1} X̃_z`` (the bounds' half
+        widths cancel in the midpoint)."""
+        return dcm_tail - zmp_centre @ self.Phi_u_Minv

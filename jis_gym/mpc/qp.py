@@ -76,7 +76,6 @@ spent (re)building / updating the solver's data (factorisations, copies).
 from __future__ import annotations
 
 import abc
-import contextlib
 import ctypes
 import enum
 import math
@@ -166,31 +165,51 @@ def _blas_handles() -> list[tuple[Any, Any]]:
     return handles
 
 
-@contextlib.contextmanager
-def blas_threads(n: int | None):
-    """Temporarily limit OpenBLAS (numpy's and scipy's) to ``n`` threads.
+class blas_threads:  # noqa: N801 - used as a function: ``with blas_threads(1):``
+    """Temporarily limit OpenBLAS (numpy's and scipy's) to ``n`` threads (a context manager).
 
     At n = 260 a multi-threaded OpenBLAS gains little and, on a loaded machine
     (other processes competing for the cores), its spinning worker threads turned
     2-ms solves into 100-300-ms outliers in the benchmark; with one thread the p95
-    stays ~3 ms.  ``None`` leaves the thread count alone.  Cost ~1 us.
+    stays ~3 ms.  ``None`` leaves the thread count alone.  Nested use with the count
+    an outer ``blas_threads`` set (the controller's tick, then its builder and solver)
+    changes nothing and costs ~0.3 us; a change ~1 us.
     """
-    if n is None:
-        yield
-        return
-    handles = _blas_handles()
-    old = [get() for get, _ in handles]
-    n = int(n)
-    if all(k == n for k in old):  # nested use (build, then solver): nothing to change
-        yield
-        return
-    try:
-        for _, put in handles:
-            put(n)
-        yield
-    finally:
-        for (_, put), k in zip(handles, old, strict=True):
-            put(k)
+
+    __slots__ = ("_n", "_old", "_outer", "_entered")
+
+    #: The thread count the innermost active blas_threads set (None: none active).
+    _active: int | None = None
+
+    def __init__(self, n: int | None) -> None:
+        self._n = None if n is None else int(n)
+        self._old: list[int] | None = None
+        self._outer: int | None = None
+        self._entered = False
+
+    def __enter__(self) -> blas_threads:
+        n = self._n
+        if n is None or n == blas_threads._active:
+            return self  # nested use: the count is already n
+        handles = _blas_handles()
+        old = [get() for get, _ in handles]
+        if any(k != n for k in old):
+            for _, put in handles:
+                put(n)
+            self._old = old
+        self._outer, blas_threads._active = blas_threads._active, n
+        self._entered = True
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if not self._entered:
+            return
+        self._entered = False
+        blas_threads._active = self._outer
+        if self._old is not None:
+            for (_, put), k in zip(_blas_handles(), self._old, strict=True):
+                put(k)
+            self._old = None
 
 
 # --------------------------------------------------------------------------------------
@@ -198,11 +217,17 @@ def blas_threads(n: int | None):
 # --------------------------------------------------------------------------------------
 
 
-def _as_matrix(name: str, value: Any, n_cols: int | None) -> np.ndarray:
+def _as_float_array(name: str, value: Any) -> np.ndarray:
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        return value  # the common case, without numpy's conversion machinery
     try:
-        arr = np.asarray(value, dtype=np.float64)
+        return np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"QPProblem.{name}: cannot convert to a float array ({exc})") from None
+
+
+def _as_matrix(name: str, value: Any, n_cols: int | None) -> np.ndarray:
+    arr = _as_float_array(name, value)
     if arr.ndim != 2:
         raise ValueError(f"QPProblem.{name}: expected a 2-D array, got shape {arr.shape}")
     if n_cols is not None and arr.shape[1] != n_cols:
@@ -212,29 +237,27 @@ def _as_matrix(name: str, value: Any, n_cols: int | None) -> np.ndarray:
         )
     if not np.isfinite(arr).all():
         raise ValueError(f"QPProblem.{name}: contains NaN or infinite entries")
-    return np.ascontiguousarray(arr)
+    return arr if arr.flags.c_contiguous else np.ascontiguousarray(arr)
 
 
 def _as_vector(name: str, value: Any, size: int, allow_inf: int = 0) -> np.ndarray:
     """allow_inf: 0 -> all finite, -1 -> -inf allowed, +1 -> +inf allowed."""
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"QPProblem.{name}: cannot convert to a float array ({exc})") from None
+    arr = _as_float_array(name, value)
     if arr.ndim != 1 or arr.shape[0] != size:
         raise ValueError(f"QPProblem.{name}: expected shape ({size},), got shape {arr.shape}")
-    if allow_inf == 0:
-        bad = ~np.isfinite(arr)
-    elif allow_inf < 0:
-        bad = np.isnan(arr) | (arr == np.inf)
-    else:
-        bad = np.isnan(arr) | (arr == -np.inf)
-    if bad.any():
-        what = "NaN or infinite" if allow_inf == 0 else "NaN or wrong-signed infinite"
-        raise ValueError(
-            f"QPProblem.{name}: contains {what} entries (first at index {int(np.argmax(bad))})"
-        )
-    return np.ascontiguousarray(arr)
+    if not np.isfinite(arr).all():  # (all finite: the common case, one check)
+        if allow_inf == 0:
+            bad = ~np.isfinite(arr)
+        elif allow_inf < 0:
+            bad = np.isnan(arr) | (arr == np.inf)
+        else:
+            bad = np.isnan(arr) | (arr == -np.inf)
+        if bad.any():
+            what = "NaN or infinite" if allow_inf == 0 else "NaN or wrong-signed infinite"
+            raise ValueError(
+                f"QPProblem.{name}: contains {what} entries (first at index {int(np.argmax(bad))})"
+            )
+    return arr if arr.flags.c_contiguous else np.ascontiguousarray(arr)
 
 
 @dataclass
@@ -313,7 +336,7 @@ class QPProblem:
     @property
     def structure(self) -> tuple[int, int, int]:
         """(n, n_eq, n_in): a change forces the backends to re-run their setup."""
-        return (self.n, self.n_eq, self.n_in)
+        return (self.H.shape[0], self.A_eq.shape[0], self.A_in.shape[0])
 
     def objective(self, x: np.ndarray) -> float:
         return float(0.5 * x @ (self.H @ x) + self.g @ x)
@@ -343,18 +366,77 @@ class QPStatus(enum.Enum):
         return self in (QPStatus.SOLVED, QPStatus.SOLVED_INACCURATE)
 
 
-@dataclass(frozen=True)
 class QPResult:
-    status: QPStatus
-    found: bool
-    x: np.ndarray | None
-    objective: float
-    iterations: int
-    solve_time_s: float
-    setup_time_s: float
-    primal_residual: float
-    solver: str
-    message: str = ""
+    """Outcome of :meth:`QPSolver.solve` (read-only; see the module docstring).
+
+    Attributes:
+        status, found, x, iterations, solve_time_s, setup_time_s, solver, message.
+        objective, primal_residual: of the problem solved at its solution (NaN and inf
+            when none was found). Given, or computed on first access from ``problem`` and
+            ``x`` (the controller reads neither: ~25 us a solve not spent).
+    """
+
+    __slots__ = (
+        "status", "found", "x", "iterations", "solve_time_s", "setup_time_s", "solver",
+        "message", "_objective", "_primal_residual", "_problem", "_x_problem",
+    )  # fmt: skip
+
+    def __init__(
+        self, status: QPStatus, found: bool, x: np.ndarray | None,
+        objective: float | None = None, iterations: int = 0, solve_time_s: float = 0.0,
+        setup_time_s: float = 0.0, primal_residual: float | None = None, solver: str = "",
+        message: str = "", *, problem: QPProblem | None = None,
+        x_problem: np.ndarray | None = None,
+    ) -> None:  # fmt: skip
+        set_ = object.__setattr__
+        set_(self, "status", status)
+        set_(self, "found", found)
+        set_(self, "x", x)
+        set_(self, "iterations", iterations)
+        set_(self, "solve_time_s", solve_time_s)
+        set_(self, "setup_time_s", setup_time_s)
+        set_(self, "solver", solver)
+        set_(self, "message", message)
+        set_(self, "_objective", objective)
+        set_(self, "_primal_residual", primal_residual)
+        set_(self, "_problem", problem)
+        # The point the lazy objective and residual are evaluated at (x unless replaced).
+        set_(self, "_x_problem", x if x_problem is None else x_problem)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"QPResult is read-only (cannot set {name!r})")
+
+    @property
+    def objective(self) -> float:
+        if self._objective is None:
+            p, x = self._problem, self._x_problem
+            value = p.objective(x) if (self.found and p is not None) else math.nan
+            object.__setattr__(self, "_objective", value)
+        return self._objective
+
+    @property
+    def primal_residual(self) -> float:
+        if self._primal_residual is None:
+            p, x = self._problem, self._x_problem
+            value = p.primal_residual(x) if (p is not None and x is not None) else math.inf
+            object.__setattr__(self, "_primal_residual", value)
+        return self._primal_residual
+
+    def with_x(self, x: np.ndarray) -> QPResult:
+        """The same result with ``x`` replaced (objective and residual: still the problem's
+        at its own solution; the controller maps a reduced QP's solution back to ``w``)."""
+        return QPResult(
+            self.status, self.found, x, self._objective, self.iterations, self.solve_time_s,
+            self.setup_time_s, self._primal_residual, self.solver, self.message,
+            problem=self._problem, x_problem=self._x_problem,
+        )  # fmt: skip
+
+    def __repr__(self) -> str:
+        return (
+            f"QPResult(status={self.status}, found={self.found}, iterations={self.iterations}, "
+            f"solve_time_s={self.solve_time_s:.3g}, solver={self.solver!r}, "
+            f"message={self.message!r})"
+        )
 
 
 # --------------------------------------------------------------------------------------
@@ -399,25 +481,13 @@ class QPSolver(abc.ABC):
         found = status.is_success and x is not None
         if found:
             self._structure = problem.structure
-            obj = problem.objective(x)
-            res = problem.primal_residual(x)
         else:
             self.reset()
-            obj, res = math.nan, math.inf
-            if x is not None:
-                res = problem.primal_residual(x)
+        # objective and primal_residual: computed on first access (QPResult).
         return QPResult(
-            status=status,
-            found=found,
-            x=x,
-            objective=obj,
-            iterations=int(iters),
-            solve_time_s=time.perf_counter() - t0,
-            setup_time_s=float(setup_t),
-            primal_residual=res,
-            solver=self.name,
-            message=msg,
-        )
+            status, found, x, None if found else math.nan, int(iters),
+            time.perf_counter() - t0, float(setup_t), None, self.name, msg, problem=problem,
+        )  # fmt: skip
 
     def reset(self) -> None:
         """Forget all warm-start state; the next ``solve`` starts cold."""

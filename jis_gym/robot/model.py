@@ -16,6 +16,15 @@ import pinocchio as pin
 from jis_gym.robot import description as desc
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_VELOCITY = pin.KinematicLevel.VELOCITY
+# The Pinocchio functions of the per-tick passes, looked up once.
+_forward_kinematics = pin.forwardKinematics
+_frame_placements = pin.updateFramePlacements
+_center_of_mass = pin.centerOfMass
+_dccrba = pin.computeCentroidalMapTimeVariation
+_frame_acceleration = pin.getFrameClassicalAcceleration
+_frame_jacobian = pin.getFrameJacobian
+_integrate = pin.integrate
 
 
 @dataclass(frozen=True)
@@ -75,8 +84,10 @@ class RobotModel:
         if names != desc.ACTUATED_JOINTS:
             raise RuntimeError(f"description joint order {names} differs from ACTUATED_JOINTS")
         self.mass: float = float(sum(inertia.mass for inertia in self.model.inertias))
+        self._inv_mass = 1.0 / self.mass
         self._frame_ids = {name: self.model.getFrameId(name) for name in self.TASK_FRAMES}
         self._sole_ids = tuple(self._frame_ids[name] for name in desc.SOLE_FRAMES)
+        self._torso_id = self._frame_ids[desc.TORSO_FRAME]
         self.gravity = 9.81
         self._zero_v = np.zeros(self.model.nv)
 
@@ -109,7 +120,7 @@ class RobotModel:
 
     def integrate(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """``q ⊕ dq`` on the configuration manifold (base twist in the base frame)."""
-        return pin.integrate(self.model, q, dq)
+        return _integrate(self.model, q, dq)
 
     def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
         """Tangent vector ``dq`` with ``q0 ⊕ dq = q1``."""
@@ -125,49 +136,79 @@ class RobotModel:
         return self.data.com[0].copy(), self.data.vcom[0].copy()
 
     def frame_positions(self, q: np.ndarray, frames) -> np.ndarray:
-        """World positions ``(len(frames), 3)`` of ``frames`` at ``q`` (one kinematics pass)."""
-        pin.framesForwardKinematics(self.model, self.data, q)
-        return np.array([self.data.oMf[self._frame_id(f)].translation for f in frames])
+        """World positions ``(len(frames), 3)`` of ``frames`` at ``q`` (one kinematics pass,
+        then the placements of these frames only)."""
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, q)
+        out = np.empty((len(frames), 3))
+        for k, frame in enumerate(frames):
+            out[k] = pin.updateFramePlacement(model, data, self._frame_id(frame)).translation
+        return out
 
     def frame_placement(self, q: np.ndarray, frame: str) -> pin.SE3:
         """World placement of ``frame`` at ``q``."""
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self._frame_id(frame)].copy()
 
-    def kinematics(self, q: np.ndarray, v: np.ndarray) -> Kinematics:
-        """Evaluate all quantities of Section III at ``(q, ν)`` (one Pinocchio pass)."""
+    def kinematics(self, q: np.ndarray, v: np.ndarray, hk=None) -> Kinematics:
+        """Evaluate all quantities of Section III at ``(q, ν)`` (one Pinocchio pass).
+
+        ``hk``: a ``jis_gym.mpc.condensed.HorizonKinematics`` whose sample 0 is written too
+        (the values :meth:`horizon_sample` writes, and ``com_height[0]``).
+        """
         model, data = self.model, self.data
-        # Velocity-level kinematics with zero acceleration: data.a then holds J̇ν terms.
-        # The Jacobians and the CoM reuse this pass (their data-only overloads: no
-        # forward kinematics of their own).
-        pin.forwardKinematics(model, data, q, v, self._zero_v)
-        pin.computeJointJacobians(model, data)
-        pin.updateFramePlacements(model, data)
-        com = pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
-        com_velocity = data.vcom[0].copy()
-        com_drift = data.acom[0].copy()
-        com_jacobian = pin.jacobianCenterOfMass(model, data, False)
-        # dccrba gives A(q) and Ȧ(q, ν) about the CoM with world-aligned axes (eq. 4-5).
-        centroidal_dot = pin.computeCentroidalMapTimeVariation(model, data, q, v)
+        # Velocity-level kinematics with zero acceleration: data.a then holds J̇ν terms
+        # (the frames' drifts). dccrba gives A(q) and Ȧ(q, ν) about the CoM with
+        # world-aligned axes (eq. 4-5), from the CoM and its velocity (centerOfMass at the
+        # velocity level, first), and the joint Jacobians the frame Jacobians read (as
+        # computeJointJacobians would). The CoM rows follow from the linear rows of A:
+        # m ṗ_c = A_c ν, so J_c = A_c / m and J̇_c ν = (Ȧ ν)_c / m.
+        _forward_kinematics(model, data, q, v, self._zero_v)
+        _frame_placements(model, data)
+        _center_of_mass(model, data, _VELOCITY, False)  # dccrba reads the CoM velocity
+        centroidal_dot = _dccrba(model, data, q, v)
+        com = data.com[0].copy()
         centroidal_matrix = data.Ag.copy()
+        centroidal_drift = centroidal_dot @ v
+        momentum = centroidal_matrix @ v
+        inv_mass = self._inv_mass
+        com_jacobian = centroidal_matrix[:3] * inv_mass
+        com_velocity = momentum[:3] * inv_mass
+        com_drift = centroidal_drift[:3] * inv_mass
         frames = {}
+        oMf = data.oMf
         for name, fid in self._frame_ids.items():
-            placement = data.oMf[fid]
-            acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
+            placement = oMf[fid]
+            acc = _frame_acceleration(model, data, fid, _LWA)
             frames[name] = FrameKinematics(
                 position=placement.translation.copy(),
                 rotation=placement.rotation.copy(),
-                jacobian=pin.getFrameJacobian(model, data, fid, _LWA),
-                drift=np.concatenate([acc.linear, acc.angular]),
+                jacobian=_frame_jacobian(model, data, fid, _LWA),
+                # (.vector views the Motion's storage: copied while the Motion is alive)
+                drift=acc.vector.copy(),
             )
+        if hk is not None:
+            hk.com_drift[0] = com_drift
+            hk.com_jacobian[0] = com_jacobian
+            hk.momentum_jacobian[0] = centroidal_matrix[3:]
+            hk.momentum_drift[0] = centroidal_drift[3:]
+            for s, name in enumerate(desc.SOLE_FRAMES):
+                fk = frames[name]
+                hk.foot_jacobian[0, s] = fk.jacobian
+                hk.foot_drift[0, s] = fk.drift
+            fk = frames[desc.TORSO_FRAME]
+            hk.torso_jacobian[0] = fk.jacobian[3:]
+            hk.torso_drift[0] = fk.drift[3:]
+            if hk.com_height is not None:
+                hk.com_height[0] = com[2]
         return Kinematics(
-            com=com.copy(),
+            com=com,
             com_velocity=com_velocity,
-            com_jacobian=com_jacobian.copy(),
+            com_jacobian=com_jacobian,
             com_drift=com_drift,
             centroidal_matrix=centroidal_matrix,
-            centroidal_drift=centroidal_dot @ v,
-            momentum=centroidal_matrix @ v,
+            centroidal_drift=centroidal_drift,
+            momentum=momentum,
             frames=frames,
         )
 
@@ -178,26 +219,44 @@ class RobotModel:
         angular-momentum rows of ``A`` and ``Ȧ ν``, sole Jacobians and drifts (left,
         right), torso angular Jacobian and drift. The same Pinocchio calls as
         :meth:`kinematics` (identical values), without building its dataclasses: the
-        controller evaluates this C − 1 times per tick along the auxiliary trajectory.
+        controller evaluates this C − 1 times per tick along the auxiliary trajectory
+        (:meth:`auxiliary_horizon`).
         """
         model, data = self.model, self.data
-        pin.forwardKinematics(model, data, q, v, self._zero_v)
-        pin.computeJointJacobians(model, data)
-        pin.updateFramePlacements(model, data)
-        pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
-        hk.com_drift[i] = data.acom[0]
+        _forward_kinematics(model, data, q, v, self._zero_v)
+        _frame_placements(model, data)
+        _center_of_mass(model, data, _VELOCITY, False)  # dccrba reads the CoM velocity
+        centroidal_dot = _dccrba(model, data, q, v)
+        Ag, drift = data.Ag, centroidal_dot @ v
+        np.multiply(Ag[:3], self._inv_mass, out=hk.com_jacobian[i])
+        np.multiply(drift[:3], self._inv_mass, out=hk.com_drift[i])
         if hk.com_height is not None:
             hk.com_height[i] = data.com[0][2]
-        hk.com_jacobian[i] = pin.jacobianCenterOfMass(model, data, False)
-        centroidal_dot = pin.computeCentroidalMapTimeVariation(model, data, q, v)
-        hk.momentum_jacobian[i] = data.Ag[3:]
-        hk.momentum_drift[i] = (centroidal_dot @ v)[3:]
-        for s, fid in enumerate(self._sole_ids):
-            hk.foot_drift[i, s] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
-            hk.foot_jacobian[i, s] = pin.getFrameJacobian(model, data, fid, _LWA)
-        fid = self._frame_ids[desc.TORSO_FRAME]
-        hk.torso_drift[i] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).angular
-        hk.torso_jacobian[i] = pin.getFrameJacobian(model, data, fid, _LWA)[3:]
+        hk.momentum_jacobian[i] = Ag[3:]
+        hk.momentum_drift[i] = drift[3:]
+        left, right = self._sole_ids
+        foot_drift, foot_jacobian = hk.foot_drift[i], hk.foot_jacobian[i]
+        # (a Motion's .vector views its storage: each is copied while the Motion is alive)
+        acc = _frame_acceleration(model, data, left, _LWA)
+        foot_drift[0] = acc.vector
+        foot_jacobian[0] = _frame_jacobian(model, data, left, _LWA)
+        acc = _frame_acceleration(model, data, right, _LWA)
+        foot_drift[1] = acc.vector
+        foot_jacobian[1] = _frame_jacobian(model, data, right, _LWA)
+        torso = self._torso_id
+        acc = _frame_acceleration(model, data, torso, _LWA)
+        hk.torso_drift[i] = acc.angular
+        hk.torso_jacobian[i] = _frame_jacobian(model, data, torso, _LWA)[3:]
+
+    def auxiliary_horizon(self, q: np.ndarray, v_bars: np.ndarray, steps: np.ndarray, hk) -> None:
+        """Samples ``i = 1..C−1`` of ``hk`` along the auxiliary trajectory (Section V):
+        ``q̄^i = q̄^{i−1} ⊕ steps[i−1]`` from ``q̄^0 = q``, at the velocities ``v_bars[i]``
+        (:meth:`horizon_sample` at each)."""
+        model = self.model
+        q_bar = q
+        for i in range(1, v_bars.shape[0]):
+            q_bar = _integrate(model, q_bar, steps[i - 1])
+            self.horizon_sample(q_bar, v_bars[i], hk, i)
 
     def impulse_response(
         self, q: np.ndarray, impulse: np.ndarray, at_frame: str, contacts: tuple[str, ...] = ()

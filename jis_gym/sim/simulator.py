@@ -135,6 +135,7 @@ class Simulator:
         self._floor = self.model.geom("floor").id
         self._kv_over_kp = self.config.servo_kv / max(self.config.servo_kp, 1e-12)
         self._pushes: tuple[Push, ...] = ()
+        self._no_force = np.zeros(3)  # the push force while none is scheduled (never written)
         self._force6 = np.zeros(6)
         self._servo_gain = self.model.actuator_gainprm.copy()
         self._servo_bias = self.model.actuator_biasprm.copy()
@@ -272,9 +273,14 @@ class Simulator:
         else:
             self.data.ctrl[:] = q_ref + self._kv_over_kp * qdot_ref
         warnings_before = int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
-        for _ in range(self.config.substeps):
-            force = sum((p.force(self.data.time) for p in self._pushes), np.zeros(3))
+        pushes = self._pushes
+        force = self._no_force
+        if not pushes:
             self.data.xfrc_applied[self._torso, :3] = force
+        for _ in range(self.config.substeps):
+            if pushes:
+                force = sum((p.force(self.data.time) for p in pushes), np.zeros(3))
+                self.data.xfrc_applied[self._torso, :3] = force
             if self._rigid is not None:
                 self._rigid_step(joint_acceleration, force)
                 continue
