@@ -18,21 +18,25 @@ from pathlib import Path
 import numpy as np
 
 
-def read_scalars(run: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """``tag -> (steps, values)`` of every scalar in ``run/tb`` (all sub-runs, by step)."""
+def read_scalars(run: Path) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], float]:
+    """``tag -> (steps, values)`` of every scalar in ``run/tb`` (all sub-runs, by step), and
+    the wall time the log spans [s] (the calls of a resumed run, first to last event)."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     out: dict[str, list[tuple[int, float]]] = {}
+    times: list[float] = []
     for folder in sorted((run / "tb").glob("*")):
         acc = EventAccumulator(str(folder))
         acc.Reload()
         for tag in acc.Tags()["scalars"]:
-            out.setdefault(tag, []).extend((e.step, e.value) for e in acc.Scalars(tag))
+            events = acc.Scalars(tag)
+            out.setdefault(tag, []).extend((e.step, e.value) for e in events)
+            times += [e.wall_time for e in events]
     result = {}
     for tag, pairs in out.items():
         pairs = sorted(dict(pairs).items())  # a resumed run may log a step twice
         result[tag] = (np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))
-    return result
+    return result, (max(times) - min(times) if times else 0.0)
 
 
 def zero_residual_baseline(env_id: str) -> tuple[float, float]:
@@ -75,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    scalars = read_scalars(args.run)
+    scalars, span_s = read_scalars(args.run)
     record_path = args.run / "training.json"
     record = json.loads(record_path.read_text()) if record_path.is_file() else {}
     baseline = args.baseline
@@ -99,10 +103,9 @@ def main(argv: list[str] | None = None) -> int:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     axes[1].set_xlabel("environment steps (0.1 s each)")
-    wall = record.get("wall_time_s")
+    steps = max((int(v[0][-1]) for v in scalars.values() if len(v[0])), default=0)
     title = f"{record.get('algo', '?').upper()} seed {record.get('seed', '?')}"
-    if wall is not None:
-        title += f", {record.get('timesteps', '?')} steps in {wall / 60:.0f} min"
+    title += f": {steps} steps logged over {span_s / 60:.0f} min of wall time"
     fig.suptitle(title)
     fig.tight_layout()
     out = args.out or args.run / "curve.png"

@@ -36,7 +36,7 @@ _ACTIVATIONS = {
     "identity": lambda x: x,
 }
 #: The policy shipped in the package (``jis_gym/policies``), by name.
-SHIPPED_POLICY = "hrp4_push_recovery_ppo"
+SHIPPED_POLICY = "hrp4_push_recovery"
 
 
 def shipped_policy_path(name: str = SHIPPED_POLICY) -> Path:
