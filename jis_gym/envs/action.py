@@ -16,7 +16,8 @@ footprint lands, and the plan it leaves is then the base of the next one.
 ``f^k ∈ F^k`` (eq. 18), and ``F`` is affine in a horizontal shift ``d`` of the landing
 footprint for each touch-down advance ``Δ`` (:mod:`jis_gym.mpc.adaptation`):
 ``F(Δ, d) = F(Δ, 0) + S(Δ) ⊙ d``. On a tick where the requested ``(d, Δ)`` would leave
-``f`` outside ``F`` (shrunk by ``filter_margin`` of its half width), the filter applies
+``f`` outside ``F`` (shrunk by ``filter_margin`` of its half width, 0 by default), the
+filter applies
 instead the nearest ``(d, Δ)`` (scaled distance, :func:`filtered_residual`) for which it
 is inside, when one exists within the bounds; else the one that leaves ``f`` least
 outside. On the other ticks the request passes unchanged, so a zero action changes the
@@ -83,8 +84,10 @@ class ActionConfig:
             [m/s] per axis, in (0, 10] (a swing leg redirected faster pitches the body).
         max_retiming_rate: the applied advance follows the requested one at most this fast
             [s/s], in (0, 10].
-        filter_margin: the filter brings ``f`` this fraction of ``F``'s half width inside
-            its edge, in [0, 0.9].
+        filter_margin: the filter acts when ``f`` would come within this fraction of
+            ``F``'s half width of its edge, and brings it that far inside, in [0, 0.9];
+            0 (default): when ``f`` would leave ``F`` (0.1 made the zero residual fall in
+            the unpushed long-step gait, docs/deviations.md §15).
         filter_advances: touch-down advances the filter tries besides the requested one
             (clipped to the bounds), as fractions of ``max_retiming_s``.
         adaptation: the analytic adaptation of ``base="adaptation"``; its kinematic box
@@ -100,7 +103,7 @@ class ActionConfig:
     freeze_s: float = 0.2
     max_shift_rate_mps: float = 0.1
     max_retiming_rate: float = 0.1
-    filter_margin: float = 0.1
+    filter_margin: float = 0.0
     filter_advances: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.5, 1.0)
     adaptation: StepAdaptationConfig = field(default_factory=StepAdaptationConfig)
 

@@ -247,11 +247,21 @@ def _eval_env(env_id: str, pushes: list[dict[str, float]]):
 
 
 def _record(cfg: TrainConfig, model, wall_s: float, resumed) -> dict[str, Any]:
+    import dataclasses
+
     import gymnasium as gym
 
     spec = gym.spec(cfg.env_id)
+    # The env's resolved action settings, so that a later change of ActionConfig's defaults
+    # does not change what the policy acts through (jis-policy reads them back).
+    env = gym.make(cfg.env_id)
+    kwargs = dict(spec.kwargs) | {
+        "action": dataclasses.asdict(env.unwrapped.action_config),
+        "decision_period": env.unwrapped.decision_period,
+    }
+    env.close()
     return {
-        "env_id": cfg.env_id, "env_kwargs": dict(spec.kwargs),
+        "env_id": cfg.env_id, "env_kwargs": kwargs,
         "max_episode_steps": spec.max_episode_steps, "algo": cfg.algo, "seed": cfg.seed,
         "timesteps": int(model.num_timesteps), "hyperparams": cfg.entry,
         "hyperparams_file": cfg.hyperparams_path.name,
