@@ -198,7 +198,8 @@ def test_spaces_observation_slices_info_and_reward_sum() -> None:
     for name in ("com_position", "com_velocity", "dcm", "region_lower", "region_upper",
                  "f_offset", "next_footsteps", "gait_phase", "support_foot",
                  "base_roll_pitch", "base_angular_velocity", "angular_momentum",
-                 "velocity_command", "time_to_touchdown", "residual", "previous_action"):  # fmt: skip
+                 "velocity_command", "time_to_touchdown", "residual",
+                 "previous_action"):  # fmt: skip
         assert name in slices
     assert base.dt == 0.05 and base.control_dt == 0.01  # one step(), one tick
     obs, info = env.reset(seed=0)
@@ -409,12 +410,16 @@ def test_termination_reasons(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(Simulator, "step", original)
 
     # QP failures: every solve reports failure; 5 in a row end the episode.
-    import dataclasses
+    from jis_gym.mpc.qp import QPResult, QPStatus
 
     env.reset(seed=0)
     solver = env.unwrapped.mpc.solver
     real_solve = solver.solve
-    solver.solve = lambda problem: dataclasses.replace(real_solve(problem), found=False)
+    def failing(problem):
+        r = real_solve(problem)
+        return QPResult(QPStatus.INFEASIBLE, False, r.x, solver=r.solver)
+
+    solver.solve = failing
     steps = 0
     while True:
         _, _, terminated, truncated, info = env.step(np.zeros(3))
