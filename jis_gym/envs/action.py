@@ -368,9 +368,10 @@ class FootstepResidual:
         self.requested = self._requested(plan, j, t)
         residual = self.requested
         unchanged = residual == self.applied and self.base is self._base_applied
-        executed = plan if unchanged else _apply(self.base, residual, t)
+        executed = None  # the plan of (base, residual), once built
         if cfg.feasibility_filter and j >= 2:
-            lower, upper = plan_region(executed, t, self.preview, self.maps)
+            candidate = plan if unchanged else _apply(self.base, residual, t)
+            lower, upper = plan_region(candidate, t, self.preview, self.maps)
             centre, reach = 0.5 * (lower + upper), (1 - cfg.filter_margin) * 0.5 * (upper - lower)
             if np.any(np.abs(f - centre) > reach):
                 residual, inside = filtered_residual(
@@ -378,7 +379,8 @@ class FootstepResidual:
                 )
                 self.filtered_ticks += residual != self.requested
                 self.outside_ticks += not inside
-                executed = None
+            else:
+                executed = candidate
         if residual.is_zero and self.applied.is_zero:
             # The executed plan has been the base all along: it is the base's own plan.
             self.applied, self._base_applied = residual, self.base
@@ -386,8 +388,6 @@ class FootstepResidual:
         if residual == self.applied and self.base is self._base_applied:
             return plan  # nothing changed since the last tick
         self.applied, self._base_applied = residual, self.base
-        if executed is None or executed is plan:
+        if executed is None:
             executed = self.base if residual.is_zero else _apply(self.base, residual, t)
-        if executed is plan:
-            return plan
         return redirect_swing(plan, executed, t)

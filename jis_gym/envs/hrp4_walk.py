@@ -108,6 +108,22 @@ def _choice_error(name: str, value: Any, valid: Sequence[Any]) -> ValueError:
     return ValueError(f"{name} must be one of {list(valid)}, got {value!r}")
 
 
+def _settings(name: str, value: Any, cls: type) -> Any:
+    """``value`` as a ``cls``: None gives the defaults, a mapping changes them field by
+    field (:func:`replace_nested`, which names a bad field by its path)."""
+    if value is None:
+        return cls()
+    if isinstance(value, Mapping):
+        return replace_nested(cls(), value, path=f"{name}.")
+    if not isinstance(value, cls):
+        article = "an" if cls.__name__[0] in "AEIOU" else "a"
+        raise ValueError(
+            f"{name} must be {article} {cls.__name__} or a dict of its fields, got "
+            f"{type(value).__name__}"
+        )
+    return value
+
+
 def viewer_unavailable_reason(probe: bool = False) -> str | None:
     """Why MuJoCo's interactive viewer (``render_mode="human"``) cannot open here, or ``None``.
 
@@ -352,16 +368,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                     "display (DISPLAY / WAYLAND_DISPLAY)"
                 )
         self.render_mode = render_mode
-        if action is None:
-            action = ActionConfig()
-        elif isinstance(action, Mapping):
-            action = replace_nested(ActionConfig(), action, path="action.")
-        elif not isinstance(action, ActionConfig):
-            raise ValueError(
-                f"action must be an ActionConfig or a dict of its fields, got "
-                f"{type(action).__name__}"
-            )
-        self.action_config = action
+        self.action_config = action = _settings("action", action, ActionConfig)
         if not (isinstance(max_qp_failures, int) and 1 <= max_qp_failures <= 1000):
             raise ValueError(
                 f"max_qp_failures must be an integer in [1, 1000], got {max_qp_failures!r}"
@@ -384,16 +391,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                 f"mode='residual' needs controller 'jis' (the residual and its feasibility "
                 f"filter act on JIS-MPC's region), got {self.controller_name!r}"
             )
-        if reward_weights is None:
-            reward_weights = RewardWeights()
-        elif isinstance(reward_weights, Mapping):
-            reward_weights = replace_nested(RewardWeights(), reward_weights, path="reward_weights.")
-        elif not isinstance(reward_weights, RewardWeights):
-            raise ValueError(
-                "reward_weights must be a RewardWeights or a dict, got "
-                f"{type(reward_weights).__name__}"
-            )
-        self.reward_weights = reward_weights
+        self.reward_weights = _settings("reward_weights", reward_weights, RewardWeights)
 
         self.sim = Simulator(self.setup.world)
         #: The control period [s] (one MPC tick + one simulator tick).
