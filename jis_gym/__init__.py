@@ -31,8 +31,18 @@ def _register_envs() -> None:
                 "duration_s": (0.05, 0.2),
             },  # fmt: skip
         },
+        # v2: the same pushes on a mixture of the paper's four gaits (standard, long-step,
+        # short-step, push-recovery; one drawn per episode), each walked to its plan's end.
+        "jis_gym/HRP4PushRecovery-v2": {
+            "gait": ("push-recovery", "standard", "long-step", "short-step"),
+            "pushes": {
+                "magnitude_n": (20.0, 150.0),
+                "window_s": (1.5, 6.0),
+                "duration_s": (0.05, 0.2),
+            },  # fmt: skip
+        },
     }
-    steps = {"jis_gym/HRP4PushRecovery-v1": 100}
+    steps = {"jis_gym/HRP4PushRecovery-v1": 100, "jis_gym/HRP4PushRecovery-v2": 170}
     for env_id, kwargs in ids.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(

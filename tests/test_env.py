@@ -671,3 +671,30 @@ def test_plain_mpc_mode_with_step_adaptation_absorbs_60_n_from_the_left() -> Non
     assert env.plan is env.mpc.plan and len(env.mpc.adaptations) >= 1
     assert env.plan.t_land[4] < nominal.t_land[4] - 0.05
     env.close()
+
+
+def test_gait_mixture_draws_a_gait_per_episode_with_its_mpc_settings() -> None:
+    """A sequence of gaits: every reset draws one (seeded), with that gait's CoM height."""
+    from jis_gym.training.train import eval_episodes
+
+    env = gym.make("jis_gym/HRP4PushRecovery-v2").unwrapped
+    drawn = {}
+    for seed in range(12):
+        _, info = env.reset(seed=seed)
+        k = info["gait_index"]
+        g, mpc = env.gait_config, env.mpc
+        drawn[k] = (g.velocity_mps, env.mpc_config.com_height, mpc.config.com_height)
+        _, again = env.reset(seed=seed)
+        assert again["gait_index"] == k and again["pushes"] == info["pushes"]
+    assert set(drawn) == {0, 1, 2, 3}
+    assert drawn[2] == (0.5, 0.76, 0.76)  # long-step: the paper's lowered CoM
+    assert drawn[0][0] == 0.2 and drawn[0][1:] == (0.77, 0.77)
+    env.close()
+    with pytest.raises(ValueError, match="velocity_command: only with a single gait"):
+        HRP4WalkEnv(gait=("standard", "long-step"), velocity_command=(0.1, 0.0, 0.0))
+    with pytest.raises(ValueError, match="non-empty sequence"):
+        HRP4WalkEnv(gait=())
+    episodes = eval_episodes("jis_gym/HRP4PushRecovery-v2")
+    assert len(episodes) == 11 and {e["gait"] for e in episodes[8:]} == {
+        "standard", "long-step", "short-step"}
+    assert len(eval_episodes("jis_gym/HRP4PushRecovery-v1")) == 8

@@ -85,8 +85,9 @@ def test_hyperparameter_files_and_bad_input(tmp_path: Path, capsys) -> None:
 
     for algo in ("ppo", "sac"):
         env_id, entry = load_hyperparams(default_hyperparams(algo))
-        assert env_id == "jis_gym/HRP4PushRecovery-v1" and entry["normalize"] is True
-        assert gym.spec(env_id).max_episode_steps == 100
+        assert env_id == "jis_gym/HRP4PushRecovery-v2" and entry["normalize"] is True
+        assert gym.spec(env_id).max_episode_steps == 170  # the whole 16.7-s plan
+        assert load_hyperparams(default_hyperparams(algo), "jis_gym/HRP4PushRecovery-v1")
     bad = tmp_path / "bad.yml"
     bad.write_text("- just\n- a list\n")
     assert main(["--out", str(tmp_path / "r"), "--conf-file", str(bad)]) == 2

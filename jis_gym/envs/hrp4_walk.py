@@ -280,8 +280,11 @@ class HRP4WalkEnv(gym.Env, EzPickle):
     ====================== ========================= =========== ===========================
     mode                   str                       "residual"  "residual" or "mpc"
     gait                   str | GaitConfig          "standard"  "standard", "long-step",
-                                                                 "short-step",
-                                                                 "push-recovery", "velocity"
+                           | sequence of them                    "short-step",
+                                                                 "push-recovery", "velocity";
+                                                                 a sequence: each reset
+                                                                 draws one (uniform;
+                                                                 info["gait_index"])
     velocity_command       (vx, vy, wz) | None       None        overrides the gait's velocity
                                                                  ("velocity": default
                                                                  (0.3, 0, 0), standard timing)
@@ -331,7 +334,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
     def __init__(
         self,
         mode: str = "residual",
-        gait: str | GaitConfig = "standard",
+        gait: str | GaitConfig | Sequence[str | GaitConfig] = "standard",
         velocity_command: Sequence[float] | None = None,
         gait_overrides: Mapping[str, Any] | None = None,
         decision_period: float | str = 0.1,
@@ -356,7 +359,14 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         if mode not in MODES:
             raise _choice_error("mode", mode, MODES)
         self.mode = mode
-        self.gait_config = self._make_gait(gait, velocity_command, gait_overrides)
+        #: The gaits an episode walks; with several, ``reset`` draws one uniformly.
+        self.gait_configs: tuple[GaitConfig, ...] = self._make_gaits(
+            gait, velocity_command, gait_overrides
+        )
+        #: The gait of the current episode (the first of :attr:`gait_configs` before reset).
+        self.gait_config = self.gait_configs[0]
+        #: Index of the current episode's gait in :attr:`gait_configs`.
+        self.gait_index = 0
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise _choice_error("render_mode", render_mode, [None, *RENDER_MODES])
         if render_mode == "human":
@@ -377,7 +387,10 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         self.push_distribution, self.fixed_pushes = self._make_pushes(pushes)
         self.setup = loop_setup(setup)
         self.setup_name = setup
-        self.mpc_config = self._make_controller(controller)
+        #: JIS-MPC's settings for each gait (the gait sets the CoM height), and the
+        #: current episode's.
+        self.mpc_configs = tuple(self._make_controller(controller, g) for g in self.gait_configs)
+        self.mpc_config = self.mpc_configs[0]
         if self.mpc_config.step_adaptation is not None and self.controller_name == "ismpc":
             raise ValueError("controller.step_adaptation: implemented for 'jis' only")
         if self.mpc_config.step_adaptation is not None and mode != "mpc":
@@ -455,6 +468,22 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         self.last_timings = StepTimings()
 
     # ------------------------------------------------------------------ construction
+    @classmethod
+    def _make_gaits(cls, gait, velocity_command, overrides) -> tuple[GaitConfig, ...]:
+        """One gait, or a mixture: a non-empty sequence of names or GaitConfigs (each
+        with ``gait_overrides`` applied; a velocity command belongs to one gait only)."""
+        if isinstance(gait, (str, GaitConfig)):
+            return (cls._make_gait(gait, velocity_command, overrides),)
+        if not (isinstance(gait, Sequence) and gait):
+            raise ValueError(
+                f"gait must be one of {list(GAIT_OPTIONS)}, a GaitConfig, or a non-empty "
+                f"sequence of them (a mixture), got {gait!r}"
+            )
+        if velocity_command is not None:
+            raise ValueError("velocity_command: only with a single gait, not a mixture "
+                             f"({list(gait)!r})")  # fmt: skip
+        return tuple(cls._make_gait(g, None, overrides) for g in gait)
+
     @staticmethod
     def _make_gait(gait, velocity_command, overrides) -> GaitConfig:
         if isinstance(gait, GaitConfig):
@@ -506,7 +535,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
     #: adaptation.
     CONTROLLERS: tuple[str, ...] = ("jis", "jis-adapt", "ismpc")
 
-    def _make_controller(self, controller) -> MPCConfig:
+    def _make_controller(self, controller, gait: GaitConfig) -> MPCConfig:
         self.controller_name = "jis"
         if isinstance(controller, str):
             if controller not in self.CONTROLLERS:
@@ -526,7 +555,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                 f"{type(controller).__name__}"
             )
         # The setup's loop settings at the gait's CoM height, with the given changes.
-        reference = self.setup.mpc_config(com_height=self.gait_config.com_height_m)
+        reference = self.setup.mpc_config(com_height=gait.com_height_m)
         return replace_nested(reference, controller, path="controller.")
 
     @property
@@ -559,6 +588,12 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             else self.fixed_pushes
         )
         self.sim.set_pushes(self.pushes)
+        if len(self.gait_configs) > 1:  # a mixture (one gait draws no random number)
+            k = int(self.np_random.integers(len(self.gait_configs)))
+            self.gait_index = k
+            self.gait_config, self.mpc_config = self.gait_configs[k], self.mpc_configs[k]
+            self.controller.configure(self.mpc_config)
+            self.observer.eta = self.mpc_config.eta
         soles = [
             (float(m.sole_positions[i, 0]), float(m.sole_positions[i, 1]),
              yaw_of(m.sole_rotations[i]))
@@ -580,6 +615,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         self._filtered_ticks = 0
         info = self._info(m, None, {})
         info["pushes"] = [dataclasses.asdict(p) for p in self.pushes]
+        info["gait_index"] = self.gait_index
         obs = self._observation(m, None)
         self.last_timings = StepTimings(wall_time_s=time.perf_counter() - t_call)
         if self.render_mode == "human":

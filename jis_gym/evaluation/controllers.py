@@ -146,6 +146,11 @@ class MpcController:
         self.model = RobotModel()
         self.mpc = None
 
+    def configure(self, mpc_config: MPCConfig) -> None:
+        """Use ``mpc_config`` from the next :meth:`reset` on (e.g. another gait's CoM
+        height in an environment that walks a mixture of gaits)."""
+        self.config = mpc_config
+
     def _build(self, plan: FootstepPlan, q0):
         from jis_gym.mpc.controller import JisMpc
 
@@ -199,12 +204,16 @@ class AdaptController(MpcController):
 
     def __init__(self, *, mpc_config: MPCConfig | None = None, control_dt: float = 0.01) -> None:
         super().__init__(mpc_config=mpc_config, control_dt=control_dt)
-        if self.config.step_adaptation is None:
+        self.configure(self.config)
+
+    def configure(self, mpc_config: MPCConfig) -> None:
+        if mpc_config.step_adaptation is None:
             from dataclasses import replace
 
             from jis_gym.mpc.adaptation import StepAdaptationConfig
 
-            self.config = replace(self.config, step_adaptation=StepAdaptationConfig())
+            mpc_config = replace(mpc_config, step_adaptation=StepAdaptationConfig())
+        self.config = mpc_config
 
 
 class ResidualController(MpcController):

@@ -40,7 +40,15 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-__all__ = ["TrainConfig", "eval_pushes", "latest_checkpoint", "load_hyperparams", "main", "train"]
+__all__ = [
+    "TrainConfig",
+    "eval_episodes",
+    "eval_pushes",
+    "latest_checkpoint",
+    "load_hyperparams",
+    "main",
+    "train",
+]
 
 #: Algorithms with a shipped hyperparameter file.
 ALGOS = ("ppo", "sac")
@@ -83,6 +91,29 @@ def eval_pushes() -> list[list[dict[str, float]]]:
             for a in range(0, 360, 45)]  # fmt: skip
 
 
+def eval_episodes(env_id: str) -> list[dict[str, Any]]:
+    """The evaluation callback's episodes, as keyword arguments of ``gym.make(env_id)``.
+
+    The fixed pushes (:func:`eval_pushes`); on a task that walks a mixture of gaits (the
+    registry's ``gait`` is a sequence) the pushes hit the push-recovery gait, and every
+    other gait of the mixture walks once unpushed, so that the best model is also the one
+    that does not trip the robot when nothing happens.
+    """
+    import gymnasium as gym
+
+    import jis_gym  # noqa: F401  (registers the envs)
+    from jis_gym.sim.simulator import Push
+
+    gait = gym.spec(env_id).kwargs.get("gait")
+    mixture = gait is not None and not isinstance(gait, str)
+    pushed = [{"pushes": [Push(**p) for p in ps]} for ps in eval_pushes()]
+    if not mixture:
+        return pushed
+    return [e | {"gait": "push-recovery"} for e in pushed] + [
+        {"gait": g, "pushes": None} for g in gait if g != "push-recovery"
+    ]
+
+
 def latest_checkpoint(folder: Path) -> tuple[Path, int] | None:
     """The newest ``rl_model_<N>_steps.zip`` in ``folder`` and its ``N``."""
     if not folder.is_dir():
@@ -107,7 +138,7 @@ class TrainConfig:
         timesteps: int | None = None,
         save_freq: int = 5000,
         eval_freq: int = 10000,
-        eval_episodes: int = 8,
+        eval_episodes: int = 11,
         progress: bool = True,
         env_id: str | None = None,
     ) -> None:
@@ -196,15 +227,14 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         save_vecnormalize=bool(normalize),
     )]  # fmt: skip
     if cfg.eval_freq > 0:
-        pushes = eval_pushes()[: cfg.eval_episodes]
-        eval_envs = [_eval_env(cfg.env_id, p) for p in pushes]
+        episodes = eval_episodes(cfg.env_id)[: cfg.eval_episodes]
         from stable_baselines3.common.vec_env import DummyVecEnv
 
-        eval_env = DummyVecEnv(eval_envs)
+        eval_env = DummyVecEnv([_eval_env(cfg.env_id, kwargs) for kwargs in episodes])
         if normalize:
             eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
         callbacks.append(EvalCallback(
-            eval_env, n_eval_episodes=len(pushes), eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
+            eval_env, n_eval_episodes=len(episodes), eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
             log_path=str(out / "eval"), best_model_save_path=str(out / "best"),
             deterministic=True, verbose=0,
         ))  # fmt: skip
@@ -233,15 +263,14 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     return record
 
 
-def _eval_env(env_id: str, pushes: list[dict[str, float]]):
+def _eval_env(env_id: str, kwargs: dict[str, Any]):
     def make():
         import gymnasium as gym
         from stable_baselines3.common.monitor import Monitor
 
         import jis_gym  # noqa: F401
-        from jis_gym.sim.simulator import Push
 
-        return Monitor(gym.make(env_id, pushes=[Push(**p) for p in pushes]))
+        return Monitor(gym.make(env_id, **kwargs))
 
     return make
 
@@ -326,7 +355,8 @@ def main(argv: list[str] | None = None) -> int:
         default=10000,
         help="evaluate on the fixed pushes every N steps (0: never)",
     )
-    parser.add_argument("--eval-episodes", type=int, default=8, help="fixed pushes, 1..8")
+    parser.add_argument("--eval-episodes", type=int, default=11,
+                        help="evaluation episodes, the first N of eval_episodes(env)")  # fmt: skip
     parser.add_argument("--no-progress", action="store_true")
     add_backend_arguments(parser)
     args = parser.parse_args(argv)
@@ -335,7 +365,7 @@ def main(argv: list[str] | None = None) -> int:
         conf = args.conf_file or default_hyperparams(args.algo)
         common = dict(algo=args.algo, hyperparams=conf, timesteps=args.timesteps,
                       save_freq=args.save_freq, eval_freq=args.eval_freq,
-                      eval_episodes=min(args.eval_episodes, 8), env_id=args.env)  # fmt: skip
+                      eval_episodes=args.eval_episodes, env_id=args.env)  # fmt: skip
         if args.seeds is None:
             runs = [dict(common, out=args.out, seed=args.seed, progress=not args.no_progress)]
         else:
