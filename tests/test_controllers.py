@@ -19,6 +19,7 @@ def _policy(tmp_path, n_obs: int = 43, n_act: int = 3) -> str:
         biases=(np.zeros(8), np.zeros(n_act)), activations=("tanh",),
         metadata={"env_id": "jis_gym/HRP4PushRecovery-v1", "env_kwargs": {}},
     )  # fmt: skip
+    tmp_path.mkdir(parents=True, exist_ok=True)
     return str(policy.save(tmp_path / f"policy{n_obs}"))
 
 
@@ -57,5 +58,16 @@ def test_only_jis_policy_runs_take_a_policy(tmp_path) -> None:
                                     forces_n=[30.0], policy=path)  # fmt: skip
     assert [(c.controller, c.policy) for c in configs] == [("jis", None), ("jis-policy", path)]
     # The policy is part of the run's identity: another file is another run.
-    other = ScenarioConfig(controller="jis-policy", policy=path + "-other")
-    assert other.key() != ScenarioConfig(controller="jis-policy", policy=path).key()
+    other = ScenarioConfig(controller="jis-policy", policy=_policy(tmp_path / "b", n_obs=44))
+    first = ScenarioConfig(controller="jis-policy", policy=path)
+    assert other.key() != first.key()
+    # ... and so are its contents: a policy rewritten in place is another run too.
+    key = first.key()
+    Policy.load(path).save(path)
+    assert first.key() == key
+    rewritten = Policy.load(path)
+    Policy(weights=tuple(2.0 * w for w in rewritten.weights), biases=rewritten.biases,
+           activations=rewritten.activations, metadata=rewritten.metadata).save(path)  # fmt: skip
+    assert first.key() != key
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        ScenarioConfig(controller="jis-policy", policy=path + "-missing").key()

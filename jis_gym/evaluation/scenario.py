@@ -231,9 +231,16 @@ class ScenarioConfig:
         return cls(**data)
 
     def key(self) -> str:
-        """Stable hash of the settings (16 hex digits): the identity of a run."""
+        """Stable hash of the settings (16 hex digits): the identity of a run. A
+        ``jis-policy`` run includes its policy's :func:`~jis_gym.training.policy.
+        policy_digest`, so that a campaign resumed after the policy changed (a new shipped
+        one, or a file rewritten in place) runs again instead of reusing the old rows."""
         d = self.to_dict()
         d.pop("name")
+        if self.controller == "jis-policy":
+            from jis_gym.training.policy import policy_digest
+
+            d["policy_digest"] = policy_digest(self.policy)
         text = json.dumps(_same_numbers(d), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FORMAT", "Policy", "export_policy", "shipped_policy_path"]
+__all__ = ["FORMAT", "Policy", "export_policy", "policy_digest", "shipped_policy_path"]
 
 #: Format tag written to and checked in the JSON file.
 FORMAT = "jis-gym-policy/1"
@@ -47,6 +47,24 @@ def shipped_policy_path(name: str = SHIPPED_POLICY) -> Path:
         shipped = sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".json"))
         raise FileNotFoundError(f"no shipped policy {name!r}; shipped: {shipped}")
     return path.with_suffix("")
+
+
+def policy_digest(path: str | Path | None = None) -> str:
+    """SHA-256 (16 hex digits) of a policy's two files (by default the shipped policy's):
+    what it computes, so that a run of ``jis-policy`` is keyed by the policy itself, not by
+    the path it was loaded from."""
+    import hashlib
+
+    prefix = shipped_policy_path() if path is None else Path(path)
+    if prefix.suffix in (".json", ".npz"):
+        prefix = prefix.with_suffix("")
+    digest = hashlib.sha256()
+    for suffix in (".json", ".npz"):
+        file = prefix.with_suffix(suffix)
+        if not file.is_file():
+            raise FileNotFoundError(f"policy file {file} does not exist")
+        digest.update(file.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 @dataclass(frozen=True)
