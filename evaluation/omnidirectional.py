@@ -1,7 +1,8 @@
 """Omnidirectional walking at the defaults: a grid of velocity commands, 15 steps each.
 
 Every combination of forward speed, lateral speed and yaw rate on the grid walks the
-``"velocity"`` gait (the standard gait's timing at that command) in the default setup;
+``"velocity"`` gait (the standard gait's sizes at that command, with the step duration of
+:class:`jis_gym.gait.config.StepTimingRule`) in the default setup;
 the table gives, per command, whether it walked its 15 steps, the distance and the final
 heading against the plan's. Resumable (``OUT/results.jsonl``), in parallel::
 
@@ -46,9 +47,9 @@ def grid_configs(
 def format_table(rows: list[dict]) -> str:
     """Markdown table: one row per command, sorted by it."""
     lines = [
-        "| v_x [m/s] | v_y [m/s] | ω_z [rad/s] | result | steps | distance [m] "
+        "| v_x [m/s] | v_y [m/s] | ω_z [rad/s] | step [s] | result | steps | distance [m] "
         "| heading, plan [°] | heading error [°] | QP failures |",
-        "| ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: |",
+        "| ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: |",
     ]
 
     def command(r):
@@ -57,13 +58,15 @@ def format_table(rows: list[dict]) -> str:
 
     for r in sorted(rows, key=command):
         vx, vy, wz = command(r)
+        g = r["config"]["gait_config"]
+        step = g["single_support_s"] + g["double_support_s"]
         m = r.get("metrics") or {}
         if r.get("status") != "ok":
-            lines.append(f"| {vx:g} | {vy:g} | {wz:g} | error | – | – | – | – | – |")
+            lines.append(f"| {vx:g} | {vy:g} | {wz:g} | {step:.2f} | error | – | – | – | – | – |")
             continue
         result = "walks" if m["success"] else f"falls at {m['fell_at_s']:.2f} s"
         lines.append(
-            f"| {vx:g} | {vy:g} | {wz:g} | {result} | {m['steps_completed']}/"
+            f"| {vx:g} | {vy:g} | {wz:g} | {step:.2f} | {result} | {m['steps_completed']}/"
             f"{m['steps_planned']} | {m['distance_m']:.2f} | {m['heading_plan_deg']:.1f} | "
             f"{m['heading_error_deg']:+.1f} | {m.get('qp_failures', '–')} |"
         )

@@ -240,8 +240,9 @@ def _eval_parser() -> argparse.ArgumentParser:
         "gait", help="walk a gait and print its metrics",
         description="Walk a gait in closed loop (MuJoCo, 100 Hz) until the plan ends + 1 s "
         "or a fall; exit code 0 on success, 1 on a fall, 2 on bad input. The paper's gaits "
-        "by name, or 'velocity': the standard gait's timing at the commanded --speed, "
-        "--lateral-speed and --yaw-rate.",
+        "by name, or 'velocity': the standard gait at the commanded --speed, "
+        "--lateral-speed and --yaw-rate, its steps 1 s up to 0.3 m/s and shorter above "
+        "(0.3-m steps; gait.StepTimingRule).",
     )  # fmt: skip
     gait.add_argument("gait", choices=GAIT_NAMES)
     gait.add_argument("--controller", default="jis", choices=names)

@@ -369,11 +369,16 @@ def test_changes_are_resolved_against_the_gait_and_the_setup() -> None:
     own = MPCConfig(contact_sampling="interval")
     assert ScenarioConfig(setup="servo", mpc=own).mpc == own
     assert ScenarioConfig(setup="servo", mpc=own).mpc.feedback == "measured"
-    # The velocity gait: the commanded velocity, the first step towards a sideways motion.
+    # The velocity gait: the commanded velocity, the first step towards a sideways motion,
+    # the steps of the timing rule (0.316 m/s: 0.95 s; at 0.3 m/s or less: the standard's).
     sideways = ScenarioConfig(gait="velocity", gait_config={"lateral_velocity_mps": -0.1})
     assert sideways.gait_config.lateral_velocity_mps == -0.1
     assert sideways.gait_config.first_support == "left"
-    assert sideways.gait_config.single_support_s == gait_preset("standard").single_support_s
+    assert (sideways.gait_config.single_support_s, sideways.gait_config.double_support_s) == (
+        0.66, 0.29)
+    slow = ScenarioConfig(gait="velocity", gait_config={"velocity_mps": 0.2,
+                                                        "lateral_velocity_mps": -0.1})
+    assert slow.gait_config.single_support_s == gait_preset("standard").single_support_s
     assert ScenarioConfig(gait="velocity").gait_config == gait_preset("velocity")
 
 

@@ -49,7 +49,7 @@ def test_turning_momentum_is_zero_on_a_straight_plan_and_follows_a_turn() -> Non
 
 
 #: A few points of evaluation/omnidirectional.py's grid (docs/deviations.md, 14).
-OMNI_POINTS = [(0.1, 0.05, 0.0), (0.0, 0.0, 0.3), (0.2, 0.1, -0.3)]
+OMNI_POINTS = [(0.1, 0.05, 0.0), (0.0, 0.0, 0.3), (0.2, 0.1, -0.3), (0.4, -0.1, 0.3)]
 
 
 @pytest.mark.slow
@@ -62,3 +62,26 @@ def test_velocity_commands_walk_15_steps_at_the_defaults(vx, vy, wz) -> None:
     m = run_scenario(config).metrics
     assert m["success"] and m["steps_completed"] == 15, m["fall_reason"]
     assert abs(m["heading_error_deg"]) < 5.0
+
+
+def test_step_timing_rule_keeps_the_step_length_above_the_nominal_speed() -> None:
+    """The IS-MPC planner's heuristic with α = 0: T = T̄ v̄ / |v| above v̄, clamped."""
+    from jis_gym.gait.config import StepTimingRule, velocity_gait
+
+    rule = StepTimingRule()
+    assert rule.step_duration(0.0) == rule.step_duration(0.3) == 1.0
+    assert rule.step_duration(-0.4) == pytest.approx(0.75)
+    assert rule.step_duration(0.9) == pytest.approx(0.6)  # T_min, the short step's
+    assert rule.phases(0.4) == (0.52, 0.23)
+    slow = velocity_gait(0.2, 0.1, 0.3)  # at or below 0.3 m/s: the standard gait's timing
+    assert (slow.single_support_s, slow.double_support_s) == (0.7, 0.3)
+    fast = velocity_gait(0.4, 0.1, -0.3)  # |v| = 0.412 m/s
+    assert (fast.single_support_s, fast.double_support_s) == (0.51, 0.22)
+    assert velocity_gait(0.4, timing=None).single_support_s == 0.7
+    assert velocity_gait(0.4, single_support_s=0.6).single_support_s == 0.6
+    alpha = StepTimingRule(alpha_mps=0.2)  # softer: 1 - 0.1 / 0.6
+    assert alpha.step_duration(0.4) == pytest.approx(0.83)
+    with pytest.raises(ValueError, match="timing.min_step_s"):
+        StepTimingRule(min_step_s=1.5)
+    with pytest.raises(ValueError, match="timing.single_support_fraction"):
+        StepTimingRule(single_support_fraction=1.0)

@@ -41,7 +41,13 @@ from jis_gym.evaluation.controllers import (
     ResidualController,
     make_controller,
 )
-from jis_gym.gait.config import GAIT_PRESETS, GaitConfig, first_support_for, gait_preset
+from jis_gym.gait.config import (
+    GAIT_PRESETS,
+    GaitConfig,
+    first_support_for,
+    gait_preset,
+    velocity_gait,
+)
 from jis_gym.gait.footsteps import FootstepPlan, plan_from_velocity
 from jis_gym.loop import ClosedLoop
 from jis_gym.mpc.config import MPCConfig
@@ -287,7 +293,8 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                                                                  info["gait_index"])
     velocity_command       (vx, vy, wz) | None       None        overrides the gait's velocity
                                                                  ("velocity": default
-                                                                 (0.3, 0, 0), standard timing)
+                                                                 (0.3, 0, 0), the timing of
+                                                                 gait.StepTimingRule)
     gait_overrides         dict | None               None        GaitConfig fields, e.g.
                                                                  {"num_steps": 4}
     decision_period        float | "footstep"        0.1         seconds per env step
@@ -486,15 +493,11 @@ class HRP4WalkEnv(gym.Env, EzPickle):
 
     @staticmethod
     def _make_gait(gait, velocity_command, overrides) -> GaitConfig:
-        if isinstance(gait, GaitConfig):
-            config = gait
-        elif isinstance(gait, str) and gait in GAIT_OPTIONS:
-            config = gait_preset("standard" if gait == "velocity" else gait)
-            if gait == "velocity" and velocity_command is None:
-                velocity_command = (0.3, 0.0, 0.0)
-        else:
+        if not (isinstance(gait, GaitConfig) or (isinstance(gait, str) and gait in GAIT_OPTIONS)):
             raise _choice_error("gait", gait, GAIT_OPTIONS)
-        changes: dict[str, Any] = {}
+        if gait == "velocity" and velocity_command is None:
+            velocity_command = (0.3, 0.0, 0.0)
+        cmd = None
         if velocity_command is not None:
             cmd = np.asarray(velocity_command, dtype=float)
             if cmd.shape != (3,) or not np.all(np.isfinite(cmd)):
@@ -502,9 +505,15 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                     f"velocity_command must be 3 finite numbers (vx [m/s], vy [m/s], "
                     f"yaw rate [rad/s]), got {velocity_command!r}"
                 )
-            changes.update(velocity_mps=float(cmd[0]), lateral_velocity_mps=float(cmd[1]),
-                           yaw_rate_rps=float(cmd[2]))  # fmt: skip
-            changes["first_support"] = first_support_for(float(cmd[1]), float(cmd[2]))
+        changes: dict[str, Any] = {}
+        if gait == "velocity":  # the CLI's velocity gait, its step timing included
+            config = velocity_gait(*(float(c) for c in cmd))
+        else:
+            config = gait if isinstance(gait, GaitConfig) else gait_preset(gait)
+            if cmd is not None:  # a preset's timing at another velocity
+                changes.update(velocity_mps=float(cmd[0]), lateral_velocity_mps=float(cmd[1]),
+                               yaw_rate_rps=float(cmd[2]))  # fmt: skip
+                changes["first_support"] = first_support_for(float(cmd[1]), float(cmd[2]))
         if overrides:
             if not isinstance(overrides, Mapping):
                 raise ValueError(f"gait_overrides must be a dict, got {type(overrides).__name__}")

@@ -22,6 +22,7 @@ __all__ = [
     "Foot",
     "GaitConfig",
     "GaitName",
+    "StepTimingRule",
     "SwingTimeLaw",
     "gait_preset",
     "other_foot",
@@ -34,7 +35,8 @@ Foot = Literal["left", "right"]
 #: How the swing foot moves along its path (:class:`GaitConfig`).
 SwingTimeLaw = Literal["linear", "quintic"]
 #: A gait by name: the paper's four (:data:`GAIT_PRESETS`) and ``"velocity"``, the standard
-#: gait's timing at a commanded velocity (:func:`velocity_gait`).
+#: gait at a commanded velocity, with the step timing of :class:`StepTimingRule`
+#: (:func:`velocity_gait`).
 GaitName = Literal["standard", "long-step", "short-step", "push-recovery", "velocity"]
 GAIT_NAMES: tuple[GaitName, ...] = get_args(GaitName)
 
@@ -212,19 +214,86 @@ def first_support_for(lateral_velocity_mps: float, yaw_rate_rps: float) -> Foot:
     return "left" if sideways < 0.0 else "right"
 
 
+@dataclass(frozen=True, kw_only=True)
+class StepTimingRule:
+    """The step duration of a velocity-commanded gait: the IS-MPC footstep planner's
+    heuristic (the planner of [13], as in DIAG's reference implementation),
+
+        ``T = T̄ (1 − (|v| − v̄) / (α + |v|))``, clamped to ``[T_min, T̄]``,
+
+    with ``|v|`` the speed of the command in the ground plane. With ``α = 0`` it keeps the
+    nominal step length: ``T = T̄ v̄ / |v|`` above ``v̄``, so a faster command takes more
+    steps rather than longer ones (at 0.4 m/s: steps of 0.75 s and 0.3 m instead of 1 s and
+    0.4 m). Up to ``v̄`` the step is the nominal one (the upper clamp), so every command
+    at or below the standard gait's speed walks the standard gait's timing.
+
+    Attributes:
+        nominal_step_s: ``T̄`` [s], in (0, 5] (the standard gait's 1 s).
+        nominal_speed_mps: ``v̄`` [m/s], in (0, 1] (the standard gait's 0.3 m/s).
+        alpha_mps: ``α`` [m/s], ``>= 0``: larger values shorten the steps less.
+        min_step_s: ``T_min`` [s], in (0, nominal_step_s] (the short-step gait's 0.6 s,
+            the quickest steps the paper walks).
+        single_support_fraction: the share of single support in a step, in (0, 1) (the
+            standard gait's 0.7); both phases are rounded down to ``resolution_s``.
+        resolution_s: the phases' time resolution [s], > 0 (the 10-ms control tick).
+    """
+
+    nominal_step_s: float = 1.0
+    nominal_speed_mps: float = 0.3
+    alpha_mps: float = 0.0
+    min_step_s: float = 0.6
+    single_support_fraction: float = 0.7
+    resolution_s: float = 0.01
+
+    def __post_init__(self) -> None:
+        _check_range("timing.nominal_step_s", self.nominal_step_s, 0.0, 5.0, open_low=True)
+        _check_range("timing.nominal_speed_mps", self.nominal_speed_mps, 0.0, 1.0, open_low=True)
+        _check_range("timing.alpha_mps", self.alpha_mps, 0.0, 10.0)
+        _check_range("timing.min_step_s", self.min_step_s, 0.0, self.nominal_step_s,
+                     open_low=True)  # fmt: skip
+        _check_range("timing.single_support_fraction", self.single_support_fraction, 0.0, 1.0,
+                     open_low=True)  # fmt: skip
+        if self.single_support_fraction >= 1.0:
+            raise ValueError("timing.single_support_fraction must be in (0, 1), got 1.0")
+        _check_range("timing.resolution_s", self.resolution_s, 0.0, 0.1, open_low=True)
+
+    def step_duration(self, speed_mps: float) -> float:
+        """``T`` [s] at the planar speed ``|v|`` [m/s], rounded to :attr:`resolution_s`."""
+        v = abs(speed_mps)
+        t_bar, v_bar = self.nominal_step_s, self.nominal_speed_mps
+        t = t_bar if v <= v_bar else t_bar * (1.0 - (v - v_bar) / (self.alpha_mps + v))
+        t = min(max(t, self.min_step_s), t_bar)
+        return round(t / self.resolution_s) * self.resolution_s
+
+    def phases(self, speed_mps: float) -> tuple[float, float]:
+        """``(single_support_s, double_support_s)`` of a step at the planar speed [m/s]."""
+        r = self.resolution_s
+        ticks = round(self.step_duration(speed_mps) / r)
+        single = math.floor(self.single_support_fraction * ticks + 1e-9)
+        return round(single * r, 10), round((ticks - single) * r, 10)
+
+
 def velocity_gait(
     velocity_mps: float = 0.3,
     lateral_velocity_mps: float = 0.0,
     yaw_rate_rps: float = 0.0,
+    *,
+    timing: StepTimingRule | None = StepTimingRule(),  # noqa: B008  (frozen, immutable)
     **overrides: Any,
 ) -> GaitConfig:
-    """The standard gait's timing and sizes at the velocity command ``(v_x, v_y, ω_z)``,
-    starting on :func:`first_support_for` the command."""
-    fields = {
+    """The standard gait's sizes at the velocity command ``(v_x, v_y, ω_z)``, starting on
+    :func:`first_support_for` the command, with the steps of ``timing``
+    (:class:`StepTimingRule`: the standard gait's 1 s up to 0.3 m/s, shorter above; None:
+    always the standard gait's). ``single_support_s`` / ``double_support_s`` among
+    ``overrides`` replace the rule's."""
+    fields: dict[str, Any] = {
         "velocity_mps": velocity_mps, "lateral_velocity_mps": lateral_velocity_mps,
         "yaw_rate_rps": yaw_rate_rps,
         "first_support": first_support_for(lateral_velocity_mps, yaw_rate_rps),
     }  # fmt: skip
+    if timing is not None:
+        single, double = timing.phases(math.hypot(velocity_mps, lateral_velocity_mps))
+        fields |= {"single_support_s": single, "double_support_s": double}
     return replace_nested(GAIT_PRESETS["standard"], fields | overrides)
 
 
