@@ -3,10 +3,11 @@
     python evaluation/learning_curve.py runs/ppo-s0 --out docs/learning_curve.png
 
 Top: the mean episode return of the training rollouts (stochastic policy, random pushes)
-and of the evaluation callback (deterministic policy, the 8 fixed pushes of
-``jis_gym.training.train.eval_pushes``), with the zero-residual baseline on the same fixed
-pushes (the base planner and the filter alone) when ``--baseline`` is given or computed
-(``--compute-baseline``). Bottom: the mean episode length in decisions (100 = no fall).
+and of the evaluation callback (deterministic policy, the fixed episodes of
+``jis_gym.training.train.eval_episodes``), with the zero-residual baseline on the same
+episodes (the base planner and the filter alone) when ``--baseline`` is given or computed
+(``--compute-baseline``). Bottom: the mean episode length in decisions (a whole plan, no
+fall: 100 decisions on v1, 167 on v2's 16.7-s plans and 108 on its short step).
 """
 
 from __future__ import annotations
@@ -40,16 +41,16 @@ def read_scalars(run: Path) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], f
 
 
 def zero_residual_baseline(env_id: str) -> tuple[float, float]:
-    """Mean return and length of the zero action on the evaluation callback's pushes."""
+    """Mean return and length of the zero action on the evaluation callback's episodes
+    (:func:`jis_gym.training.train.eval_episodes`)."""
     import gymnasium as gym
 
     import jis_gym  # noqa: F401
-    from jis_gym.sim.simulator import Push
-    from jis_gym.training.train import eval_pushes
+    from jis_gym.training.train import eval_episodes
 
     returns, lengths = [], []
-    for pushes in eval_pushes():
-        env = gym.make(env_id, pushes=[Push(**p) for p in pushes])
+    for kwargs in eval_episodes(env_id):
+        env = gym.make(env_id, **kwargs)
         env.reset(seed=0)
         total, n = 0.0, 0
         while True:
@@ -70,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--baseline", type=float, nargs=2, metavar=("RETURN", "LENGTH"),
                         help="the zero-residual baseline on the fixed pushes")  # fmt: skip
     parser.add_argument("--compute-baseline", action="store_true",
-                        help="run the zero action on the fixed pushes (8 episodes)")  # fmt: skip
+                        help="run the zero action on the evaluation episodes")  # fmt: skip
     args = parser.parse_args(argv)
     if not (args.run / "tb").is_dir():
         parser.error(f"{args.run} has no tb/ folder (not a jis-train run?)")
@@ -95,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
         if rollout in scalars:
             ax.plot(*scalars[rollout], label="training rollouts (random pushes)", color="C0")
         if evaluation in scalars:
-            ax.plot(*scalars[evaluation], "o-", label="evaluation (8 fixed pushes)", color="C1")
+            ax.plot(*scalars[evaluation], "o-", label="evaluation (fixed episodes)", color="C1")
         if baseline is not None:
             value = baseline[0] if "return" in label else baseline[1]
             ax.axhline(value, color="C2", ls="--", label="zero residual (base + filter)")
