@@ -37,7 +37,7 @@ from typing import Literal
 
 import numpy as np
 
-from jis_gym.gait.footsteps import Footstep, FootstepPlan
+from jis_gym.gait.footsteps import FootstepPlan
 from jis_gym.gait.swing import redirect_swing
 from jis_gym.gait.zmp import ZmpPreview
 from jis_gym.mpc.adaptation import (
@@ -175,32 +175,15 @@ class AppliedResidual:
 
 def _apply(plan: FootstepPlan, r: AppliedResidual, t: float) -> FootstepPlan:
     """``plan`` with the residual ``r``: footprints ``j..`` shifted by ``d``, ``j+1..`` by
-    ``d2``, the swing in progress re-timed by ``Δ`` (as :meth:`FootstepPlan.adjusted` then
-    :meth:`FootstepPlan.retimed`, in one construction; no continuity term: see
-    :func:`redirect_swing`)."""
+    ``d + d2`` (:meth:`FootstepPlan.adjusted`), the swing in progress re-timed by ``Δ``
+    (:meth:`FootstepPlan.retimed`); no continuity term here: see :func:`redirect_swing`."""
     j = r.footstep
     if r.is_zero or j < 0:
         return plan
-    landing = plan.footsteps[j]
-    if r.advance_s and not (landing.t_start <= t < landing.t_land - r.advance_s):
-        raise ValueError(f"residual: footprint {j}'s swing cannot land {r.advance_s:.3f} s "
-                         f"earlier at t = {t:.3f} s")  # fmt: skip
-    dx, dy = r.shift_m
-    dx2, dy2 = dx + r.next_shift_m[0], dy + r.next_shift_m[1]
-    advance = r.advance_s
-    steps = list(plan.footsteps)
-    # Positions move from footprint j on; with an advance, every event after t moves (from
-    # the stance footprint j - 1 on: its lift-off).
-    first = max(j - 1, 0) if advance else j
-    for k in range(first, len(steps)):
-        s = steps[k]
-        ox, oy = (0.0, 0.0) if k < j else (dx, dy) if k == j else (dx2, dy2)
-        x, y, z = s.position
-        times = (s.t_start, s.t_land, s.t_end_support)
-        if advance:
-            times = tuple(e - advance if e > t else e for e in times)
-        steps[k] = Footstep((x + ox, y + oy, z), s.yaw, s.foot, *times, s.redirect)
-    return FootstepPlan(footsteps=tuple(steps), config=plan.config)
+    d = r.shift_m
+    d2 = (d[0] + r.next_shift_m[0], d[1] + r.next_shift_m[1])
+    shifted = plan.adjusted({k: d if k == j else d2 for k in range(j, len(plan))}, t=t)
+    return shifted.retimed(r.advance_s, t=t) if r.advance_s else shifted
 
 
 def _advance_bounds(plan: FootstepPlan, j: int, t: float, cfg: ActionConfig) -> tuple[float, float]:
