@@ -42,6 +42,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -70,6 +71,25 @@ FOOT_ORDER: tuple[Foot, Foot] = ("left", "right")
 def wrap_angle(angle_rad: ArrayLike) -> NDArray[np.float64]:
     """Wrap angles to ``[-π, π)`` [rad]."""
     return (np.asarray(angle_rad, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@numba.njit(cache=True)
+def phase_at(t_event, start_s):  # pragma: no cover - compiled
+    """The last phase whose start is at most ``t_event`` (0 before the first), for phase
+    starts ``start_s`` in increasing order (compiled; callable from other kernels)."""
+    last = start_s.shape[0] - 1
+    k = 0
+    while k < last and start_s[k + 1] <= t_event:
+        k += 1
+    return k
+
+
+@numba.njit(cache=True)
+def _phase_index(t, start_s, tolerance, index):  # pragma: no cover - compiled
+    """:meth:`FootstepPlan.phase_index` of the times ``t`` ``(N,)`` into ``index`` ``(N,)``
+    (compiled: every contact query of the controller reads it)."""
+    for n in range(t.shape[0]):
+        index[n] = phase_at(t[n] + tolerance, start_s)
 
 
 def _foot_column(foot: Foot) -> int:
@@ -386,6 +406,11 @@ class FootstepPlan:
         return self._t_start
 
     @property
+    def foot_footprints(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Indices of the footprints of each foot, (left, right), in order (read-only)."""
+        return self._foot_steps
+
+    @property
     def t_land(self) -> NDArray[np.float64]:
         """Footprint touch-down times ``(M,)`` [s]."""
         return self._t_land
@@ -410,9 +435,10 @@ class FootstepPlan:
             the start), ``2 s + 1`` / ``2 s + 2`` for the single / double support of swing
             ``s``, ``2 · num_swings + 1`` once the plan has ended.
         """
-        t = np.asarray(t, dtype=float) + EVENT_TOLERANCE_S
-        index = np.searchsorted(self._phases.start_s, t, side="right") - 1
-        return np.maximum(index, 0)
+        t = np.asarray(t, dtype=float)
+        index = np.empty(t.shape, dtype=np.int64)
+        _phase_index(t.reshape(-1), self._phases.start_s, EVENT_TOLERANCE_S, index.reshape(-1))
+        return index if index.ndim else index[()]
 
     def phase_progress(self, t: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
         """Phase index and the fraction of the phase elapsed, in ``[0, 1]``.

@@ -40,6 +40,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -196,6 +197,15 @@ def feet_pose_reference(
     """Reference positions ``(2, N, 3)`` and yaws ``(2, N)`` of (left, right): those of
     :func:`feet_reference` without the derivatives (what the controller reads each tick)."""
     t = np.asarray(t, dtype=float)
+    if plan.redirects is None and t.ndim == 1:
+        # The same formulas sample by sample, compiled (this runs every control tick).
+        position, yaw = np.empty((2, t.size, 3)), np.empty((2, t.size))
+        _feet_pose(
+            t, *plan.foot_footprints, plan.t_start, plan.t_land,
+            plan.positions, plan.yaws, plan.config.swing_height_m,
+            plan.config.swing_time_law == "quintic", EVENT_TOLERANCE_S, position, yaw,
+        )  # fmt: skip
+        return position, yaw
     target = np.array([plan.footprint_index("left", t), plan.footprint_index("right", t)])
     origin, swinging, _, _, alpha = _progress(plan, target, t, plan.config.swing_time_law)
     position, yaw, _, _ = _pose(plan, origin, target, alpha)  # t broadcasts
@@ -204,6 +214,53 @@ def feet_pose_reference(
         position = position + correction[0][..., :3]
         yaw = yaw + correction[0][..., 3]
     return position, yaw
+
+
+@numba.njit(cache=True)
+def _feet_pose(
+    t, left_steps, right_steps, t_start, t_land, positions, yaws, height, quintic, tolerance,
+    position, yaw,
+):  # fmt: skip  # pragma: no cover - compiled
+    """:func:`feet_pose_reference` of a plan without redirected swings, time by time.
+
+    Args:
+        t: ``(N,)`` times [s]; left_steps, right_steps: each foot's footprints in order
+            (:attr:`FootstepPlan.foot_footprints`); t_start, t_land, positions, yaws: the plan's
+            footprint tables; height: the swing apex [m]; quintic: the time law;
+            tolerance: :data:`EVENT_TOLERANCE_S`.
+        position: ``(2, N, 3)`` output; yaw: ``(2, N)`` output.
+
+    :meth:`FootstepPlan.footprint_index`, :func:`_progress` and :func:`_pose` on scalars:
+    the footprint the foot is on or swinging to (the last one of the foot whose swing has
+    started), the one it lifted off from, the path parameter ``α`` and the pose on the path
+    (module docstring).
+    """
+    two_pi = 2.0 * np.pi
+    for foot in range(2):
+        steps = left_steps if foot == 0 else right_steps
+        for n in range(t.shape[0]):
+            t_event = t[n] + tolerance
+            k = 0  # the last footprint of the foot whose t_start <= t_event (the first one)
+            while k + 1 < steps.shape[0] and t_start[steps[k + 1]] <= t_event:
+                k += 1
+            target = steps[k]
+            origin = target - 2 if target >= 2 else target
+            swinging = t_event >= t_start[target] and t_event < t_land[target]
+            if swinging:
+                duration = t_land[target] - t_start[target]
+                phase = max(t[n] - t_start[target], 0.0) / duration
+            else:
+                phase = 1.0
+            if quintic:
+                alpha = phase**3 * (10.0 - 15.0 * phase + 6.0 * phase**2)
+            else:
+                alpha = phase
+            for a in range(3):
+                p0 = positions[origin, a]
+                position[foot, n, a] = p0 + alpha * (positions[target, a] - p0)
+            position[foot, n, 2] += 4.0 * height * alpha * (1.0 - alpha)
+            yaw_change = (yaws[target] - yaws[origin] + np.pi) % two_pi - np.pi
+            yaw[foot, n] = yaws[target] - (1.0 - alpha) * yaw_change
 
 
 def redirect_swing(previous: FootstepPlan, plan: FootstepPlan, t: float) -> FootstepPlan:

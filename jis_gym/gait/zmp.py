@@ -37,12 +37,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import ArrayLike, NDArray
 
 from jis_gym.gait.config import GaitConfig
-from jis_gym.gait.footsteps import FootstepPlan
+from jis_gym.gait.footsteps import EVENT_TOLERANCE_S, FootstepPlan, phase_at
 
 __all__ = [
     "ZmpBounds",
@@ -77,9 +78,31 @@ def zmp_reference(plan: FootstepPlan, t: ArrayLike) -> NDArray[np.float64]:
         ``(N, 2)`` centres ``(x, y)`` [m].
     """
     phases = plan.phases
-    index, fraction = plan.phase_progress(t)
-    start, end = phases.zmp_from_xy[index], phases.zmp_to_xy[index]
-    return start + fraction[..., None] * (end - start)
+    t = np.asarray(t, dtype=float)
+    centre = np.empty(t.shape + (2,))
+    _moving_box_centre(
+        t.reshape(-1), phases.start_s, phases.duration_s, phases.zmp_from_xy, phases.zmp_to_xy,
+        EVENT_TOLERANCE_S, centre.reshape(-1, 2),
+    )  # fmt: skip
+    return centre
+
+
+@numba.njit(cache=True)
+def _moving_box_centre(
+    t, start_s, duration_s, zmp_from, zmp_to, tolerance, centre
+):  # pragma: no cover - compiled
+    """:func:`zmp_reference` time by time (compiled: the preview samples it every tick).
+
+    The phase at each time (:meth:`FootstepPlan.phase_progress`: the last one started by
+    ``t`` to ``tolerance``, the fraction of it elapsed, in ``[0, 1]``) and the centre
+    interpolated linearly across it. ``centre``: ``(N, 2)`` output.
+    """
+    for n in range(t.shape[0]):
+        index = phase_at(t[n] + tolerance, start_s)
+        fraction = min(max((t[n] - start_s[index]) / duration_s[index], 0.0), 1.0)
+        for a in range(2):
+            start = zmp_from[index, a]
+            centre[n, a] = start + fraction * (zmp_to[index, a] - start)
 
 
 def _bounds_from_centre(centre: NDArray[np.float64], box_m: tuple[float, float]) -> ZmpBounds:

@@ -220,7 +220,6 @@ class CondensedQP:
         self._rows_position = slice(0, 16 + self.nj)
         self._rows_velocity = slice(16, 19 + self.nj)
         self._rows_feasibility = slice(19 + self.nj, 21 + self.nj)
-        self._group_rows = (self._rows_position, self._rows_velocity, self._rows_feasibility)
         # The groups' Ψ (position, velocity, feasibility) and their weights on their own
         # rows of G (zero elsewhere).
         self._Psi_groups = np.array([self.Psi_p, self.Psi_v, self.Psi_f])
@@ -233,9 +232,25 @@ class CondensedQP:
         self._no_rows = np.zeros(0, dtype=np.int64)
         self._inv_mg_constant = np.full(C, self._inv_mg)
         self._D = np.zeros((C, self._m_g))  # drifts of the rows of G (0 for the joints)
-        self._sw = (np.sqrt(self._w_p), np.sqrt(self._w_v), np.sqrt(self._w_f))
+        # The reduced Hessian Σ_g ((J Z)ᵀ W_g (J Z)) ∘ ((Ψ_gᵀΨ_g) ⊗ 1) regrouped by the
+        # mask each row of G carries: the torso, soles and CoM z Ψ_pᵀΨ_p; the joints both
+        # Ψ_pᵀΨ_p (W_qj) and Ψ_vᵀΨ_v (W_q̇j = ratio · W_qj), one Gram matrix with the mask
+        # Ψ_pᵀΨ_p + ratio Ψ_vᵀΨ_v instead of one in each group; the angular momentum
+        # Ψ_vᵀΨ_v; CoM x, y Ψ_fᵀΨ_f (weight 0 with tracking="zmp"). Rows of G, square-root
+        # weights and mask of each (:func:`_masked_hessian`):
+        mask_p, mask_v, mask_f = (Psi.T @ Psi for Psi in (self.Psi_p, self.Psi_v, self.Psi_f))
+        nj = self.nj
+        self._hessian_terms = (
+            (slice(0, 16), np.sqrt(self._w_p[:16])),
+            (slice(16, 16 + nj), np.sqrt(wj)),
+            (slice(16 + nj, 19 + nj), np.sqrt(self._w_v[nj:])),
+            (self._rows_feasibility, np.sqrt(self._W_groups[2, self._rows_feasibility])),
+        )  # fmt: skip
+        ratio = weights.joint_velocity_ratio
+        self._hessian_masks = np.array([mask_p, mask_p + ratio * mask_v, mask_v, mask_f])
         self._pattern_cache: dict = {}
         self._layout_cache: dict = {}
+        self._gram = np.empty((4, 0, 0))
         # Drifts of the position and velocity groups of the full build (eq. 8-9); the joint
         # columns stay 0.
         self._d_p = np.zeros((C, self._w_p.size))
@@ -440,27 +455,25 @@ class CondensedQP:
             ts.angular_momentum, self._no_momentum_reference if l_ref is None else l_ref,
             ts.f_centre, ts.com[:2], ts.com_velocity[:2], self._horizon_drifts(hk), g,
         )  # fmt: skip
-        # Hessian: Σ_g ((J Z)ᵀ W_g (J Z)) ∘ ((Ψ_gᵀΨ_g) ⊗ 1) + w_a I (Z_iᵀ Z_i = I).
-        groups = pattern.masks.shape[0]  # 2 without the feasibility term (tracking="zmp")
-        K = np.empty((groups, n_r, n_r))  # K[grp]: upper triangle of the Gram matrix, F order
-        for grp in range(groups):
-            A = Gv[self._group_rows[grp]] * self._sw[grp][:, None]
-            _dsyrk(1.0, A.T, trans=0, lower=0, c=K[grp].T, overwrite_c=1)
+        # Hessian: Σ_g ((J Z)ᵀ W_g (J Z)) ∘ ((Ψ_gᵀΨ_g) ⊗ 1) + w_a I (Z_iᵀ Z_i = I), its
+        # terms grouped by mask (see __init__).
+        K = self._gram_buffer(n_r)  # K[t]: upper triangle of the Gram matrix, F order
+        for t, (rows, sw) in enumerate(self._hessian_terms):
+            A = Gv[rows] * sw[:, None]
+            _dsyrk(1.0, A.T, trans=0, lower=0, c=K[t].T, overwrite_c=1)
         H = np.empty((n_r, n_r))
-        _masked_hessian(K, pattern.masks, pattern.sample, self._w_acc, H)
+        _masked_hessian(K, self._hessian_masks, pattern.starts, self._w_acc, H)
 
         # Constraints: stability (15), the contact rows (17) that are not eliminated, ZMP
         # (12), joint limits (16); their rows on y and values at w_p.
-        dense = self._dense_contact_rows(layout, hk, ts)
         m_d = layout.dense_rows
         m_eq = 2 + m_d
         sel = self._no_rows if self._limits is None else self._limit_selection(limit_rows)
         m = m_eq + 2 * C + sel.size
-        R_dense = np.empty((m_d, C, kz + 1))
-        if m_d:
-            A_d = dense[0][0] if len(dense) == 1 else np.concatenate([A for A, _ in dense])
-            np.matmul(A_d.reshape(m_d, C, nv).transpose(1, 0, 2), Zw,
-                      out=R_dense.transpose(1, 0, 2))  # fmt: skip
+        # The contact rows over several samples, Σ_{i<j} c_i J_sf^i ν̇^i: sole rows of G.
+        R_dense = layout.dense_coefficients[:, :, None] * G[:, layout.dense_g_rows].transpose(
+            1, 0, 2
+        )
         M, inv_mg = self.zmp_coefficients(hk)
         AZ, shift = np.empty((m, n_r)), np.empty(m)
         _constraint_rows(
@@ -470,10 +483,7 @@ class CondensedQP:
 
         b_eq = np.empty(m_eq)
         b_eq[:2] = self._stability_rhs(hk, ts)
-        r = 2
-        for _, b in dense:
-            b_eq[r : r + b.size] = b
-            r += b.size
+        self._dense_contact_rhs(layout, hk, ts, b_eq[2:])
         zmp_const = self._zmp_consts(hk, ts.com[:2], ts.com_velocity[:2], (M, inv_mg))
         m_in = m - m_eq
         lower, upper = np.empty(m_in), np.empty(m_in)
@@ -493,8 +503,16 @@ class CondensedQP:
         b_eq -= shift[:m_eq]
         lower -= shift[m_eq:]
         upper -= shift[m_eq:]
+        H.setflags(write=False)  # kept by the re-solves (_rebuild_inequalities), factored once
         data = QPData(H=H, g=g, A_eq=AZ[:m_eq], b_eq=b_eq, A_in=AZ[m_eq:], l=lower, u=upper)
         return ReducedQP(data, w_p, Z, pattern.valid, (G, pattern))
+
+    def _gram_buffer(self, n_r: int) -> np.ndarray:
+        """``(4, n_r, n_r)`` work array of the Gram matrices of :meth:`_build_reduced`, kept
+        from tick to tick (n_r changes with the contact pattern only)."""
+        if self._gram.shape[1] != n_r:
+            self._gram = np.empty((4, n_r, n_r))
+        return self._gram
 
     @staticmethod
     def _task_values(torso, feet, com, joints) -> np.ndarray:
@@ -529,7 +547,7 @@ class CondensedQP:
             key += (np.asarray(ts.airborne, bool).tobytes(), np.asarray(ts.tilted, bool).tobytes())
         layout = self._layout_cache.get(key)
         if layout is None:
-            if len(self._layout_cache) > 64:
+            if len(self._layout_cache) > 256:
                 self._layout_cache.clear()
             layout = self._layout_cache[key] = self._make_contact_layout(ts)
         return layout
@@ -574,6 +592,15 @@ class CondensedQP:
             else:
                 source.append(r_extra + np.arange(rows))
                 r_extra += rows
+        # The rows over several samples as coefficients c_i (i < j) of sole rows of G: δ
+        # for the full sum of a first contact sample, Ψ_{j i} for the touch-down rows.
+        g_rows, coefficients = [], []
+        for _, kind, foot, j, rows in dense:
+            coordinates = self._TOUCHDOWN if kind == "land" else np.arange(6)
+            g_rows.append(3 + 6 * foot + coordinates)
+            c = np.zeros(C)
+            c[:j] = self.Psi_p[j - 1, :j] if kind == "land" else self.dt
+            coefficients.append(np.tile(c, (rows, 1)))
         pattern = None
         ep_index = None
         if local:
@@ -587,6 +614,8 @@ class CondensedQP:
         return _ContactLayout(
             pattern=pattern, ep_index=ep_index, n_src=n_src, extra=extra, dense=dense,
             dense_rows=sum(s[4] for s in dense),
+            dense_g_rows=np.concatenate(g_rows) if dense else np.zeros(0, dtype=int),
+            dense_coefficients=np.concatenate(coefficients) if dense else np.zeros((0, C)),
         )  # fmt: skip
 
     def _local_contact_rows(self, layout: _ContactLayout, hk, ts):
@@ -603,9 +632,9 @@ class CondensedQP:
         b_src[12 * C : n_plain] = (-ts.foot_velocity - dt * hk.foot_drift[0]).reshape(-1)
         r = n_plain
         for _, kind, foot, j, rows in layout.extra:
-            if kind == "land":
-                A_land, b = self._touchdown_rows(hk, ts, foot, j)
-                src[r : r + rows] = A_land[:, :nv]
+            if kind == "land":  # (j = 1: the touch-down rows of sample 0 alone)
+                src[r : r + rows] = self.Psi_p[0, 0] * hk.foot_jacobian[0, foot][self._TOUCHDOWN]
+                b = self._touchdown_rhs(hk, ts, foot, j)
             else:
                 sl = self._SLIDE
                 src[r : r + rows] = dt * hk.foot_jacobian[0, foot][sl]
@@ -618,37 +647,32 @@ class CondensedQP:
         E_rows = src.take(layout.ep_index, axis=0).reshape(C, k_max, nv)
         return E_rows, b_src.take(layout.ep_index).reshape(C, k_max)
 
-    def _dense_contact_rows(self, layout: _ContactLayout, hk, ts):
-        """``[(A, b)]``: the rows of (17) that involve more than one sample, ``A (r, C nv)``."""
-        out = []
-        nv, dt = self.nv, self.dt
-        for _, kind, foot, j, _ in layout.dense:
+    def _dense_contact_rhs(self, layout: _ContactLayout, hk, ts, out: np.ndarray) -> None:
+        """Right-hand sides of the rows of (17) that involve more than one sample (their
+        rows: ``layout.dense_g_rows``, ``layout.dense_coefficients``) into ``out``."""
+        r = 0
+        for _, kind, foot, j, rows in layout.dense:
             if kind == "land":
-                out.append(self._touchdown_rows(hk, ts, foot, j))
-                continue
-            b = -ts.foot_velocity[foot] - dt * hk.foot_drift[:j, foot].sum(axis=0)
-            A = np.zeros((6, self.n))
-            A[:, : j * nv] = dt * hk.foot_jacobian[:j, foot].transpose(1, 0, 2).reshape(6, j * nv)
-            out.append((A, b))
-        return out
+                out[r : r + rows] = self._touchdown_rhs(hk, ts, foot, j)
+            else:  # ṗ^j = ṗ^0 + δ Σ_{i<j} (J^i ν̇^i + J̇^i ν̄^i) = 0
+                drift = hk.foot_drift[:j, foot].sum(axis=0)
+                out[r : r + rows] = -ts.foot_velocity[foot] - self.dt * drift
+            r += rows
 
     def _pattern_for(self, owner: np.ndarray) -> _NullSpacePattern | None:
         """The :class:`_NullSpacePattern` of one-sample contact rows of samples ``owner``,
-        with the masks ``(ΨᵀΨ) ⊗ 1`` of each cost group on its kept columns (cached: the
-        contact pattern changes a few times per step)."""
+        with the gather of the task rows of ``G`` on its kept columns (cached: the contact
+        pattern changes a few times per step)."""
         key = owner.tobytes()
         if key in self._pattern_cache:
             return self._pattern_cache[key]
         pattern = _NullSpacePattern.of(owner, self.C, self.nv)
         if pattern is not None:
-            # The groups' Ψᵀ Ψ: the mask (ΨᵀΨ) ⊗ 1 of the kept columns is (ΨᵀΨ) at their samples.
-            P = [self.Psi_p, self.Psi_v] + ([self.Psi_f] if self.tracking == "feasibility" else [])
-            pattern.masks = np.array([Psi.T @ Psi for Psi in P])
             # Flat indices in G (C, m_g, kz + 1) of the rows on the variables y (m_g, n_r).
             width = pattern.kz + 1
             first = pattern.sample * (self._m_g * width) + (pattern.columns % width)
             pattern.g_index = first[None, :] + width * np.arange(self._m_g)[:, None]
-        if len(self._pattern_cache) > 64:
+        if len(self._pattern_cache) > 256:
             self._pattern_cache.clear()
         self._pattern_cache[key] = pattern
         return pattern
@@ -916,9 +940,15 @@ class CondensedQP:
             .transpose(1, 0, 2)
             .reshape(rows.size, j * nv)
         )
+        return A, self._touchdown_rhs(hk, ts, foot, j)
+
+    def _touchdown_rhs(self, hk: HorizonKinematics, ts: TaskState, foot: int, j: int):
+        """Right-hand side of :meth:`_touchdown_rows`: ``r_d^j − r^0 − j δ ṙ^0 − Σ_{i<j}
+        Ψ_{ji} J̇^i ν̄^i``."""
+        rows, psi = self._TOUCHDOWN, self.Psi_p[j - 1, :j]
         free = ts.foot_pose[foot, rows] + j * self.dt * ts.foot_velocity[foot, rows]
         free = free + psi @ hk.foot_drift[:j, foot][:, rows]
-        return A, ts.foot_reference[j - 1, foot, rows] - free
+        return ts.foot_reference[j - 1, foot, rows] - free
 
 
 @dataclass(frozen=True)
@@ -936,7 +966,10 @@ class _ContactLayout:
         ep_index: ``(C · k_max,)`` row of the per-tick row source (sole Jacobians, ``δ J^0``,
             the ``extra`` rows, a zero row) of each padded column of the ``E_iᵀ``.
         n_src: rows of that source; extra: its per-tick one-sample rows (land, slide).
-        dense: the rows that involve several samples, in row order; dense_rows: their count.
+        dense: the rows that involve several samples, in row order; dense_rows: their count;
+        dense_g_rows: ``(dense_rows,)`` the sole row of ``G`` (:meth:`CondensedQP.build_reduced`)
+            each is a combination of; dense_coefficients: ``(dense_rows, C)`` its coefficient
+            at each sample.
     """
 
     pattern: _NullSpacePattern | None
@@ -945,6 +978,8 @@ class _ContactLayout:
     extra: list
     dense: list
     dense_rows: int
+    dense_g_rows: np.ndarray
+    dense_coefficients: np.ndarray
 
 
 # ------------------------------------------------------------ compiled kernels
@@ -1088,26 +1123,31 @@ def _contact_null_spaces(E, rhs, counts, Z, w_p):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _masked_hessian(K, masks, sample, w_acc, H):  # pragma: no cover - compiled
-    """``H = Σ_g K_g ∘ (M_g ⊗ 1) + w_a I`` in one pass (the reduced Hessian of the cost).
+def _masked_hessian(K, masks, starts, w_acc, H):  # pragma: no cover - compiled
+    """``H = Σ_t K_t ∘ (M_t ⊗ 1) + w_a I`` for the four terms of the reduced Hessian of the
+    cost (task rows by the ``Ψᵀ Ψ`` mask they carry, :class:`CondensedQP`).
 
     Args:
-        K: ``(groups, n, n)`` Gram matrices ``(J Z)ᵀ W_g (J Z)`` of the cost groups, each its
-            upper triangle in Fortran order (BLAS dsyrk's output): entry ``(a, b)``,
-            ``a ≤ b``, is ``K[g, b, a]``;
-        masks: ``(groups, C, C)`` their ``Ψ_gᵀ Ψ_g``; sample: ``(n,)`` the sample of each
-        variable; w_acc: the acceleration weight; H: ``(n, n)`` output (both triangles).
+        K: ``(4, n, n)`` Gram matrices ``(J Z)ᵀ W (J Z)`` of the terms, each its upper
+            triangle in Fortran order (BLAS dsyrk's output): entry ``(a, b)``, ``a ≤ b``, is
+            ``K[t, b, a]``; masks: ``(4, C, C)`` their masks ``M_t``;
+        starts: ``(C + 1,)``: the variables of sample ``s`` are ``starts[s]:starts[s + 1]``;
+        w_acc: the acceleration weight; H: ``(n, n)`` output (both triangles).
+
+    Row by row, a sample's variables at a time: the masks are constant there and ``K`` is
+    read along its rows.
     """
-    groups, n = K.shape[0], H.shape[0]
+    n = H.shape[0]
+    sb = 0
     for b in range(n):
-        sb = sample[b]
-        for a in range(b + 1):
-            sa = sample[a]
-            h = 0.0
-            for grp in range(groups):
-                h += K[grp, b, a] * masks[grp, sa, sb]
-            H[a, b] = h
-            H[b, a] = h
+        while b >= starts[sb + 1]:
+            sb += 1
+        for s in range(sb + 1):
+            m0, m1, m2, m3 = masks[0, s, sb], masks[1, s, sb], masks[2, s, sb], masks[3, s, sb]
+            for a in range(starts[s], min(starts[s + 1], b + 1)):
+                h = K[0, b, a] * m0 + K[1, b, a] * m1 + K[2, b, a] * m2 + K[3, b, a] * m3
+                H[b, a] = h
+                H[a, b] = h
         H[b, b] += w_acc
 
 
@@ -1340,8 +1380,9 @@ class _NullSpacePattern:
     ``order`` sorts the rows by block (stable); ``pos`` is each sorted row's place in its
     block; ``counts`` the rows per block; ``kz = block − min counts``; ``valid`` the kept
     columns of the padded ``(nb, kz)`` layout, ``columns`` the same on a ``(nb, kz + 1)``
-    layout, ``sample`` the block of each. :meth:`CondensedQP._pattern_for` adds the cost
-    groups' ``Ψ_gᵀ Ψ_g`` (``masks``) and the gather of the task rows (``g_index``).
+    layout, ``sample`` the block of each, ``starts`` ``(nb + 1,)`` where each block's kept
+    columns start (they are in block order). :meth:`CondensedQP._pattern_for` adds the
+    gather of the task rows (``g_index``).
     """
 
     nb: int
@@ -1355,7 +1396,7 @@ class _NullSpacePattern:
     valid: np.ndarray
     columns: np.ndarray
     sample: np.ndarray
-    masks: np.ndarray | None = None
+    starts: np.ndarray
     g_index: np.ndarray | None = None
 
     @classmethod
@@ -1375,6 +1416,7 @@ class _NullSpacePattern:
         return cls(
             nb=nb, block=block, order=order, owner=owner, pos=pos, counts=counts, k_max=k_max,
             kz=kz, valid=valid, columns=bi * (kz + 1) + ci, sample=bi,
+            starts=np.searchsorted(bi, np.arange(nb + 1)),
         )  # fmt: skip
 
     def null_spaces(self, E: np.ndarray, b: np.ndarray, rank_tol: float):

@@ -358,7 +358,8 @@ class JisMpc(FootstepPlanHolder):
         """Previous solution resampled at ``t + i δ`` (piecewise constant, last one held)."""
         shift = int(round((t - self._solution_time) / self.config.delta_t - 0.5 + 1e-9))
         shift = min(max(shift, 0), self.C - 1)
-        return self.solution[self._shift_rows[shift]]
+        # (no shift, the common case: the solution itself, which no one writes to)
+        return self.solution if shift == 0 else self.solution[self._shift_rows[shift]]
 
     # ------------------------------------------------------------ one tick
     def step(self, q: np.ndarray, v: np.ndarray, t: float) -> ControlOutput:

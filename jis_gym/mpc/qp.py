@@ -226,6 +226,13 @@ def _as_float_array(name: str, value: Any) -> np.ndarray:
         raise ValueError(f"QPProblem.{name}: cannot convert to a float array ({exc})") from None
 
 
+def _all_finite(arr: np.ndarray) -> bool:
+    """No NaN or infinite entry in ``arr``. A finite sum proves it (a NaN or an infinity
+    makes the sum NaN or infinite) without the boolean temporary of ``isfinite``; only a
+    sum that overflows, or a non-finite one, is checked entry by entry."""
+    return math.isfinite(np.add.reduce(arr, axis=None)) or bool(np.isfinite(arr).all())
+
+
 def _as_matrix(name: str, value: Any, n_cols: int | None) -> np.ndarray:
     arr = _as_float_array(name, value)
     if arr.ndim != 2:
@@ -235,7 +242,7 @@ def _as_matrix(name: str, value: Any, n_cols: int | None) -> np.ndarray:
             f"QPProblem.{name}: expected {n_cols} columns (number of variables), "
             f"got shape {arr.shape}"
         )
-    if not np.isfinite(arr).all():
+    if not _all_finite(arr):
         raise ValueError(f"QPProblem.{name}: contains NaN or infinite entries")
     return arr if arr.flags.c_contiguous else np.ascontiguousarray(arr)
 
@@ -245,7 +252,7 @@ def _as_vector(name: str, value: Any, size: int, allow_inf: int = 0) -> np.ndarr
     arr = _as_float_array(name, value)
     if arr.ndim != 1 or arr.shape[0] != size:
         raise ValueError(f"QPProblem.{name}: expected shape ({size},), got shape {arr.shape}")
-    if not np.isfinite(arr).all():  # (all finite: the common case, one check)
+    if not _all_finite(arr):  # (all finite: the common case, one check)
         if allow_inf == 0:
             bad = ~np.isfinite(arr)
         elif allow_inf < 0:
@@ -540,7 +547,9 @@ class DaqpSolver(QPSolver):
         **settings,
     ):
         super().__init__()
-        import daqp  # noqa: F401 - fail early if missing
+        import daqp  # fail early if missing
+
+        self._daqp = daqp
 
         if form not in ("ldp", "qp"):
             raise ValueError(f"DaqpSolver: form must be 'ldp' or 'qp', got {form!r}")
@@ -554,6 +563,7 @@ class DaqpSolver(QPSolver):
         self._model = None
         self._eye: np.ndarray | None = None
         self._A = self._bu = self._bl = self._sense = None
+        self._factored: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
 
     def _reset(self) -> None:
         self._model = None
@@ -573,9 +583,23 @@ class DaqpSolver(QPSolver):
         with blas_threads(self.blas_threads):
             return self._solve_impl(p)
 
-    def _solve_impl(self, p: QPProblem):
-        import daqp
+    def _factor(self, H: np.ndarray) -> np.ndarray | None:
+        """The Cholesky factor ``L`` of ``H`` (None if it is not positive definite).
 
+        A read-only ``H`` that is the very array of the previous call is not factorised
+        again: the controller's re-solves (an omitted joint-limit row violated) keep the
+        Hessian, and its builder hands it over read-only.
+        """
+        if H is self._factored[0] and not H.flags.writeable:
+            return self._factored[1]
+        L, info = _cholesky_lower(H)
+        if info != 0:
+            self._factored = (None, None)
+            return None
+        self._factored = (None if H.flags.writeable else H, L)
+        return L
+
+    def _solve_impl(self, p: QPProblem):
         ts = time.perf_counter()
         n, me, mi = p.structure
         if self._A is None or self._A.shape != (me + mi, n):
@@ -585,13 +609,13 @@ class DaqpSolver(QPSolver):
         A[me:] = p.A_in
         bu[:me] = p.b_eq
         bl[:me] = p.b_eq
-        _clip_big(p.u, bu[me:])
-        _clip_big(p.l, bl[me:])
+        bu[me:] = p.u  # (infinite bounds: clipped to ±_BIG below)
+        bl[me:] = p.l
 
         if self.form == "ldp":
-            L, info = _cholesky_lower(p.H)  # H = L L^T, R = L^T
-            if info != 0:
-                return QPStatus.NUMERICAL_ERROR, None, 0, 0.0, f"Cholesky of H failed ({info})"
+            L = self._factor(p.H)  # H = L L^T, R = L^T
+            if L is None:
+                return QPStatus.NUMERICAL_ERROR, None, 0, 0.0, "Cholesky of H failed"
             # M^T = R^{-T} A^T = L^{-1} A^T (in place on the Fortran view A.T)  ->  M = A R^{-1}
             Mt = sla.blas.dtrsm(1.0, L, A.T, side=0, lower=1, trans_a=0, overwrite_b=1)
             M = Mt.T
@@ -606,7 +630,7 @@ class DaqpSolver(QPSolver):
         _clip_big(bl, bl)
 
         if self._model is None or self._structure is None or not self.warm_start:
-            model = daqp.Model()
+            model = self._daqp.Model()
             model.settings = self.settings
             flag, _ = model.setup(Hq, fq, Aq, bu, bl, self._sense)
             if flag < 0:

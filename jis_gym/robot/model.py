@@ -90,6 +90,9 @@ class RobotModel:
         self._torso_id = self._frame_ids[desc.TORSO_FRAME]
         self.gravity = 9.81
         self._zero_v = np.zeros(self.model.nv)
+        # Centroidal rows and drifts of the auxiliary samples (auxiliary_horizon).
+        self._centroidal = np.empty((0, 6, self.model.nv))
+        self._centroidal_drift = np.empty((0, 6))
 
     @property
     def nq(self) -> int:
@@ -157,16 +160,9 @@ class RobotModel:
         (the values :meth:`horizon_sample` writes, and ``com_height[0]``).
         """
         model, data = self.model, self.data
-        # Velocity-level kinematics with zero acceleration: data.a then holds J̇ν terms
-        # (the frames' drifts). dccrba gives A(q) and Ȧ(q, ν) about the CoM with
-        # world-aligned axes (eq. 4-5), from the CoM and its velocity (centerOfMass at the
-        # velocity level, first), and the joint Jacobians the frame Jacobians read (as
-        # computeJointJacobians would). The CoM rows follow from the linear rows of A:
-        # m ṗ_c = A_c ν, so J_c = A_c / m and J̇_c ν = (Ȧ ν)_c / m.
-        _forward_kinematics(model, data, q, v, self._zero_v)
-        _frame_placements(model, data)
-        _center_of_mass(model, data, _VELOCITY, False)  # dccrba reads the CoM velocity
-        centroidal_dot = _dccrba(model, data, q, v)
+        # The CoM rows follow from the linear rows of A: m ṗ_c = A_c ν, so J_c = A_c / m and
+        # J̇_c ν = (Ȧ ν)_c / m.
+        centroidal_dot = self._centroidal_pass(q, v)
         com = data.com[0].copy()
         centroidal_matrix = data.Ag.copy()
         centroidal_drift = centroidal_dot @ v
@@ -218,22 +214,64 @@ class RobotModel:
         ``hk`` is a ``jis_gym.mpc.condensed.HorizonKinematics``: CoM Jacobian and drift,
         angular-momentum rows of ``A`` and ``Ȧ ν``, sole Jacobians and drifts (left,
         right), torso angular Jacobian and drift. The same Pinocchio calls as
-        :meth:`kinematics` (identical values), without building its dataclasses: the
-        controller evaluates this C − 1 times per tick along the auxiliary trajectory
-        (:meth:`auxiliary_horizon`).
+        :meth:`kinematics` (identical values), without building its dataclasses.
+        """
+        centroidal_dot = self._centroidal_pass(q, v)
+        Ag, drift = self.data.Ag, centroidal_dot @ v
+        np.multiply(Ag[:3], self._inv_mass, out=hk.com_jacobian[i])
+        np.multiply(drift[:3], self._inv_mass, out=hk.com_drift[i])
+        hk.momentum_jacobian[i] = Ag[3:]
+        hk.momentum_drift[i] = drift[3:]
+        self._write_task_frames(hk, i)
+
+    def auxiliary_horizon(self, q: np.ndarray, v_bars: np.ndarray, steps: np.ndarray, hk) -> None:
+        """Samples ``i = 1..C−1`` of ``hk`` along the auxiliary trajectory (Section V):
+        ``q̄^i = q̄^{i−1} ⊕ steps[i−1]`` from ``q̄^0 = q``, at the velocities ``v_bars[i]``
+        (the values :meth:`horizon_sample` writes at each).
+
+        The controller evaluates this every tick: the centroidal rows ``A`` and drifts
+        ``Ȧ ν̄`` of all samples are gathered first and split into the CoM and momentum
+        terms of ``hk`` once.
+        """
+        model, data = self.model, self.data
+        C = v_bars.shape[0]
+        if self._centroidal.shape[0] != C:
+            self._centroidal = np.empty((C, 6, self.nv))
+            self._centroidal_drift = np.empty((C, 6))
+        centroidal, centroidal_drift = self._centroidal, self._centroidal_drift
+        q_bar = q
+        for i in range(1, C):
+            q_bar = _integrate(model, q_bar, steps[i - 1])
+            v = v_bars[i]
+            np.dot(self._centroidal_pass(q_bar, v), v, out=centroidal_drift[i])
+            centroidal[i] = data.Ag
+            self._write_task_frames(hk, i)
+        np.multiply(centroidal[1:, :3], self._inv_mass, out=hk.com_jacobian[1:])
+        np.multiply(centroidal_drift[1:, :3], self._inv_mass, out=hk.com_drift[1:])
+        hk.momentum_jacobian[1:] = centroidal[1:, 3:]
+        hk.momentum_drift[1:] = centroidal_drift[1:, 3:]
+
+    def _centroidal_pass(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The Pinocchio pass of :meth:`kinematics` at ``(q, ν)``; returns ``Ȧ`` (``data.Ag``
+        holds ``A``, and the frames' placements, Jacobians and drifts are ready).
+
+        Velocity-level kinematics with zero acceleration: data.a then holds the ``J̇ν``
+        terms (the frames' drifts). dccrba gives ``A(q)`` and ``Ȧ(q, ν)`` about the CoM with
+        world-aligned axes (eq. 4-5), from the CoM and its velocity (centerOfMass at the
+        velocity level, first), and the joint Jacobians the frame Jacobians read (as
+        computeJointJacobians would).
         """
         model, data = self.model, self.data
         _forward_kinematics(model, data, q, v, self._zero_v)
         _frame_placements(model, data)
         _center_of_mass(model, data, _VELOCITY, False)  # dccrba reads the CoM velocity
-        centroidal_dot = _dccrba(model, data, q, v)
-        Ag, drift = data.Ag, centroidal_dot @ v
-        np.multiply(Ag[:3], self._inv_mass, out=hk.com_jacobian[i])
-        np.multiply(drift[:3], self._inv_mass, out=hk.com_drift[i])
+        return _dccrba(model, data, q, v)
+
+    def _write_task_frames(self, hk, i: int) -> None:
+        """Sample ``i`` of ``hk``'s sole and torso terms and CoM height, from the last pass."""
+        model, data = self.model, self.data
         if hk.com_height is not None:
             hk.com_height[i] = data.com[0][2]
-        hk.momentum_jacobian[i] = Ag[3:]
-        hk.momentum_drift[i] = drift[3:]
         left, right = self._sole_ids
         foot_drift, foot_jacobian = hk.foot_drift[i], hk.foot_jacobian[i]
         # (a Motion's .vector views its storage: each is copied while the Motion is alive)
@@ -247,16 +285,6 @@ class RobotModel:
         acc = _frame_acceleration(model, data, torso, _LWA)
         hk.torso_drift[i] = acc.angular
         hk.torso_jacobian[i] = _frame_jacobian(model, data, torso, _LWA)[3:]
-
-    def auxiliary_horizon(self, q: np.ndarray, v_bars: np.ndarray, steps: np.ndarray, hk) -> None:
-        """Samples ``i = 1..C−1`` of ``hk`` along the auxiliary trajectory (Section V):
-        ``q̄^i = q̄^{i−1} ⊕ steps[i−1]`` from ``q̄^0 = q``, at the velocities ``v_bars[i]``
-        (:meth:`horizon_sample` at each)."""
-        model = self.model
-        q_bar = q
-        for i in range(1, v_bars.shape[0]):
-            q_bar = _integrate(model, q_bar, steps[i - 1])
-            self.horizon_sample(q_bar, v_bars[i], hk, i)
 
     def impulse_response(
         self, q: np.ndarray, impulse: np.ndarray, at_frame: str, contacts: tuple[str, ...] = ()
