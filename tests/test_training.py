@@ -132,3 +132,31 @@ def test_training_resumes_after_kill_9(tmp_path: Path) -> None:
     assert record["resumed_from_steps"] == killed_at
     assert record["timesteps"] >= 192
     assert Policy.load(out / "policy_final").obs_mean is not None
+
+
+@pytest.mark.slow
+def test_best_model_is_exported_with_its_own_normalisation(tmp_path: Path) -> None:
+    """The evaluation callback keeps the VecNormalize statistics of each new best model,
+    and policy_best is exported with them, not with the final ones."""
+    import pickle as pkl
+
+    from jis_gym.training.train import BEST_VECNORMALIZE, TrainConfig, train
+
+    conf = tmp_path / "tiny.yml"
+    conf.write_text(
+        "jis_gym/HRP4Walk-v1:\n  n_envs: 1\n  policy: MlpPolicy\n  normalize: true\n"
+        "  n_steps: 16\n  batch_size: 16\n  n_epochs: 1\n  policy_kwargs:\n    net_arch: [8]\n"
+    )
+    out = tmp_path / "run"
+    train(TrainConfig("ppo", conf, out, 0, timesteps=48, save_freq=1000, eval_freq=16,
+                      eval_episodes=1, progress=False))  # fmt: skip
+    stats = out / "best" / BEST_VECNORMALIZE
+    assert stats.is_file()
+    with stats.open("rb") as f:  # our own file, written by the run above
+        best_mean = pkl.load(f).obs_rms.mean
+    best, final = Policy.load(out / "policy_best"), Policy.load(out / "policy_final")
+    assert np.array_equal(best.obs_mean, best_mean)
+    evaluations = np.load(out / "eval" / "evaluations.npz")
+    best_at = int(np.argmax(evaluations["results"].mean(axis=1)))  # the first best
+    if best_at < len(evaluations["timesteps"]) - 1:  # statistics went on after it
+        assert not np.array_equal(best.obs_mean, final.obs_mean)

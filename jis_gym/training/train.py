@@ -53,6 +53,8 @@ __all__ = [
 #: Algorithms with a shipped hyperparameter file.
 ALGOS = ("ppo", "sac")
 CHECKPOINT_PREFIX = "rl_model"
+#: The best model's VecNormalize statistics, in ``<out>/best``.
+BEST_VECNORMALIZE = "vecnormalize.pkl"
 _CHECKPOINT = re.compile(rf"^{CHECKPOINT_PREFIX}_(\d+)_steps\.zip$")
 #: Keys of an rl-zoo3 entry that are not the algorithm's keyword arguments.
 _ZOO_KEYS = ("n_envs", "n_timesteps", "normalize", "policy", "env_wrapper", "frame_stack")
@@ -233,10 +235,12 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         eval_env = DummyVecEnv([_eval_env(cfg.env_id, kwargs) for kwargs in episodes])
         if normalize:
             eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
+        best_stats = out / "best" / BEST_VECNORMALIZE
+        on_best = _save_vecnormalize_callback(best_stats) if normalize else None
         callbacks.append(EvalCallback(
             eval_env, n_eval_episodes=len(episodes), eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
             log_path=str(out / "eval"), best_model_save_path=str(out / "best"),
-            deterministic=True, verbose=0,
+            deterministic=True, verbose=0, callback_on_new_best=on_best,
         ))  # fmt: skip
     if cfg.progress:
         callbacks.append(ProgressBarCallback())
@@ -255,12 +259,34 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     best = out / "best" / "best_model.zip"
     if best.is_file():
         best_model = algo_cls.load(best, device="cpu")
-        export_policy(best_model, vec_norm, metadata=record | {"model": "best"}).save(
+        # The best model with the normalisation it was evaluated with (a run of an older
+        # jis-train, which did not keep them, falls back to the final statistics).
+        best_vn, best_vn_path = vec_norm, out / "best" / BEST_VECNORMALIZE
+        if vec_norm is not None and best_vn_path.is_file():
+            best_vn = VecNormalize.load(str(best_vn_path), vec_norm.venv)  # our own file
+        export_policy(best_model, best_vn, metadata=record | {"model": "best"}).save(
             out / "policy_best"
         )
     env.close()
     _append_wall(out, record)
     return record
+
+
+def _save_vecnormalize_callback(path: Path):
+    """An ``EvalCallback(callback_on_new_best=...)`` that saves the training env's
+    ``VecNormalize`` statistics next to each new best model (as rl-zoo3 does), so that the
+    best model is exported with the normalisation it was evaluated with."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class SaveVecNormalize(BaseCallback):
+        def _on_step(self) -> bool:
+            vec_normalize = self.model.get_vec_normalize_env()
+            if vec_normalize is not None:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                vec_normalize.save(str(path))
+            return True
+
+    return SaveVecNormalize()
 
 
 def _eval_env(env_id: str, kwargs: dict[str, Any]):
