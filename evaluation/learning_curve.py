@@ -70,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=None, help="PNG (default: <run>/curve.png)")
     parser.add_argument("--baseline", type=float, nargs=2, metavar=("RETURN", "LENGTH"),
                         help="the zero-residual baseline on the fixed pushes")  # fmt: skip
+    parser.add_argument("--shipped", type=int, default=None, metavar="STEP",
+                        help="mark the step of the model that was shipped")  # fmt: skip
     parser.add_argument("--compute-baseline", action="store_true",
                         help="run the zero action on the evaluation episodes")  # fmt: skip
     args = parser.parse_args(argv)
@@ -100,6 +102,8 @@ def main(argv: list[str] | None = None) -> int:
         if baseline is not None:
             value = baseline[0] if "return" in label else baseline[1]
             ax.axhline(value, color="C2", ls="--", label="zero residual (base + filter)")
+        if args.shipped is not None:
+            ax.axvline(args.shipped, color="C3", ls=":", label=f"shipped model ({args.shipped})")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
