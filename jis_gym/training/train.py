@@ -11,7 +11,7 @@ A thin layer over SB3, kept to what SB3 does not do itself:
   ``training/sac.yml``, shipped as :mod:`jis_gym.hyperparams`), read with PyYAML: the env
   id is the top-level key; ``n_envs``, ``n_timesteps``, ``normalize`` (obs + reward
   ``VecNormalize``) and ``policy`` as in rl-zoo3, the rest goes to the algorithm. The same
-  file drives ``python -m rl_zoo3.train --algo ppo --env jis_gym/HRP4PushRecovery-v1
+  file drives ``python -m rl_zoo3.train --algo ppo --env jis_gym/HRP4PushRecovery-v2
   --gym-packages jis_gym --conf-file training/ppo.yml`` (Optuna tuning, enjoy,
   record-video).
 * **Checkpoints** every ``--save-freq`` steps: model (with its optimiser), ``VecNormalize``
@@ -19,8 +19,10 @@ A thin layer over SB3, kept to what SB3 does not do itself:
   ``CheckpointCallback``). **Resume**: an ``--out`` folder that holds checkpoints continues
   from the newest, with the timestep count, optimiser and normalisation state, until
   ``n_timesteps`` in all; after ``kill -9`` at most ``--save-freq`` steps are lost.
-* **Evaluation** on a fixed set of pushes (``--eval-freq``; SB3's ``EvalCallback``, which
-  keeps the best model), a TensorBoard log (``<out>/tb``), a progress bar, seeds.
+* **Evaluation** on fixed episodes (``--eval-freq``, :func:`eval_episodes`: fixed pushes,
+  and on a gait mixture each gait unpushed; SB3's ``EvalCallback``, which keeps the best
+  model with its VecNormalize statistics), a TensorBoard log (``<out>/tb``), a progress
+  bar, seeds.
 * **Export**: at the end, the final and the best model are written as pickle-free policies
   (:mod:`jis_gym.training.policy`) that ``jis-eval --controller jis-policy --policy PATH``
   and :class:`~jis_gym.training.policy.Policy` load.
@@ -379,7 +381,7 @@ def main(argv: list[str] | None = None) -> int:
         "--eval-freq",
         type=int,
         default=10000,
-        help="evaluate on the fixed pushes every N steps (0: never)",
+        help="evaluate on the fixed episodes every N steps (0: never)",
     )
     parser.add_argument("--eval-episodes", type=int, default=11,
                         help="evaluation episodes, the first N of eval_episodes(env)")  # fmt: skip
