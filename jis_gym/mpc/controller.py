@@ -17,7 +17,7 @@ import numba
 import numpy as np
 import pinocchio as pin
 
-from jis_gym.gait.footsteps import EVENT_TOLERANCE_S, FootstepPlan, wrap_angle
+from jis_gym.gait.footsteps import EVENT_TOLERANCE_S, FootstepPlan
 from jis_gym.gait.swing import feet_pose_reference
 from jis_gym.gait.zmp import ZmpPreview
 from jis_gym.mpc.adaptation import StepAdaptation, adapt_plan
@@ -149,7 +149,7 @@ def turn_towards_heading(
     )
 
     positions = model.frame_positions(q_model, names)
-    px, py, pz = (positions.sum(axis=0) / len(names)).tolist()  # the pivot: their mean
+    px, py, _ = (positions.sum(axis=0) / len(names)).tolist()  # the pivot: their mean
     q_new = q_model.copy()
     q_new[3:7] = (tw * x - tz * y, tw * y + tz * x, tw * z + tz * w, tw * w - tz * z)
     # The pivot is a mean of points fixed to the body, so turning the body about it moves
@@ -475,8 +475,11 @@ class JisMpc(FootstepPlanHolder):
         times = times0[1:]
         plan = self._plan
         position, yaw = feet_pose_reference(plan, times0)
-        # Torso yaw reference: the mean of the feet yaws (as torso_yaw_reference).
-        torso_yaw = yaw[0] + 0.5 * wrap_angle(yaw[1] - yaw[0])
+        # Torso yaw reference (the mean of the feet yaws, as torso_yaw_reference) and the
+        # soles' and torso's references relative to t_k, in one pass.
+        torso_yaw = np.empty(C + 1)
+        foot_reference, torso_reference = np.empty((C, 2, 6)), np.empty((C, 3))
+        _pose_references(position, yaw, torso_yaw, foot_reference, torso_reference)
 
         foot_pose = np.empty((2, 6))
         foot_velocity = np.empty((2, 6))
@@ -487,14 +490,9 @@ class JisMpc(FootstepPlanHolder):
             # Orientation coordinates: rotation vector w.r.t. the reference at t_k.
             foot_pose[s, 3:] = _log3(fk.rotation @ _yaw_rotation(yaw[s, 0]).T)
             foot_velocity[s] = fk.jacobian @ v
-        foot_reference = np.zeros((C, 2, 6))
-        foot_reference[:, :, :3] = position[:, 1:].transpose(1, 0, 2)
-        foot_reference[:, :, 5] = (yaw[:, 1:] - yaw[:, :1]).T
 
         tk = frames[desc.TORSO_FRAME]
         torso_pose = _log3(tk.rotation @ _yaw_rotation(torso_yaw[0]).T)
-        torso_reference = np.zeros((C, 3))
-        torso_reference[:, 2] = torso_yaw[1:] - torso_yaw[0]
         momentum_reference = self._turning_momentum(kin0, q, torso_yaw[1:] - torso_yaw[:-1])
 
         # "interval": a sole is held still over every sampling interval it is in contact at
@@ -602,6 +600,38 @@ class JisMpc(FootstepPlanHolder):
             com, zmp,
         )  # fmt: skip
         return com, zmp
+
+
+@numba.njit(cache=True)
+def _pose_references(
+    position, yaw, torso_yaw, foot_reference, torso_reference
+):  # fmt: skip  # pragma: no cover - compiled
+    """The pose references of the tick from the feet's, sample by sample.
+
+    Args:
+        position: ``(2, C + 1, 3)`` feet reference positions at ``t_{k+j}``, j = 0..C;
+            yaw: ``(2, C + 1)`` their yaws (:func:`feet_pose_reference`).
+        torso_yaw: ``(C + 1,)`` output, the torso yaw reference ``ψ^j``: the mean of the
+            feet yaws, ``ψ_l + wrap(ψ_r − ψ_l) / 2`` (``wrap_angle``: to ``[−π, π)``).
+        foot_reference: ``(C, 2, 6)`` output, the soles' reference poses at j = 1..C, their
+            position and their yaw relative to that at ``t_k`` (roll and pitch 0).
+        torso_reference: ``(C, 3)`` output, the torso's orientation reference at j = 1..C,
+            its yaw relative to that at ``t_k``.
+    """
+    C = foot_reference.shape[0]
+    for j in range(C + 1):
+        turn = (yaw[1, j] - yaw[0, j] + np.pi) % (2.0 * np.pi) - np.pi
+        torso_yaw[j] = yaw[0, j] + 0.5 * turn
+    for j in range(C):
+        for s in range(2):
+            for a in range(3):
+                foot_reference[j, s, a] = position[s, j + 1, a]
+            foot_reference[j, s, 3] = 0.0
+            foot_reference[j, s, 4] = 0.0
+            foot_reference[j, s, 5] = yaw[s, j + 1] - yaw[s, 0]
+        torso_reference[j, 0] = 0.0
+        torso_reference[j, 1] = 0.0
+        torso_reference[j, 2] = torso_yaw[j + 1] - torso_yaw[0]
 
 
 @numba.njit(cache=True)
