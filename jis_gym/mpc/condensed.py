@@ -990,6 +990,19 @@ class _ContactLayout:
 
 
 @numba.njit(cache=True)
+def _reflect(v, tau, j, s, x):  # pragma: no cover - compiled
+    """``x[:s] ← (I − τ v vᵀ) x[:s]`` in place for the Householder reflector ``H_j`` whose
+    vector ``v`` is 1 at ``j``, zero before it and ``v[j+1:s]`` after (``geqrf``'s layout)."""
+    dot = x[j]
+    for r in range(j + 1, s):
+        dot += v[r] * x[r]
+    dot *= tau
+    x[j] -= dot
+    for r in range(j + 1, s):
+        x[r] -= dot * v[r]
+
+
+@numba.njit(cache=True)
 def _contact_null_spaces(E, rhs, counts, Z, w_p):  # pragma: no cover - compiled
     """Null spaces of the one-sample contact rows (17) of each sample, by Householder QR.
 
@@ -1092,21 +1105,8 @@ def _contact_null_spaces(E, rhs, counts, Z, w_p):  # pragma: no cover - compiled
                 continue
             vj = V[j]
             for c in range(m):
-                wc = W[c]
-                dot = wc[j]
-                for r in range(j + 1, s):
-                    dot += vj[r] * wc[r]
-                dot *= t_j
-                wc[j] -= dot
-                for r in range(j + 1, s):
-                    wc[r] -= dot * vj[r]
-            dot = y[j]
-            for r in range(j + 1, s):
-                dot += vj[r] * y[r]
-            dot *= t_j
-            y[j] -= dot
-            for r in range(j + 1, s):
-                y[r] -= dot * vj[r]
+                _reflect(vj, t_j, j, s, W[c])
+            _reflect(vj, t_j, j, s, y)
         Zi = Z[i]
         for r in range(n):
             for c in range(kz):
