@@ -552,10 +552,18 @@ class CondensedQP:
             layout = self._layout_cache[key] = self._make_contact_layout(ts)
         return layout
 
-    def _make_contact_layout(self, ts: TaskState) -> _ContactLayout:
-        """:meth:`_contact_groups` as specifications ``(owner, kind, foot, j, rows)``."""
+    def _contact_schedule(self, ts: TaskState) -> list[tuple[int, str, int, int, int]]:
+        """The contact rows (17) of the horizon, in row order, as ``(owner, kind, foot, j,
+        rows)``: ``owner`` the one sample the rows involve (−1: several), ``kind`` one of
+        ``"land"`` (touch-down position rows, :meth:`_touchdown_rows`), ``"slide"`` (x, y,
+        yaw of a tilted sole seated again), ``"hold"`` (the sole still over a sample it was
+        already in contact at) or ``"first"`` (its first contact sample: the full sum).
+
+        A sole above its footprint now must first touch down at j = 1 (position rows); one
+        constant acceleration cannot also zero its velocity there, so the full-sum velocity
+        row moves to j = 2."""
         C = self.C
-        contact = np.asarray(ts.contact, dtype=bool).tolist()
+        contact = np.asarray(ts.contact, dtype=bool).tolist()  # Python bools: a cheap loop
         specs = []
         for foot in range(2):
             pending = False
@@ -576,6 +584,12 @@ class CondensedQP:
                 else:
                     specs.append((0 if j == 1 else -1, "first", foot, j, 6))
                 pending = False
+        return specs
+
+    def _make_contact_layout(self, ts: TaskState) -> _ContactLayout:
+        """:meth:`_contact_schedule` as the index layout of the reduced build."""
+        C = self.C
+        specs = self._contact_schedule(ts)
         local = [s for s in specs if s[0] >= 0]
         dense = [s for s in specs if s[0] < 0]
         extra = [s for s in local if s[1] in ("land", "slide")]
@@ -872,48 +886,31 @@ class CondensedQP:
             ``[(owner, A, b)]`` in row order: rows that involve sample ``owner`` only have
             ``A`` of shape ``(r, nv)`` (its block); the others ``owner = −1``, ``A (r, C nv)``.
         """
-        C, nv, dt = self.C, self.nv, self.dt
+        nv, dt = self.nv, self.dt
         groups = []
-        contact = np.asarray(ts.contact, dtype=bool).tolist()  # Python bools: a cheap loop
         neg_drift = -hk.foot_drift
-        for foot in range(2):
-            # A sole above its footprint now must first touch down at j = 1 (position rows);
-            # one constant acceleration cannot also zero its velocity there, so the
-            # full-sum velocity row moves to j = 2.
-            pending = False
-            for j in range(1, C + 1):
-                if not contact[j - 1][foot]:
-                    pending = False
-                    continue
-                landing = self.touchdown and j == 1 and ts.airborne[foot]
-                if landing or (self.touchdown and j > 1 and not contact[j - 2][foot]):
-                    A_land, b_land = self._touchdown_rows(hk, ts, foot, j)
-                    if j == 1:
-                        groups.append((0, A_land[:, :nv], b_land))
-                    else:
-                        groups.append((-1, A_land, b_land))
-                if landing:
-                    if ts.tilted[foot]:
-                        # A loaded sole on its edge is seated again by the rows above; it
-                        # must not slide or turn meanwhile: x, y and yaw of (17) at j = 1.
-                        rows = self._SLIDE
-                        b = -ts.foot_velocity[foot, rows] - dt * hk.foot_drift[0, foot, rows]
-                        groups.append((0, dt * hk.foot_jacobian[0, foot][rows], b))
-                    pending = True
-                    continue
-                if j > 1 and contact[j - 2][foot] and not pending:
-                    groups.append((j - 1, hk.foot_jacobian[j - 1, foot], neg_drift[j - 1, foot]))
+        for owner, kind, foot, j, _ in self._contact_schedule(ts):
+            if kind == "land":
+                A_land, b_land = self._touchdown_rows(hk, ts, foot, j)
+                groups.append((0, A_land[:, :nv], b_land) if j == 1 else (-1, A_land, b_land))
+            elif kind == "slide":
+                # A loaded sole on its edge is seated again by the rows above; it must not
+                # slide or turn meanwhile: x, y and yaw of (17) at j = 1.
+                rows = self._SLIDE
+                b = -ts.foot_velocity[foot, rows] - dt * hk.foot_drift[0, foot, rows]
+                groups.append((0, dt * hk.foot_jacobian[0, foot][rows], b))
+            elif kind == "hold":
+                groups.append((owner, hk.foot_jacobian[j - 1, foot], neg_drift[j - 1, foot]))
+            else:  # "first"
+                b = -ts.foot_velocity[foot] - dt * hk.foot_drift[:j, foot].sum(axis=0)
+                if j == 1:
+                    groups.append((0, dt * hk.foot_jacobian[0, foot], b))
                 else:
-                    b = -ts.foot_velocity[foot] - dt * hk.foot_drift[:j, foot].sum(axis=0)
-                    if j == 1:
-                        groups.append((0, dt * hk.foot_jacobian[0, foot], b))
-                    else:
-                        A = np.zeros((6, self.n))
-                        A[:, : j * nv] = dt * hk.foot_jacobian[:j, foot].transpose(1, 0, 2).reshape(
-                            6, j * nv
-                        )
-                        groups.append((-1, A, b))
-                pending = False
+                    A = np.zeros((6, self.n))
+                    A[:, : j * nv] = dt * hk.foot_jacobian[:j, foot].transpose(1, 0, 2).reshape(
+                        6, j * nv
+                    )
+                    groups.append((-1, A, b))
         return groups
 
     #: Velocity coordinates of (17) kept at j = 1 while a tilted sole is seated again.
