@@ -695,6 +695,9 @@ def test_gait_mixture_draws_a_gait_per_episode_with_its_mpc_settings() -> None:
     with pytest.raises(ValueError, match="non-empty sequence"):
         HRP4WalkEnv(gait=())
     episodes = eval_episodes("jis_gym/HRP4PushRecovery-v2")
-    assert len(episodes) == 11 and {e["gait"] for e in episodes[8:]} == {
+    assert len(episodes) == 27 and {e["gait"] for e in episodes[24:]} == {
         "standard", "long-step", "short-step"}
-    assert len(eval_episodes("jis_gym/HRP4PushRecovery-v1")) == 8
+    assert {e["gait"] for e in episodes[:24]} == {"push-recovery"}
+    starts = {e["pushes"][0].start_s for e in episodes[:24]}
+    assert starts == {2.3, 3.8}  # two instants of the cycle, neither the campaign's 3 s
+    assert len(eval_episodes("jis_gym/HRP4PushRecovery-v1")) == 24

@@ -89,10 +89,12 @@ def default_hyperparams(algo: str) -> Path:
 
 
 def eval_pushes() -> list[list[dict[str, float]]]:
-    """The fixed pushes of the evaluation callback: 8 directions at 70 N, 0.1 s, at 2.55 s
-    (not the campaign's 3 s: training never sees the evaluation's push time)."""
-    return [[{"angle_deg": a, "magnitude_n": 70.0, "start_s": 2.55, "duration_s": 0.1}]
-            for a in range(0, 360, 45)]  # fmt: skip
+    """The fixed pushes of the evaluation callback: 70 N for 0.1 s from 12 directions (15°,
+    45°, …, 345°), at two instants of the gait cycle, 2.3 s and 3.8 s, so that the best
+    model is not the best at one phase only. Neither the directions nor the instants are
+    the campaign's (0°, 30°, …; 3 s), nor the off-grid check's (2.5 s, 3.5 s)."""
+    return [[{"angle_deg": float(a), "magnitude_n": 70.0, "start_s": t, "duration_s": 0.1}]
+            for t in (2.3, 3.8) for a in range(15, 360, 30)]  # fmt: skip
 
 
 def eval_episodes(env_id: str) -> list[dict[str, Any]]:
@@ -142,14 +144,16 @@ class TrainConfig:
         timesteps: int | None = None,
         save_freq: int = 5000,
         eval_freq: int = 10000,
-        eval_episodes: int = 11,
+        eval_episodes: int | None = None,
         progress: bool = True,
         env_id: str | None = None,
     ) -> None:
         if algo not in ALGOS:
             raise ValueError(f"--algo must be one of {list(ALGOS)}, got {algo!r}")
         checks = (("--save-freq", save_freq, 1), ("--eval-freq", eval_freq, 0),
-                  ("--eval-episodes", eval_episodes, 1), ("--seed", seed, 0))  # fmt: skip
+                  ("--seed", seed, 0))  # fmt: skip
+        if eval_episodes is not None:
+            checks += (("--eval-episodes", eval_episodes, 1),)
         for name, value, low in checks:
             if not isinstance(value, int) or value < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
@@ -231,7 +235,7 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         save_vecnormalize=bool(normalize),
     )]  # fmt: skip
     if cfg.eval_freq > 0:
-        episodes = eval_episodes(cfg.env_id)[: cfg.eval_episodes]
+        episodes = eval_episodes(cfg.env_id)[: cfg.eval_episodes]  # None: all
         from stable_baselines3.common.vec_env import DummyVecEnv
 
         eval_env = DummyVecEnv([_eval_env(cfg.env_id, kwargs) for kwargs in episodes])
@@ -383,8 +387,9 @@ def main(argv: list[str] | None = None) -> int:
         default=10000,
         help="evaluate on the fixed episodes every N steps (0: never)",
     )
-    parser.add_argument("--eval-episodes", type=int, default=11,
-                        help="evaluation episodes, the first N of eval_episodes(env)")  # fmt: skip
+    parser.add_argument("--eval-episodes", type=int, default=None,
+                        help="evaluation episodes, the first N of eval_episodes(env) (default:"
+                             " all 27 on v2)")  # fmt: skip
     parser.add_argument("--no-progress", action="store_true")
     add_backend_arguments(parser)
     args = parser.parse_args(argv)
