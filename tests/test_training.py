@@ -112,16 +112,16 @@ def test_training_resumes_after_kill_9(tmp_path: Path) -> None:
            str(conf), "--save-freq", "32", "--eval-freq", "0", "--no-progress"]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 240
-    while (
-        latest_checkpoint(out / "checkpoints") is None
-        or latest_checkpoint(out / "checkpoints")[1] < 64
-    ):
+    def newest():  # a complete checkpoint: the model and its VecNormalize statistics
+        return latest_checkpoint(out / "checkpoints", with_vecnormalize=True)
+
+    while newest() is None or newest()[1] < 64:
         assert proc.poll() is None, proc.stderr.read().decode()
         assert time.monotonic() < deadline, "no checkpoint within 240 s"
         time.sleep(0.2)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    _, killed_at = latest_checkpoint(out / "checkpoints")
+    _, killed_at = newest()
     assert killed_at < 192
     vn = out / "checkpoints" / f"rl_model_vecnormalize_{killed_at}_steps.pkl"
     assert vn.is_file()
@@ -160,3 +160,37 @@ def test_best_model_is_exported_with_its_own_normalisation(tmp_path: Path) -> No
     best_at = int(np.argmax(evaluations["results"].mean(axis=1)))  # the first best
     if best_at < len(evaluations["timesteps"]) - 1:  # statistics went on after it
         assert not np.array_equal(best.obs_mean, final.obs_mean)
+
+
+def test_resumed_evaluations_keep_the_history_and_the_best(tmp_path: Path) -> None:
+    """A resumed run's evaluation callback starts from the log of the evaluations up to its
+    checkpoint, and from their best mean, not from nothing."""
+    from types import SimpleNamespace
+
+    from jis_gym.training.train import restore_evaluations
+
+    log = tmp_path / "evaluations.npz"
+    np.savez(log, timesteps=np.array([100, 200, 300]),
+             results=np.array([[1.0, 3.0], [5.0, 7.0], [9.0, 9.0]]),
+             ep_lengths=np.array([[10, 30], [50, 70], [90, 90]]))  # fmt: skip
+    callback = SimpleNamespace(evaluations_timesteps=[], evaluations_results=[],
+                               evaluations_length=[], best_mean_reward=-np.inf)  # fmt: skip
+    restore_evaluations(callback, log, up_to_steps=250)  # the 300 one is repeated, dropped
+    assert callback.evaluations_timesteps == [100, 200]
+    assert callback.evaluations_results == [[1.0, 3.0], [5.0, 7.0]]
+    assert callback.evaluations_length == [[10, 30], [50, 70]]
+    assert callback.best_mean_reward == 6.0
+    fresh = SimpleNamespace(evaluations_timesteps=[], best_mean_reward=-np.inf)
+    restore_evaluations(fresh, tmp_path / "missing.npz", up_to_steps=250)
+    assert fresh.evaluations_timesteps == [] and fresh.best_mean_reward == -np.inf
+
+
+def test_a_checkpoint_cut_short_by_a_kill_is_not_resumed(tmp_path: Path) -> None:
+    """A model written without its VecNormalize statistics (the process was killed while
+    saving) is skipped for the newest complete checkpoint."""
+    for name in ("rl_model_64_steps.zip", "rl_model_vecnormalize_64_steps.pkl",
+                 "rl_model_96_steps.zip", "rl_model_replay_buffer_96_steps.pkl"):  # fmt: skip
+        (tmp_path / name).write_bytes(b"")
+    assert latest_checkpoint(tmp_path) == (tmp_path / "rl_model_96_steps.zip", 96)
+    assert latest_checkpoint(tmp_path, with_vecnormalize=True) == (
+        tmp_path / "rl_model_64_steps.zip", 64)

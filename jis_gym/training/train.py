@@ -42,6 +42,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 __all__ = [
     "TrainConfig",
     "eval_episodes",
@@ -49,6 +51,7 @@ __all__ = [
     "latest_checkpoint",
     "load_hyperparams",
     "main",
+    "restore_evaluations",
     "train",
 ]
 
@@ -120,15 +123,26 @@ def eval_episodes(env_id: str) -> list[dict[str, Any]]:
     ]
 
 
-def latest_checkpoint(folder: Path) -> tuple[Path, int] | None:
-    """The newest ``rl_model_<N>_steps.zip`` in ``folder`` and its ``N``."""
+def latest_checkpoint(folder: Path, *, with_vecnormalize: bool = False) -> tuple[Path, int] | None:
+    """The newest ``rl_model_<N>_steps.zip`` in ``folder`` and its ``N``.
+
+    With ``with_vecnormalize``, only a checkpoint whose ``VecNormalize`` statistics were
+    written too: SB3's ``CheckpointCallback`` writes the model, then the replay buffer, then
+    the statistics, so a process killed in between leaves a model without them.
+    """
     if not folder.is_dir():
         return None
     found = [(int(m.group(1)), p) for p in folder.iterdir() if (m := _CHECKPOINT.match(p.name))]
+    if with_vecnormalize:
+        found = [(n, p) for n, p in found if _vecnormalize_path(folder, n).is_file()]
     if not found:
         return None
     steps, path = max(found)
     return path, steps
+
+
+def _vecnormalize_path(folder: Path, steps: int) -> Path:
+    return folder / f"{CHECKPOINT_PREFIX}_vecnormalize_{steps}_steps.pkl"
 
 
 class TrainConfig:
@@ -211,14 +225,11 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     for key in _ZOO_KEYS:
         entry.pop(key, None)
     env = _make_env(cfg.env_id, cfg.seed, cfg.n_envs)
-    resumed = latest_checkpoint(ckpt_dir)
+    resumed = latest_checkpoint(ckpt_dir, with_vecnormalize=bool(normalize))
     if resumed is not None:
         path, steps = resumed
-        vn_path = ckpt_dir / f"{CHECKPOINT_PREFIX}_vecnormalize_{steps}_steps.pkl"
-        if normalize:
-            if not vn_path.is_file():
-                raise FileNotFoundError(f"{vn_path}: the checkpoint's VecNormalize is missing")
-            env = VecNormalize.load(str(vn_path), env)  # our own file (see Loading, README)
+        if normalize:  # our own file (see Loading, README)
+            env = VecNormalize.load(str(_vecnormalize_path(ckpt_dir, steps)), env)
         model = algo_cls.load(path, env=env, device="cpu", tensorboard_log=str(out / "tb"))
         rb_path = ckpt_dir / f"{CHECKPOINT_PREFIX}_replay_buffer_{steps}_steps.pkl"
         if hasattr(model, "load_replay_buffer") and rb_path.is_file():
@@ -243,11 +254,14 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
             eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
         best_stats = out / "best" / BEST_VECNORMALIZE
         on_best = _save_vecnormalize_callback(best_stats) if normalize else None
-        callbacks.append(EvalCallback(
+        evaluation = EvalCallback(
             eval_env, n_eval_episodes=len(episodes), eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
             log_path=str(out / "eval"), best_model_save_path=str(out / "best"),
             deterministic=True, verbose=0, callback_on_new_best=on_best,
-        ))  # fmt: skip
+        )  # fmt: skip
+        if resumed is not None:
+            restore_evaluations(evaluation, out / "eval" / "evaluations.npz", resumed[1])
+        callbacks.append(evaluation)
     if cfg.progress:
         callbacks.append(ProgressBarCallback())
     remaining = cfg.timesteps - model.num_timesteps
@@ -276,6 +290,25 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     env.close()
     _append_wall(out, record)
     return record
+
+
+def restore_evaluations(callback, path: Path, up_to_steps: int) -> None:
+    """Give a resumed run's ``EvalCallback`` the evaluations before its checkpoint.
+
+    SB3's callback starts empty: without this, a resumed run would overwrite
+    ``evaluations.npz`` with its own evaluations only, and its first one would replace the
+    best model whatever it scored. The evaluations after the checkpoint (those of the killed
+    process, which the resumed run repeats) are dropped.
+    """
+    if not path.is_file():
+        return
+    with np.load(path, allow_pickle=False) as log:
+        keep = log["timesteps"] <= up_to_steps
+        callback.evaluations_timesteps = [int(t) for t in log["timesteps"][keep]]
+        callback.evaluations_results = [list(r) for r in log["results"][keep]]
+        callback.evaluations_length = [list(n) for n in log["ep_lengths"][keep]]
+    if callback.evaluations_results:
+        callback.best_mean_reward = max(float(np.mean(r)) for r in callback.evaluations_results)
 
 
 def _save_vecnormalize_callback(path: Path):
