@@ -521,6 +521,25 @@ def test_build_reduced_reuse_rebuilds_only_the_inequalities():
     assert again.data.A_in.shape[0] == 2 * C + rows.size
 
 
+def test_daqp_keeps_its_model_as_the_joint_limit_rows_change():
+    """The controller's joint-limit rows (16) change from tick to tick and between its
+    re-solves: daqp's spare rows take them without a new setup (the working set is kept),
+    and the minimiser is that of a cold solve."""
+    from jis_gym.mpc.qp import DaqpSolver, QPProblem
+
+    hk, ts = _synthetic(22)
+    qp = _qp()
+    warm, model = DaqpSolver(), None
+    for rows in (np.arange(5), np.array([0, 3, 17, 101, 150]), np.arange(12), np.array([7])):
+        d = qp.build_reduced(hk, ts, limit_rows=rows).data
+        problem = QPProblem(H=d.H, g=d.g, A_eq=d.A_eq, b_eq=d.b_eq, A_in=d.A_in, l=d.l, u=d.u)
+        result, cold = warm.solve(problem), DaqpSolver(spare_rows=0).solve(problem)
+        assert result.found and cold.found
+        np.testing.assert_allclose(result.x, cold.x, rtol=0, atol=1e-9 * np.abs(cold.x).max())
+        assert model is None or warm._model is model  # no setup after the first
+        model = warm._model
+
+
 def test_a_tilted_sole_is_landed_again_without_sliding():
     """``TaskState.tilted`` (MPCConfig.relanding_tilt_rad): a held sole rolled on an edge gets
     the touch-down rows at j = 1 (height, roll, pitch on the footprint) and keeps x, y and yaw

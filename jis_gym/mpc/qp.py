@@ -10,7 +10,9 @@ with n = 260 variables, 62-122 equality rows (single/double support) and
 hands the backends the smaller equivalent QP of ``CondensedQP.build_reduced``.  The data
 change slowly from tick to tick, so every backend keeps warm-start state
 between calls; when the problem *structure* (n, number of equality rows,
-number of inequality rows) changes, the backend silently re-runs its setup.
+number of inequality rows) changes, the backend silently re-runs its setup (daqp
+only when n or the equality rows change, or the inequality rows outgrow its spare
+rows: the controller's joint-limit rows come and go every few ticks).
 
 Backends
 --------
@@ -470,7 +472,7 @@ class QPSolver(abc.ABC):
         if not isinstance(problem, QPProblem):
             raise TypeError(f"{type(self).__name__}.solve expects a QPProblem")
         t0 = time.perf_counter()
-        if problem.structure != self._structure:
+        if not self._keeps_state(problem.structure):
             self.reset()
         try:
             status, x, iters, setup_t, msg = self._solve(problem)
@@ -500,6 +502,11 @@ class QPSolver(abc.ABC):
         """Forget all warm-start state; the next ``solve`` starts cold."""
         self._structure = None
         self._reset()
+
+    def _keeps_state(self, structure: tuple[int, int, int]) -> bool:
+        """The warm-start state of the last solve can serve a problem of ``structure``
+        (by default: the same one)."""
+        return structure == self._structure
 
     # to implement -------------------------------------------------------------------
     @abc.abstractmethod
@@ -532,9 +539,18 @@ class DaqpSolver(QPSolver):
 
     Settings: ``form`` ("ldp" | "qp"), ``warm_start`` (bool), ``blas_threads``
     (OpenBLAS threads used for the Cholesky / triangular solves, default 1, None
-    = leave unchanged; see :func:`blas_threads`), and any daqp setting
-    (``primal_tol``, ``dual_tol``, ``iter_limit``, ``eq_reduction``,
+    = leave unchanged; see :func:`blas_threads`), ``spare_rows`` (see below), and any
+    daqp setting (``primal_tol``, ``dual_tol``, ``iter_limit``, ``eq_reduction``,
     ``time_limit``, ...).  Defaults: ``eq_reduction=-1``, ``iter_limit=2000``.
+
+    Spare rows: daqp's dimensions are fixed at its setup, and a cold setup (~100 us at
+    the controller's size, and a cold active set) would follow every change of the
+    number of inequality rows, which the controller's joint-limit rows (16) change most
+    ticks. The model is therefore set up with ``spare_rows`` more inequality rows than
+    the problem has, zero rows with infinite bounds that never become active; a later
+    problem with the same ``n`` and equality rows and at most that many inequality rows
+    fills them in and keeps the working set. The triangular solve of the LDP transform
+    skips them.
     """
 
     name = "daqp"
@@ -544,6 +560,7 @@ class DaqpSolver(QPSolver):
         form: Literal["ldp", "qp"] = "ldp",
         warm_start: bool = True,
         blas_threads: int | None = 1,
+        spare_rows: int = 16,
         **settings,
     ):
         super().__init__()
@@ -558,6 +575,9 @@ class DaqpSolver(QPSolver):
         self.form = form
         self.warm_start = bool(warm_start)
         self.blas_threads = None if blas_threads is None else int(blas_threads)
+        if int(spare_rows) < 0:
+            raise ValueError(f"DaqpSolver: spare_rows must be >= 0, got {spare_rows}")
+        self.spare_rows = int(spare_rows)
         self.settings: dict[str, Any] = {"eq_reduction": -1, "iter_limit": 2000}
         self.settings.update(settings)
         self._model = None
@@ -568,12 +588,21 @@ class DaqpSolver(QPSolver):
     def _reset(self) -> None:
         self._model = None
 
+    def _keeps_state(self, structure: tuple[int, int, int]) -> bool:
+        """The same ``n`` and equality rows, and inequality rows that fit the model's."""
+        last = self._structure
+        return (
+            last is not None and structure[:2] == last[:2]
+            and self._A is not None and structure[1] + structure[2] <= self._A.shape[0]
+        )  # fmt: skip
+
     def _alloc(self, p: QPProblem) -> None:
+        """Work arrays for the rows of ``p`` and :attr:`spare_rows` zero rows."""
         n, me, mi = p.structure
-        m = me + mi
-        self._A = np.empty((m, n))
-        self._bu = np.empty(m)
-        self._bl = np.empty(m)
+        m = me + mi + self.spare_rows
+        self._A = np.zeros((m, n))
+        self._bu = np.full(m, _BIG)
+        self._bl = np.full(m, -_BIG)
         self._sense = np.zeros(m, dtype=np.int32)
         self._sense[:me] = 5  # equality
         if self._eye is None or self._eye.shape[0] != n:
@@ -602,32 +631,40 @@ class DaqpSolver(QPSolver):
     def _solve_impl(self, p: QPProblem):
         ts = time.perf_counter()
         n, me, mi = p.structure
-        if self._A is None or self._A.shape != (me + mi, n):
+        m = me + mi
+        if self._structure is None:  # a setup: work arrays for this problem's rows
             self._alloc(p)
         A, bu, bl = self._A, self._bu, self._bl
         A[:me] = p.A_eq
-        A[me:] = p.A_in
+        A[me:m] = p.A_in
         bu[:me] = p.b_eq
         bl[:me] = p.b_eq
-        bu[me:] = p.u  # (infinite bounds: clipped to ±_BIG below)
-        bl[me:] = p.l
+        bu[me:m] = p.u  # (infinite bounds: clipped to ±_BIG below)
+        bl[me:m] = p.l
+        # The spare rows: zero, unbounded (those of a larger previous problem cleared).
+        A[m:] = 0.0
+        bu[m:] = _BIG
+        bl[m:] = -_BIG
+        rows, bu_rows, bl_rows = A[:m], bu[:m], bl[:m]
 
         if self.form == "ldp":
             L = self._factor(p.H)  # H = L L^T, R = L^T
             if L is None:
                 return QPStatus.NUMERICAL_ERROR, None, 0, 0.0, "Cholesky of H failed"
-            # M^T = R^{-T} A^T = L^{-1} A^T (in place on the Fortran view A.T)  ->  M = A R^{-1}
-            Mt = sla.blas.dtrsm(1.0, L, A.T, side=0, lower=1, trans_a=0, overwrite_b=1)
-            M = Mt.T
+            # M^T = R^{-T} A^T = L^{-1} A^T (in place on the Fortran view of the problem's
+            # rows)  ->  M = A R^{-1}; the spare rows stay zero.
+            Mt = sla.blas.dtrsm(1.0, L, rows.T, side=0, lower=1, trans_a=0, overwrite_b=1)
+            if not np.may_share_memory(Mt, rows):  # (not in place after all: copied back)
+                rows[:] = Mt.T
             v = sla.blas.dtrsv(L, p.g, lower=1, trans=0)  # R^{-T} g
-            Mv = M @ v
-            bu += Mv
-            bl += Mv
-            Hq, fq, Aq = self._eye, np.zeros(n), M
+            Mv = rows @ v
+            bu_rows += Mv
+            bl_rows += Mv
+            Hq, fq, Aq = self._eye, np.zeros(n), A
         else:
             Hq, fq, Aq = p.H, p.g, A
-        _clip_big(bu, bu)
-        _clip_big(bl, bl)
+        _clip_big(bu_rows, bu_rows)
+        _clip_big(bl_rows, bl_rows)
 
         if self._model is None or self._structure is None or not self.warm_start:
             model = self._daqp.Model()
