@@ -4,9 +4,10 @@ A fingerprint of the 15-step standard gait (``jis-eval gait standard``: the CoM 
 control tick and at the last one) in both loop setups is stored in
 ``tests/data/standard_gait_com.npz``, recorded before the tick was made faster (issue 17).
 A change that only makes the tick cheaper must reproduce it to :data:`TOLERANCE_M` (the
-faster tick of issue 17 reproduces it to 6e-12 m in both setups: floating-point sums in
-another order, and another orthonormal basis of the contact null spaces); one that changes
-the controller on purpose regenerates it::
+faster tick of issue 17 reproduces it to 6e-12 m in the paper setup and 5.4e-11 m in the
+servo one: floating-point sums in another order, another orthonormal basis of the contact
+null spaces, and daqp's active set warm started across joint-limit row changes); one that
+changes the controller on purpose regenerates it::
 
     python tests/test_trajectory_equivalence.py --regenerate
 """

@@ -209,17 +209,23 @@ class ZmpPreviewSample(NamedTuple):
 
     Attributes:
         times_s: ``(P,)`` sample times [s].
-        bounds: Moving-box bounds, arrays ``(P,)`` [m]; the first ``C`` are those of (12).
         centre: ``(P, 2)`` box centres ``x̃_z, ỹ_z`` [m].
         tails: ``(C + 1, 2)`` anticipative tails: row ``s`` is ``(x̃_u, ỹ_u)^{k+s+C}`` [m];
             row 0 is the target of (15), rows 1..C serve the feasibility-region centre
             ``f̃^i``, ``i = k+1 .. k+C`` (Section VI-B).
+        box_m: ``(x, y)`` size of the moving box [m] (the plan's ``zmp_box_m``).
     """
 
     times_s: NDArray[np.float64]
-    bounds: ZmpBounds
     centre: NDArray[np.float64]
     tails: NDArray[np.float64]
+    box_m: tuple[float, float]
+
+    @property
+    def bounds(self) -> ZmpBounds:
+        """Moving-box bounds, arrays ``(P,)`` [m]; the first ``C`` are those of (12)
+        (formed on access: JIS-MPC's tick reads the centres only)."""
+        return _bounds_from_centre(self.centre, self.box_m)
 
 
 @dataclass(frozen=True)
@@ -299,8 +305,5 @@ class ZmpPreview:
         windows = centre[self._windows].transpose(0, 2, 1)
         tails = windows @ self._tail_weights
         return ZmpPreviewSample(
-            times_s=times,
-            bounds=_bounds_from_centre(centre, plan.config.zmp_box_m),
-            centre=centre,
-            tails=tails,
+            times_s=times, centre=centre, tails=tails, box_m=plan.config.zmp_box_m
         )

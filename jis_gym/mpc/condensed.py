@@ -61,12 +61,15 @@ class HorizonKinematics:
     com_height_acceleration: np.ndarray | None = None
 
     @classmethod
-    def allocate(cls, control_steps: int, nv: int) -> HorizonKinematics:
+    def allocate(cls, control_steps: int, nv: int, heights: bool = True) -> HorizonKinematics:
+        """Zeroed arrays for ``C`` samples; ``heights=False`` leaves ``com_height`` and
+        ``com_height_acceleration`` None (the constant-height ZMP rows do not read them, and
+        the model then does not write them)."""
         C = control_steps
         return cls(
             np.zeros((C, 3, nv)), np.zeros((C, 3)), np.zeros((C, 3, nv)), np.zeros((C, 3)),
             np.zeros((C, 2, 6, nv)), np.zeros((C, 2, 6)), np.zeros((C, 3, nv)), np.zeros((C, 3)),
-            np.zeros(C), np.zeros(C),
+            np.zeros(C) if heights else None, np.zeros(C) if heights else None,
         )  # fmt: skip
 
 
@@ -175,6 +178,8 @@ class CondensedQP:
         self._mask_f = np.kron(self.Psi_f.T @ self.Psi_f, ones)
         self._ramp = delta_t * np.arange(1, C + 1)  # j δ, j = 1..C
         self._ramp0 = delta_t * np.arange(C)  # i δ, i = 0..C−1
+        # The DCM's free response at t_{k+C}: x_u = x_c + (1/η + C δ) ẋ_c (eq. 15).
+        self._tail_gain = 1.0 / maps.eta + C * delta_t
 
         wj = np.asarray(weights.joint_position, dtype=float)
         # Position group: torso orientation (3), left foot (6), right foot (6), CoM z (1), joints.
@@ -246,6 +251,8 @@ class CondensedQP:
             (slice(16 + nj, 19 + nj), np.sqrt(self._w_v[nj:])),
             (self._rows_feasibility, np.sqrt(self._W_groups[2, self._rows_feasibility])),
         )  # fmt: skip
+        # (the terms' rows are all of G's, in order: one scaling by the square-root weights)
+        self._hessian_sqrt_weights = np.concatenate([sw for _, sw in self._hessian_terms])
         ratio = weights.joint_velocity_ratio
         self._hessian_masks = np.array([mask_p, mask_p + ratio * mask_v, mask_v, mask_f])
         self._pattern_cache: dict = {}
@@ -458,9 +465,9 @@ class CondensedQP:
         # Hessian: Σ_g ((J Z)ᵀ W_g (J Z)) ∘ ((Ψ_gᵀΨ_g) ⊗ 1) + w_a I (Z_iᵀ Z_i = I), its
         # terms grouped by mask (see __init__).
         K = self._gram_buffer(n_r)  # K[t]: upper triangle of the Gram matrix, F order
-        for t, (rows, sw) in enumerate(self._hessian_terms):
-            A = Gv[rows] * sw[:, None]
-            _dsyrk(1.0, A.T, trans=0, lower=0, c=K[t].T, overwrite_c=1)
+        Gv *= self._hessian_sqrt_weights[:, None]  # (Gv: a copy, read by the Hessian only)
+        for t, (rows, _) in enumerate(self._hessian_terms):
+            _dsyrk(1.0, Gv[rows].T, trans=0, lower=0, c=K[t].T, overwrite_c=1)
         H = np.empty((n_r, n_r))
         _masked_hessian(K, self._hessian_masks, pattern.starts, self._w_acc, H)
 
@@ -477,32 +484,32 @@ class CondensedQP:
         M, inv_mg = self.zmp_coefficients(hk)
         AZ, shift = np.empty((m, n_r)), np.empty(m)
         _constraint_rows(
-            G, True, R_dense, self.maps.Phi_u, M, self._inv_mg_samples(inv_mg), self.Psi_p, sel,
+            G, True, R_dense, self.maps.Phi_u, M, self.inv_mg_samples(inv_mg), self.Psi_p, sel,
             pattern.columns, pattern.sample, AZ, shift,
         )  # fmt: skip
 
+        # Right-hand sides and bounds, less the rows' values at w_p: stability and ZMP from
+        # the free response and drifts (:meth:`_stability_rhs`, :meth:`_zmp_consts`), the
+        # joint limits from the free joint motion (:meth:`joint_limit_rows`), in one kernel.
         b_eq = np.empty(m_eq)
-        b_eq[:2] = self._stability_rhs(hk, ts)
         self._dense_contact_rhs(layout, hk, ts, b_eq[2:])
-        zmp_const = self._zmp_consts(hk, ts.com[:2], ts.com_velocity[:2], (M, inv_mg))
         m_in = m - m_eq
         lower, upper = np.empty(m_in), np.empty(m_in)
-        np.subtract(ts.zmp_min, zmp_const, out=lower[: 2 * C].reshape(2, C))
-        np.subtract(ts.zmp_max, zmp_const, out=upper[: 2 * C].reshape(2, C))
-        if sel.size:
-            _, lo_lim, up_lim, _ = self.joint_limit_rows(ts)
-            lo_lim.take(sel, out=lower[2 * C :])
-            up_lim.take(sel, out=upper[2 * C :])
+        q_min, q_max = self._limits if self._limits is not None else (ts.joint_position,) * 2
+        _constraint_bounds(
+            ts.com[:2], ts.com_velocity[:2], ts.dcm_tail, self._tail_gain, self.maps.Phi_u, M,
+            self.inv_mg_samples(inv_mg), hk.com_drift, hk.momentum_drift, self._ramp0,
+            ts.zmp_min, ts.zmp_max, ts.joint_position, ts.joint_velocity, self._ramp, q_min,
+            q_max, sel, shift, b_eq, lower, upper,
+        )  # fmt: skip
         if self.tracking != "feasibility":
             # Ablation: ZMP tracks the box centre; its rows are those of (12), projected.
+            zmp_const = self._zmp_consts(hk, ts.com[:2], ts.com_velocity[:2], (M, inv_mg))
             for axis in range(2):
                 rows = slice(m_eq + axis * C, m_eq + (axis + 1) * C)
                 Zr, r = AZ[rows], zmp_const[axis] - ts.zmp_centre[axis] + shift[rows]
                 H += self._w_zmp * (Zr.T @ Zr)
                 g += self._w_zmp * (Zr.T @ r)
-        b_eq -= shift[:m_eq]
-        lower -= shift[m_eq:]
-        upper -= shift[m_eq:]
         H.setflags(write=False)  # kept by the re-solves (_rebuild_inequalities), factored once
         data = QPData(H=H, g=g, A_eq=AZ[:m_eq], b_eq=b_eq, A_in=AZ[m_eq:], l=lower, u=upper)
         return ReducedQP(data, w_p, Z, pattern.valid, (G, pattern))
@@ -520,8 +527,9 @@ class CondensedQP:
         given values (the current ones or their rates)."""
         return np.concatenate([torso, feet.reshape(12), com[2:3], joints])
 
-    def _inv_mg_samples(self, inv_mg) -> np.ndarray:
-        """``1 / (m (g + z̄̈_i))`` per sample (``(C,)``)."""
+    def inv_mg_samples(self, inv_mg) -> np.ndarray:
+        """``1 / (m (g + z̄̈_i))`` per sample (``(C,)``), from the second item of
+        :meth:`zmp_coefficients` (the scalar ``1 / (m g)`` with the constant height)."""
         if isinstance(inv_mg, float):
             return self._inv_mg_constant
         return np.asarray(inv_mg, dtype=float)
@@ -795,7 +803,7 @@ class CondensedQP:
         """Right-hand side of the stability constraint (15) in x and y: ``Σ_i Φ_u,i ẍ_c^i``
         must equal ``x̃_u^{k+C}`` minus the free response and the drift terms."""
         x0, xd0 = ts.com[:2], ts.com_velocity[:2]
-        phi = x0 + (1.0 / self.maps.eta + self.C * self.dt) * xd0
+        phi = x0 + self._tail_gain * xd0
         return ts.dcm_tail[:2] - phi - self.maps.Phi_u @ hk.com_drift[:, :2]
 
     @staticmethod
@@ -1269,6 +1277,51 @@ def _constraint_rows(
         for c in range(columns.shape[0]):
             i = sample[c]
             AZ[q, c] = row[i, columns[c] - i * width]
+
+
+@numba.njit(cache=True)
+def _constraint_bounds(
+    x0, xd0, dcm_tail, tail_gain, Phi_u, M, inv_mg, com_drift, momentum_drift, ramp0, zmp_min,
+    zmp_max, q0, qd0, ramp, q_min, q_max, limit_rows, shift, b_eq, lower, upper,
+):  # fmt: skip  # pragma: no cover - compiled
+    """Right-hand sides and bounds of the reduced QP's rows, each less its row's value at
+    ``w_p`` (``shift``, :func:`_constraint_rows`' row order).
+
+    Stability (15) into ``b_eq[:2]``: ``x̃_u^{k+C} − x_c − (1/η + C δ) ẋ_c − Σ_i Φ_u,i
+    ẍ_c,drift^i`` (``tail_gain = 1/η + C δ``; :meth:`CondensedQP._stability_rhs`); the rest of
+    ``b_eq`` (the contact rows, filled by the caller) only loses its shift. ZMP (12) into
+    ``lower[:2C]``, ``upper[:2C]`` (x, then y): the box bounds ``zmp_min``, ``zmp_max``
+    ``(2, C)`` less ``x_c + i δ ẋ_c + Σ_l M_il ẍ_c,drift^l ∓ l̇_{y,x},drift^i / (m g)``
+    (``inv_mg`` ``(C,)``; :meth:`CondensedQP._zmp_consts`). Joint limits (16), rows
+    ``limit_rows`` (``j nj + joint``), after them: ``q_min``, ``q_max`` less ``q_j^0 +
+    (j + 1) δ q̇_j^0`` (``ramp``; :meth:`CondensedQP.joint_limit_rows`).
+    """
+    C, nj, m_eq = Phi_u.shape[0], q0.shape[0], b_eq.shape[0]
+    for a in range(2):
+        drift = 0.0
+        for i in range(C):
+            drift += Phi_u[i] * com_drift[i, a]
+        b_eq[a] = dcm_tail[a] - (x0[a] + tail_gain * xd0[a]) - drift
+    for r in range(m_eq):
+        b_eq[r] -= shift[r]
+    for a in range(2):
+        sign = -1.0 if a == 0 else 1.0
+        for j in range(C):
+            z = ramp0[j] * xd0[a] + x0[a]
+            drift = 0.0
+            for i in range(C):
+                drift += M[j, i] * com_drift[i, a]
+            z += drift
+            z += sign * (inv_mg[j] * momentum_drift[j, 1 - a])
+            q = a * C + j
+            lower[q] = zmp_min[a, j] - z - shift[m_eq + q]
+            upper[q] = zmp_max[a, j] - z - shift[m_eq + q]
+    for k in range(limit_rows.shape[0]):
+        j, joint = divmod(limit_rows[k], nj)
+        q_free = q0[joint] + ramp[j] * qd0[joint]
+        q = 2 * C + k
+        lower[q] = q_min[joint] - q_free - shift[m_eq + q]
+        upper[q] = q_max[joint] - q_free - shift[m_eq + q]
 
 
 @numba.njit(cache=True)

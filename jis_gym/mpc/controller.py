@@ -226,7 +226,7 @@ class JisMpc(FootstepPlanHolder):
         )  # fmt: skip
         self.solver = make_solver(config.solver)
         self.kalman = ComKalmanFilter()
-        self._hk = HorizonKinematics.allocate(C, nv)
+        self._hk = HorizonKinematics.allocate(C, nv, heights=config.zmp_height == "auxiliary")
         self._v_bars = np.empty((C, nv))  # ν̄^i of the auxiliary trajectory
         # Rows of the previous solution a shift of s samples takes (the last one held).
         self._shift_rows = [np.minimum(np.arange(C) + s, C - 1) for s in range(C)]
@@ -596,7 +596,7 @@ class JisMpc(FootstepPlanHolder):
         com, zmp = np.empty((C + 1, 3)), np.empty((C, 2))
         _predict_com_zmp(
             hk.com_jacobian, hk.com_drift, hk.momentum_jacobian, hk.momentum_drift, w, ts.com,
-            ts.com_velocity, self.config.delta_t, -np.diag(M), np.broadcast_to(inv_mg, (C,)),
+            ts.com_velocity, self.config.delta_t, -np.diag(M), self.qp.inv_mg_samples(inv_mg),
             com, zmp,
         )  # fmt: skip
         return com, zmp
