@@ -13,7 +13,9 @@ baseline (:mod:`jis_gym.ismpc`: LIP MPC and whole-body tracking QP) on the same 
 ``--full-qp`` solves the QP with all its equality rows (``JisMpc.reduce_equalities =
 False``), for comparison. If the robot falls before N ticks, the ticks up to the fall are
 reported (and said so). ``--setup`` closes the loop as :data:`jis_gym.setups.LOOP_SETUPS`
-names it (default ``paper``: acceleration-actuated joints, 5-ms physics, soft contacts);
+names it (default ``paper``: acceleration-actuated joints, 5-ms physics, soft contacts;
+``servo``: position servos, 1-ms physics, soft contacts, the MPC from its own state with
+``double_support_contact="both"``, ``contact_sampling="interval"`` and no touch-down rows);
 ``--gait.*``, ``--mpc.*`` and ``--world.*`` change the gait's and the setup's settings field
 by field, as in ``jis-eval gait`` (``--solver``, ``--zmp-height``, ``--contact`` and
 ``--physics-dt`` are short names of ``--mpc.solver``, ``--mpc.zmp-height``,
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 import time
 
 import numpy as np
@@ -36,6 +39,7 @@ from jis_gym.gait.config import GAIT_NAMES
 from jis_gym.ismpc.controller import IsMpc
 from jis_gym.mpc.controller import JisMpc
 from jis_gym.robot.model import RobotModel
+from jis_gym.setups import LOOP_SETUPS
 from jis_gym.sim.simulator import SimulationDiverged, Simulator
 
 #: Short names of settings: ``jis-eval``'s, and the QP backend and ZMP height model.
@@ -43,6 +47,21 @@ ALIASES = CONFIG_ALIASES | {"mpc.solver": "--solver", "mpc.zmp_height": "--zmp-h
 
 #: The controllers timed: JIS-MPC and the IS-MPC baseline (same interface, ``step(q, v, t)``).
 CONTROLLERS = {"jis": JisMpc, "ismpc": IsMpc}
+
+
+def _setups_help() -> str:
+    """What each ``--setup`` sets, read from :data:`LOOP_SETUPS` (the help's epilog)."""
+    lines = ["setups (the defaults of the world.* and mpc.* settings):"]
+    for name, setup in LOOP_SETUPS.items():
+        mpc = setup.mpc
+        text = (
+            f"{name}: {setup.summary}; {setup.world.contact} contacts; the contact rows (17) "
+            f"with double_support_contact={mpc.double_support_contact!r}, "
+            f"contact_sampling={mpc.contact_sampling!r}, "
+            f"touchdown_constraint={mpc.touchdown_constraint}"
+        )  # fmt: skip
+        lines += textwrap.wrap(text, width=88, initial_indent="  ", subsequent_indent="    ")
+    return "\n".join(lines)
 
 
 def _stats(values_s: list[float]) -> str:
@@ -54,7 +73,10 @@ def _stats(values_s: list[float]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n")[0], epilog=_setups_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )  # fmt: skip
     parser.add_argument("--ticks", type=int, default=300, help="control ticks (default 300)")
     parser.add_argument("--gait", default="standard", choices=GAIT_NAMES)
     parser.add_argument(
@@ -108,8 +130,8 @@ def main(argv: list[str] | None = None) -> int:
             sim_t.append(t2 - t1)
             tick_t.append(t2 - t0)
             wall += t2 - t0
-            for name, v in out.timings.items():
-                breakdown.setdefault(name, []).append(v)
+            for part, v in out.timings.items():
+                breakdown.setdefault(part, []).append(v)
         if m.com[2] < 0.5 or m.other_contact:
             fell = (m.time_s, "CoM below 0.5 m" if m.com[2] < 0.5 else "non-sole contact")
             break
@@ -133,8 +155,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  controller step (wall)          {_stats(ctrl_t)}")
     print(f"  simulator step                  {_stats(sim_t)}")
     print(f"  full control tick               {_stats(tick_t)}")
-    for name, vals in breakdown.items():
-        print(f"    timings[{name!r}]{' ' * max(1, 18 - len(name))}{_stats(vals)}")
+    for part, vals in breakdown.items():
+        print(f"    timings[{part!r}]{' ' * max(1, 18 - len(part))}{_stats(vals)}")
     if mpc_t and sim_t:
         ratio = np.median(mpc_t) / np.median(sim_t)
         print(f"  MPC iteration / simulator step  {ratio:7.2f} (medians, this run)")
