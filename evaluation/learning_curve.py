@@ -109,7 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     axes[0].legend(fontsize=8)
     axes[1].set_xlabel("environment steps (0.1 s each)")
     steps = max((int(v[0][-1]) for v in scalars.values() if len(v[0])), default=0)
-    title = f"{record.get('algo', '?').upper()} seed {record.get('seed', '?')}"
+    # A run stopped before its end has no training.json yet: name it by its folder.
+    title = (f"{record['algo'].upper()} seed {record['seed']}" if record else args.run.name)
     title += f": {steps} steps logged over {span_s / 60:.0f} min of wall time"
     fig.suptitle(title)
     fig.tight_layout()
