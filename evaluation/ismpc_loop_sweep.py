@@ -1,0 +1,61 @@
+"""How much of IS-MPC's front push values comes from its slow CoM loop (issue 18).
+
+IS-MPC starts its LIP from its own model plus the measured deviation low-passed with
+``τ = 1 s`` (docs/deviations.md §12). This runs the paper's push grid from the front
+(0°, 30°, 60° by default) for IS-MPC with faster loops, and each variant's unpushed
+push-recovery (8 steps) and standard gaits as a control:
+
+    python evaluation/ismpc_loop_sweep.py --out DIR [--tau 0.5 0.2] [--workers 2]
+
+The variants are registered as controllers ``ismpc-tau<τ>`` for this run only.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from jis_gym.evaluation.campaign import push_campaign_configs, run_campaign
+from jis_gym.evaluation.controllers import IsMpcController, register_controller
+from jis_gym.evaluation.scenario import ScenarioConfig
+from jis_gym.ismpc.controller import IsMpc, IsMpcConfig
+
+
+def register_loop_variant(tau_s: float) -> str:
+    """Register IS-MPC with the CoM-feedback time constant ``tau_s``; returns its name."""
+
+    class LoopVariant(IsMpcController):
+        name = f"ismpc-tau{tau_s:g}"
+
+        def _build(self, plan, q0):
+            config = IsMpcConfig.from_mpc_config(self.config, com_feedback_time_constant_s=tau_s)
+            return IsMpc(self.model, plan, config, q0, self.control_dt)
+
+    register_controller(LoopVariant.name, LoopVariant)
+    return LoopVariant.name
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", required=True, help="campaign folder (resumable)")
+    parser.add_argument("--tau", type=float, nargs="+", default=[0.5, 0.2],
+                        help="CoM-feedback time constants [s], > 0")  # fmt: skip
+    parser.add_argument("--directions", type=float, nargs="+", default=[0.0, 30.0, 60.0])
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args(argv)
+    if not all(t > 0 for t in args.tau):
+        parser.error(f"--tau: every time constant must be > 0 s, got {args.tau}")
+    names = [register_loop_variant(t) for t in args.tau]
+    configs = push_campaign_configs(names, directions_deg=args.directions)
+    configs += [
+        ScenarioConfig(gait=gait, controller=name, gait_config=changes)
+        for name in names
+        for gait, changes in (("push-recovery", {"velocity_mps": 0.2, "num_steps": 8}),
+                              ("standard", {}))  # fmt: skip
+    ]
+    result = run_campaign(configs, args.out, workers=args.workers, progress=True)
+    print(f"{len(result.rows)} runs -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
