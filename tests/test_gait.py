@@ -534,3 +534,25 @@ def test_feet_pose_reference_matches_feet_reference(turning_plan: FootstepPlan, 
     for side, ref in enumerate(feet_reference(plan, t)):
         np.testing.assert_allclose(position[side], ref.position, atol=1e-14)
         np.testing.assert_allclose(yaw[side], ref.yaw, atol=1e-14)
+
+
+def test_box_offset_moves_the_single_support_box_outward_in_the_sole_frame() -> None:
+    """``zmp_box_offset_m``: in single support the box centre lies that far outward of the
+    support sole (left: +y of its frame, right: -y), turning with it; 0 is the sole frame."""
+    changes = {"yaw_rate_rps": 0.2, "num_steps": 6}
+    plan, shifted = make_plan(**changes), make_plan(**changes, zmp_box_offset_m=0.0108)
+    phases = plan.phases
+    single = np.flatnonzero(~phases.double_support)
+    t = phases.start_s[single] + 0.5 * phases.duration_s[single]
+    support = [plan.footsteps[phases.swing_target[p] - 1] for p in single]
+    side = np.array([1.0 if step.foot == "left" else -1.0 for step in support])
+    yaw = np.array([step.yaw for step in support])
+    outward = 0.0108 * side[:, None] * np.column_stack((-np.sin(yaw), np.cos(yaw)))
+    np.testing.assert_allclose(zmp_reference(shifted, t) - zmp_reference(plan, t), outward,
+                               atol=1e-12)  # fmt: skip
+    assert np.any(np.abs(yaw) > 0.1)  # the offset turned with the sole
+    end = phases.start_s[-1] + 1.0  # standing: the midpoint, where the offsets cancel
+    np.testing.assert_allclose(zmp_reference(shifted, [end]), zmp_reference(plan, [end]),
+                               atol=1e-12)  # fmt: skip
+    with pytest.raises(ValueError, match="zmp_box_offset_m"):
+        GaitConfig(zmp_box_offset_m=0.2)

@@ -95,6 +95,9 @@ class GaitConfig:
             ``η = sqrt(g / z_c)`` of the stability constraint (eq. 13-15).
         zmp_box_m: Size of the moving ZMP box along x and y [m], each in (0, 0.5]
             (Section IV-A).
+        zmp_box_offset_m: Outward lateral offset of the box centre from the sole frame, in
+            the footprint's frame [m], in [-0.05, 0.05]: ``0`` centres the box on the sole
+            frame (the default); HRP-4's sole box is centred 0.0108 m outward of it.
         initial_double_support_s: Duration of the initial "dummy step" [s], in (0, 10]: both
             feet are on the ground and the ZMP moves from the midpoint between the feet to
             the first support foot.
@@ -117,6 +120,7 @@ class GaitConfig:
     swing_time_law: SwingTimeLaw = "linear"
     com_height_m: float = 0.77
     zmp_box_m: tuple[float, float] = (0.1, 0.1)
+    zmp_box_offset_m: float = 0.0
     initial_double_support_s: float = 1.0
     final_double_support_s: float = 1.0
     first_support: Foot = "right"
@@ -148,6 +152,7 @@ class GaitConfig:
             raise ValueError(f"zmp_box_m must be a tuple (size_x, size_y), got {box!r}")
         for axis, size in zip("xy", box, strict=True):
             _check_range(f"zmp_box_m[{axis}]", size, 0.0, 0.5, open_low=True)
+        _check_range("zmp_box_offset_m", self.zmp_box_offset_m, -0.05, 0.05)
         _check_range(
             "initial_double_support_s", self.initial_double_support_s, 0.0, 10.0, open_low=True
         )

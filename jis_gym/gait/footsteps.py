@@ -225,10 +225,17 @@ def _support_table(phases: PhaseTable) -> NDArray[np.bool_]:
     return support
 
 
-def _build_phase_table(footsteps: Sequence[Footstep], final_double_support_s: float) -> PhaseTable:
-    """Chain the phases of a footstep sequence (see the module docstring)."""
+def _build_phase_table(
+    footsteps: Sequence[Footstep], final_double_support_s: float, box_offset_m: float = 0.0
+) -> PhaseTable:
+    """Chain the phases of a footstep sequence (see the module docstring); the box centre
+    of a footprint lies ``box_offset_m`` outward of its sole frame, in its frame."""
     num_swings = len(footsteps) - 2
     xy = np.array([step.position[:2] for step in footsteps])
+    if box_offset_m != 0.0:  # outward: +y of a left sole's frame, -y of a right one's
+        yaw = np.array([step.yaw for step in footsteps])
+        side = np.array([1.0 if step.foot == "left" else -1.0 for step in footsteps])
+        xy = xy + (box_offset_m * side)[:, None] * np.column_stack((-np.sin(yaw), np.cos(yaw)))
     midpoint_start = 0.5 * (xy[0] + xy[1])
     midpoint_end = 0.5 * (xy[-2] + xy[-1])
     t_plan = footsteps[0].t_land
@@ -325,7 +332,9 @@ class FootstepPlan:
                     f"footsteps[{j}].t_start must equal footsteps[{j - 2}].t_end_support"
                 )
         object.__setattr__(
-            self, "_phases", _build_phase_table(steps, self.config.final_double_support_s)
+            self, "_phases", _build_phase_table(
+                steps, self.config.final_double_support_s, self.config.zmp_box_offset_m
+            )
         )
         object.__setattr__(self, "_xyz", _readonly(np.array([s.position for s in steps])))
         object.__setattr__(self, "_yaw", _readonly(np.array([s.yaw for s in steps])))
