@@ -134,15 +134,17 @@ def latest_checkpoint(folder: Path, *, with_vecnormalize: bool = False) -> tuple
         return None
     found = [(int(m.group(1)), p) for p in folder.iterdir() if (m := _CHECKPOINT.match(p.name))]
     if with_vecnormalize:
-        found = [(n, p) for n, p in found if _vecnormalize_path(folder, n).is_file()]
+        found = [(n, p) for n, p in found if _checkpoint_file(folder, "vecnormalize", n).is_file()]
     if not found:
         return None
     steps, path = max(found)
     return path, steps
 
 
-def _vecnormalize_path(folder: Path, steps: int) -> Path:
-    return folder / f"{CHECKPOINT_PREFIX}_vecnormalize_{steps}_steps.pkl"
+def _checkpoint_file(folder: Path, kind: str, steps: int) -> Path:
+    """The ``kind`` (``"vecnormalize"``, ``"replay_buffer"``) file that SB3's
+    ``CheckpointCallback`` writes beside the model of ``steps``."""
+    return folder / f"{CHECKPOINT_PREFIX}_{kind}_{steps}_steps.pkl"
 
 
 class TrainConfig:
@@ -229,9 +231,9 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     if resumed is not None:
         path, steps = resumed
         if normalize:  # our own file (see Loading, README)
-            env = VecNormalize.load(str(_vecnormalize_path(ckpt_dir, steps)), env)
+            env = VecNormalize.load(str(_checkpoint_file(ckpt_dir, "vecnormalize", steps)), env)
         model = algo_cls.load(path, env=env, device="cpu", tensorboard_log=str(out / "tb"))
-        rb_path = ckpt_dir / f"{CHECKPOINT_PREFIX}_replay_buffer_{steps}_steps.pkl"
+        rb_path = _checkpoint_file(ckpt_dir, "replay_buffer", steps)
         if hasattr(model, "load_replay_buffer") and rb_path.is_file():
             model.load_replay_buffer(rb_path)
         print(f"jis-train: resuming {out} from {path.name} ({model.num_timesteps} steps)")
