@@ -41,8 +41,24 @@ def _register_envs() -> None:
                 "duration_s": (0.05, 0.2),
             },  # fmt: skip
         },
+        # v3: v2 whose episodes go on standing for 1 s after the plan's end, the evaluation's
+        # settle (jis_gym.evaluation.scenario), so that a residual that leaves the robot in
+        # a stance it cannot hold is seen failing in training.
+        "jis_gym/HRP4PushRecovery-v3": {
+            "gait": ("push-recovery", "standard", "long-step", "short-step"),
+            "pushes": {
+                "magnitude_n": (20.0, 150.0),
+                "window_s": (1.5, 6.0),
+                "duration_s": (0.05, 0.2),
+            },  # fmt: skip
+            "settle_s": 1.0,
+        },
     }
-    steps = {"jis_gym/HRP4PushRecovery-v1": 100, "jis_gym/HRP4PushRecovery-v2": 170}
+    steps = {
+        "jis_gym/HRP4PushRecovery-v1": 100,
+        "jis_gym/HRP4PushRecovery-v2": 170,
+        "jis_gym/HRP4PushRecovery-v3": 180,
+    }
     for env_id, kwargs in ids.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(

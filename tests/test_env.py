@@ -380,6 +380,35 @@ def test_truncated_at_plan_end(monkeypatch: pytest.MonkeyPatch) -> None:
     env.close()
 
 
+def test_settle_after_plan_end(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With settle_s the episode goes on standing after the plan, then truncates."""
+    monkeypatch.setattr(FootstepPlan, "end_time", property(lambda self: 0.05))
+    env = make(mode="mpc", max_episode_steps=100, settle_s=0.03)
+    env.reset(seed=0)
+    for k in range(20):  # noqa: B007 - k is checked after the loop
+        _, _, terminated, truncated, info = env.step(None)
+        if terminated or truncated:
+            break
+    assert truncated and not terminated and k == 7
+    assert info["truncation_reason"] == "plan_end"
+    assert info["time_s"] == pytest.approx(0.08)
+    env.close()
+
+
+@pytest.mark.parametrize("settle_s", [-0.1, 11.0, float("nan"), "1"])
+def test_settle_s_rejects_bad_values(settle_s: object) -> None:
+    with pytest.raises(ValueError, match=r"settle_s must be in \[0, 10\] s"):
+        make(settle_s=settle_s)
+
+
+def test_push_recovery_v3_settles_one_second() -> None:
+    spec = gym.spec("jis_gym/HRP4PushRecovery-v3")
+    v2 = gym.spec("jis_gym/HRP4PushRecovery-v2")
+    assert spec.kwargs["settle_s"] == 1.0
+    assert {k: v for k, v in spec.kwargs.items() if k != "settle_s"} == v2.kwargs
+    assert spec.max_episode_steps * 0.1 >= 16.7 + 1.0  # the longest plan and its settle
+
+
 def test_time_limit_truncates() -> None:
     env = make(max_episode_steps=3)
     env.reset(seed=0)

@@ -85,9 +85,13 @@ def test_hyperparameter_files_and_bad_input(tmp_path: Path, capsys) -> None:
 
     for algo in ("ppo", "sac"):
         env_id, entry = load_hyperparams(default_hyperparams(algo))
-        assert env_id == "jis_gym/HRP4PushRecovery-v2" and entry["normalize"] is True
-        assert gym.spec(env_id).max_episode_steps == 170  # the whole 16.7-s plan
-        assert load_hyperparams(default_hyperparams(algo), "jis_gym/HRP4PushRecovery-v1")
+        assert env_id == "jis_gym/HRP4PushRecovery-v3" and entry["normalize"] is True
+        assert gym.spec(env_id).max_episode_steps == 180  # the 16.7-s plan and 1 s standing
+        for older in ("jis_gym/HRP4PushRecovery-v2", "jis_gym/HRP4PushRecovery-v1"):
+            assert load_hyperparams(default_hyperparams(algo), older)[1]["policy"] == "MlpPolicy"
+    assert load_hyperparams(default_hyperparams("sac"), "jis_gym/HRP4PushRecovery-v1")[1][
+        "n_timesteps"
+    ] == 100000  # fmt: skip
     bad = tmp_path / "bad.yml"
     bad.write_text("- just\n- a list\n")
     assert main(["--out", str(tmp_path / "r"), "--conf-file", str(bad)]) == 2

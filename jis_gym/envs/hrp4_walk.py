@@ -247,7 +247,8 @@ class HRP4WalkEnv(gym.Env, EzPickle):
     over 45°, or a robot geom other than the soles touching the floor), ``"diverged"``
     (:class:`SimulationDiverged` or a non-finite state or controller output), or
     ``"qp_failure"`` (``max_qp_failures`` consecutive QP failures, default 5). Truncated
-    (``info["truncation_reason"] == "plan_end"``) when the footstep plan has ended, or by the
+    (``info["truncation_reason"] == "plan_end"``) ``settle_s`` after the footstep plan has
+    ended (0 by default: at its end), or by the
     registry's time limit (``max_episode_steps``, 300 by default).
 
     ## Rendering
@@ -317,6 +318,8 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                                                                  the MPC's feedback
     reward_weights         RewardWeights | dict      defaults    see Rewards
     max_qp_failures        int                       5           consecutive QP failures
+    settle_s               float                     0           time standing after the
+                                                                 plan's end [s], in [0, 10]
     render_mode            None | "rgb_array" |      None        see Rendering ("human"
                            "human"                               needs a display)
     width, height          int                       640, 480    frame size [px]
@@ -324,6 +327,10 @@ class HRP4WalkEnv(gym.Env, EzPickle):
     ====================== ========================= =========== ===========================
 
     ## Version History
+
+    The ``HRP4PushRecovery`` tasks are this env with registered arguments (``jis_gym``):
+    v1 the push-recovery gait for 10 s, v2 a mixture of the four gaits to their plans'
+    ends, v3 the same with ``settle_s=1`` (the evaluation's settle after the plan).
 
     * v1: the action redirects the swing in progress, landing position and time, as a
       residual on a base planner (``action.base``) behind a feasibility filter
@@ -351,6 +358,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         setup: str = "paper",
         reward_weights: RewardWeights | Mapping[str, float] | None = None,
         max_qp_failures: int = 5,
+        settle_s: float = 0.0,
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
@@ -361,6 +369,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             gait_overrides=gait_overrides, decision_period=decision_period,
             action=action, pushes=pushes, controller=controller,
             setup=setup, reward_weights=reward_weights, max_qp_failures=max_qp_failures,
+            settle_s=settle_s,
             render_mode=render_mode, width=width, height=height, camera=camera,
         )  # fmt: skip
         if mode not in MODES:
@@ -391,6 +400,11 @@ class HRP4WalkEnv(gym.Env, EzPickle):
                 f"max_qp_failures must be an integer in [1, 1000], got {max_qp_failures!r}"
             )
         self.max_qp_failures = max_qp_failures
+        if not (isinstance(settle_s, (int, float)) and math.isfinite(settle_s)
+                and 0.0 <= settle_s <= 10.0):  # fmt: skip
+            raise ValueError(f"settle_s must be in [0, 10] s, got {settle_s!r}")
+        #: Simulated time the episode goes on after the plan's end, standing [s].
+        self.settle_s = float(settle_s)
         self.push_distribution, self.fixed_pushes = self._make_pushes(pushes)
         self.setup = loop_setup(setup)
         self.setup_name = setup
@@ -700,7 +714,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         for v in reward_terms.values():
             reward += v
         terminated = termination is not None
-        truncated = (not terminated) and m.time_s >= self.plan.end_time - 1e-9
+        truncated = (not terminated) and m.time_s >= self._episode_end() - 1e-9
         self._needs_reset = terminated or truncated
         self._filtered_ticks = (
             self.residual.filtered_ticks - filtered_before if self.residual is not None else 0
@@ -785,7 +799,11 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         if self.decision_ticks is not None:
             return t + self.decision_ticks * self.control_dt
         pending = self.plan.upcoming_indices(t, 1)
-        return float(self.plan.t_land[pending[0]]) if pending else self.plan.end_time
+        return float(self.plan.t_land[pending[0]]) if pending else self._episode_end()
+
+    def _episode_end(self) -> float:
+        """Simulated time of the ``plan_end`` truncation: the plan's end + ``settle_s``."""
+        return self.plan.end_time + self.settle_s
 
     # ------------------------------------------------------------------ observation
     def _velocity_command(self) -> np.ndarray:
