@@ -11,7 +11,7 @@ A thin layer over SB3, kept to what SB3 does not do itself:
   ``training/sac.yml``, shipped as :mod:`jis_gym.hyperparams`), read with PyYAML: the env
   id is the top-level key; ``n_envs``, ``n_timesteps``, ``normalize`` (obs + reward
   ``VecNormalize``) and ``policy`` as in rl-zoo3, the rest goes to the algorithm. The same
-  file drives ``python -m rl_zoo3.train --algo ppo --env jis_gym/HRP4PushRecovery-v2
+  file drives ``python -m rl_zoo3.train --algo ppo --env jis_gym/HRP4PushRecovery-v3
   --gym-packages jis_gym --conf-file training/ppo.yml`` (Optuna tuning, enjoy,
   record-video).
 * **Checkpoints** every ``--save-freq`` steps: model (with its optimiser), ``VecNormalize``
@@ -424,7 +424,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--eval-episodes", type=int, default=None,
                         help="evaluation episodes, the first N of eval_episodes(env) (default:"
-                             " all 27 on v2)")  # fmt: skip
+                             " all 27 on v2 and v3)")  # fmt: skip
     parser.add_argument("--no-progress", action="store_true")
     add_backend_arguments(parser)
     args = parser.parse_args(argv)
