@@ -166,6 +166,36 @@ def test_best_model_is_exported_with_its_own_normalisation(tmp_path: Path) -> No
         assert not np.array_equal(best.obs_mean, final.obs_mean)
 
 
+def test_a_checkpoint_exports_as_the_policy_it_was(tmp_path: Path, capsys) -> None:
+    """--export-checkpoint writes the checkpoint's model with the statistics saved beside
+    it: the exported policy acts as that model on the normalised observation."""
+    conf = tmp_path / "tiny.yml"
+    conf.write_text(
+        "jis_gym/HRP4Walk-v1:\n  n_envs: 1\n  policy: MlpPolicy\n  normalize: true\n"
+        "  n_steps: 16\n  batch_size: 16\n  n_epochs: 1\n  policy_kwargs:\n    net_arch: [8]\n"
+    )
+    out = tmp_path / "run"
+    args = ["--out", str(out), "--conf-file", str(conf), "--no-progress"]
+    assert main([*args, "--timesteps", "16", "--save-freq", "16", "--eval-freq", "0"]) == 0
+    assert main([*args, "--export-checkpoint", "16"]) == 0
+    assert f"exported {out / 'policy_16'}" in capsys.readouterr().out
+    policy = Policy.load(out / "policy_16")
+    with (out / "checkpoints" / "rl_model_vecnormalize_16_steps.pkl").open("rb") as f:
+        stats = pickle.load(f)  # our own file, written by the run above
+    assert np.array_equal(policy.obs_mean, stats.obs_rms.mean)
+    from stable_baselines3 import PPO
+
+    model = PPO.load(out / "checkpoints" / "rl_model_16_steps.zip", device="cpu")
+    obs = np.random.default_rng(0).normal(size=policy.observation_size)
+    normalised = stats.normalize_obs(obs[None]).astype(np.float32)
+    expected, _ = model.predict(normalised, deterministic=True)
+    np.testing.assert_allclose(policy(obs), np.clip(expected[0], -1, 1), atol=1e-5)
+    assert policy.metadata["command"].startswith("jis-train")  # the run's, from training.json
+    assert policy.metadata["model"] == "rl_model_16_steps.zip"
+    assert main([*args, "--export-checkpoint", "24"]) == 2
+    assert "no complete checkpoint of 24 steps" in capsys.readouterr().err
+
+
 def test_resumed_evaluations_keep_the_history_and_the_best(tmp_path: Path) -> None:
     """A resumed run's evaluation callback starts from the log of the evaluations up to its
     checkpoint, and from their best mean, not from nothing."""

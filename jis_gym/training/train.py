@@ -294,6 +294,49 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     return record
 
 
+def export_checkpoint(cfg: TrainConfig, steps: int) -> Path:
+    """Export the run's checkpoint of ``steps`` as a pickle-free policy, ``<out>/policy_<steps>``.
+
+    The checkpoint's model with the ``VecNormalize`` statistics written beside it, so that a
+    checkpoint other than the final or the best one (say, the one a campaign picked) can be
+    evaluated and shipped. The run folder is the user's own (see Loading, README).
+
+    Raises:
+        ValueError: no complete checkpoint of ``steps`` in ``<out>/checkpoints``.
+    """
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from jis_gym.training.policy import export_policy
+
+    ckpt_dir = cfg.out / "checkpoints"
+    path = ckpt_dir / f"{CHECKPOINT_PREFIX}_{steps}_steps.zip"
+    normalize = bool(cfg.entry.get("normalize", False))
+    stats = _checkpoint_file(ckpt_dir, "vecnormalize", steps)
+    if not path.is_file() or (normalize and not stats.is_file()):
+        have = sorted(int(m.group(1)) for p in ckpt_dir.glob("*.zip")
+                      if (m := _CHECKPOINT.match(p.name)))  # fmt: skip
+        raise ValueError(f"--export-checkpoint: no complete checkpoint of {steps} steps in "
+                         f"{ckpt_dir}; the run has {have or 'none'}")  # fmt: skip
+    model = {"ppo": PPO, "sac": SAC}[cfg.algo].load(path, device="cpu")
+    vec_norm = None
+    if normalize:
+        env = _make_env(cfg.env_id, cfg.seed, 1)
+        vec_norm = VecNormalize.load(str(stats), env)
+        env.close()
+    record = _record(cfg, model, 0.0, None)
+    record["exported_by"] = record.pop("command")
+    run_record = cfg.out / "training.json"  # written when the run's last call ended
+    record["command"] = (json.loads(run_record.read_text())["command"]
+                         if run_record.is_file() else None)  # fmt: skip
+    record |= {
+        "model": path.name, "wall_time_s_this_call": None,
+        "checkpoint_written": time.strftime("%Y-%m-%dT%H:%M:%SZ",
+                                            time.gmtime(path.stat().st_mtime)),
+    }  # fmt: skip
+    return export_policy(model, vec_norm, metadata=record).save(cfg.out / f"policy_{steps}")
+
+
 def restore_evaluations(callback, path: Path, up_to_steps: int) -> None:
     """Give a resumed run's ``EvalCallback`` the evaluations before its checkpoint.
 
@@ -426,6 +469,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="evaluation episodes, the first N of eval_episodes(env) (default:"
                              " all 27 on v2 and v3)")  # fmt: skip
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument(
+        "--export-checkpoint",
+        type=int,
+        default=None,
+        metavar="STEPS",
+        help="instead of training, export the checkpoint of STEPS in --out as the "
+        "pickle-free <out>/policy_STEPS (.json + .npz)",
+    )
     add_backend_arguments(parser)
     args = parser.parse_args(argv)
     try:
@@ -444,6 +495,18 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError) as exc:
         print(f"jis-train: {exc}", file=sys.stderr)
         return 2
+    if args.export_checkpoint is not None:
+        if len(runs) != 1:
+            print("jis-train: --export-checkpoint takes one run (--seed, not --seeds)",
+                  file=sys.stderr)  # fmt: skip
+            return 2
+        try:
+            path = export_checkpoint(TrainConfig(**runs[0]), args.export_checkpoint)
+        except ValueError as exc:
+            print(f"jis-train: {exc}", file=sys.stderr)
+            return 2
+        print(f"jis-train: exported {path}")
+        return 0
     if len(runs) == 1:
         record = _train_one(runs[0])
         print(f"jis-train: {record['timesteps']} steps; policy in {args.out}/policy_final.json")
