@@ -451,7 +451,7 @@ def _solve_dense(data):
      ("zmp", True, "auxiliary")],
 )  # fmt: skip
 def test_build_reduced_is_the_same_qp(tracking, touchdown, zmp_height):
-    from jis_gym.mpc.condensed import reduce_block_equalities
+    from jis_gym.mpc.null_space import reduce_block_equalities
 
     hk, ts = _synthetic(21)
     _varying_height(hk, 21)
@@ -490,8 +490,93 @@ def test_build_reduced_is_the_same_qp(tracking, touchdown, zmp_height):
                                atol=1e-8)  # fmt: skip
 
 
+def _explicit_zmp(ex: _Explicit, hk: HorizonKinematics, zmp_height: str):
+    """The ZMP at i = 0..C−1: eq. (10), or eq. (6) about the auxiliary trajectory."""
+    if zmp_height == "constant":
+        return ex.zmp()
+    x_c, acc, ld = ex.com[..., :C, :], ex.com_acc, ex.ldot
+    load = GRAVITY + hk.com_height_acceleration
+    x_z = x_c[..., 0] - hk.com_height / load * acc[..., 0] - ld[..., 1] / (MASS * load)
+    y_z = x_c[..., 1] - hk.com_height / load * acc[..., 1] + ld[..., 0] / (MASS * load)
+    return x_z, y_z
+
+
+@pytest.mark.parametrize("zmp_height", ["constant", "auxiliary"])
+def test_reduced_rows_reproduce_eq_12_15_16(zmp_height):
+    """The right-hand sides of the reduced build against the explicit predictions, not
+    through :meth:`CondensedQP.build` (which takes them from the same kernel): at
+    ``w = w_p + Z y`` the stability rows (15) give the DCM error, the ZMP rows (12) the ZMP
+    (eq. 10 or 6) and the joint-limit rows (16), a subset in any order, the joint positions,
+    for a fresh build and for one that reuses the products (the controller's re-solves)."""
+    hk, ts = _synthetic(23)
+    _varying_height(hk, 23)
+    qp = _qp_height(zmp_height)
+    first_rows, rows = np.array([0, 7]), np.array([150, 3, 17, 101, 199, 42])
+    first = qp.build_reduced(hk, ts, limit_rows=first_rows)
+    reuse = qp.build_reduced(hk, ts, limit_rows=rows, reuse=first)
+    rng = np.random.default_rng(23)
+    for reduced, sel in ((first, first_rows), (qp.build_reduced(hk, ts, limit_rows=rows), rows),
+                         (reuse, rows)):  # fmt: skip
+        r = reduced.data
+        y = rng.normal(size=(4, r.H.shape[0]))
+        w = np.stack([reduced.expand(yk) for yk in y]).reshape(4, C, NV)
+        ex = _Explicit(hk, ts, w)
+        np.testing.assert_allclose(y @ r.A_eq[:2].T - r.b_eq[:2], ex.dcm() - ts.dcm_tail,
+                                   rtol=0, atol=1e-12)  # fmt: skip
+        x_z, y_z = _explicit_zmp(ex, hk, zmp_height)
+        z = y @ r.A_in[: 2 * C].T
+        for bound, box in ((r.l, ts.zmp_min), (r.u, ts.zmp_max)):
+            np.testing.assert_allclose(z[:, :C] + box[0] - bound[:C], x_z, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(z[:, C:] + box[1] - bound[C : 2 * C], y_z, rtol=0,
+                                       atol=1e-12)  # fmt: skip
+        q = ex.q[:, 1:].reshape(4, -1)[:, sel]  # q_j at j = 1..C, rows (j − 1) nj + joint
+        lim = y @ r.A_in[2 * C :].T
+        joint = sel % NJ
+        np.testing.assert_allclose(lim + LOWER[joint] - r.l[2 * C :], q, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(lim + UPPER[joint] - r.u[2 * C :], q, rtol=0, atol=1e-12)
+
+
+def test_constraint_bounds_kernel_by_hand():
+    """:func:`_constraint_bounds` on a two-sample case computed by hand (exact in binary):
+    (15) ``x̃_u − x_c − (1/η + C δ) ẋ_c − Σ_i Φ_u,i ẍ_c,drift^i``, (12) the box less
+    ``x_c + i δ ẋ_c + Σ_l M_il ẍ_c,drift^l ∓ l̇_{y,x},drift^i / (m g)``, (16) the limits less
+    ``q^0 + j δ q̇^0``, each less its shift."""
+    from jis_gym.mpc.condensed_kernels import _constraint_bounds
+
+    x0, xd0 = np.array([1.0, 2.0]), np.array([0.5, -1.0])
+    dcm_tail, tail_gain = np.array([3.0, 4.0]), 2.0
+    Phi_u = np.array([0.5, 0.25])
+    com_drift = np.array([[1.0, 2.0, 9.0], [4.0, 8.0, 9.0]])  # z column unused
+    M = np.array([[-0.5, 0.0], [1.0, -0.5]])
+    inv_mg = np.array([0.25, 0.5])
+    momentum_drift = np.array([[2.0, 4.0, 9.0], [8.0, 16.0, 9.0]])  # l̇_x, l̇_y (, l̇_z unused)
+    ramp0, ramp = np.array([0.0, 0.5]), np.array([0.5, 1.0])
+    zmp_min, zmp_max = np.zeros((2, 2)), np.ones((2, 2))
+    q0, qd0 = np.array([0.5, -1.0]), np.array([2.0, 4.0])  # two joints
+    q_min, q_max = np.array([-1.0, -2.0]), np.array([3.0, 5.0])
+    limit_rows = np.array([3, 0])  # (j = 2, joint 1), (j = 1, joint 0)
+    # rows: stability x, y, one contact row; ZMP x (2), y (2); the two limit rows
+    shift = np.array([0.25, 0.0, 1.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.125])
+    b_eq = np.array([np.nan, np.nan, 7.0])
+    lower, upper, zmp_const = np.empty(6), np.empty(6), np.empty((2, 2))
+    _constraint_bounds(
+        x0, xd0, dcm_tail, tail_gain, Phi_u, M, inv_mg, com_drift, momentum_drift, ramp0,
+        zmp_min, zmp_max, q0, qd0, ramp, q_min, q_max, limit_rows, shift, b_eq, lower, upper,
+        zmp_const,
+    )  # fmt: skip
+    # (15): x: 3 − (1 + 2·0.5) − (0.5·1 + 0.25·4) − 0.25; y: 4 − (2 − 2) − (0.5·2 + 0.25·8).
+    np.testing.assert_array_equal(b_eq, [-0.75, 1.0, 6.0])
+    # (12) x: 1 + 0 − 0.5·1 − 0.25·4 = −0.5; 1 + 0.25 + (1 − 2) − 0.5·16 = −7.75;
+    #      y: 2 + 0 − 0.5·2 + 0.25·2 = 1.5; 2 − 0.5 + (2 − 4) + 0.5·8 = 3.5.
+    np.testing.assert_array_equal(zmp_const, [[-0.5, -7.75], [1.5, 3.5]])
+    # (16): joint 1 at j = 2: −1 + 1·4 = 3; joint 0 at j = 1: 0.5 + 0.5·2 = 1.5 (shift 0.125).
+    np.testing.assert_array_equal(lower, [0.5, 7.25, -1.5, -3.5, -2.0 - 3.0, -1.0 - 1.625])
+    np.testing.assert_array_equal(upper, [1.5, 8.25, -0.5, -2.5, 5.0 - 3.0, 3.0 - 1.625])
+
+
 def test_reduction_declines_rank_deficient_rows():
-    from jis_gym.mpc.condensed import QPData, reduce_block_equalities
+    from jis_gym.mpc.condensed import QPData
+    from jis_gym.mpc.null_space import reduce_block_equalities
 
     rng = np.random.default_rng(3)
     n = 2 * NV
@@ -588,7 +673,7 @@ def test_contact_null_spaces_kernel(support):
     """The compiled null spaces of the contact rows: ``E_i Z_i = 0``, ``Z_iᵀ Z_i = I``,
     ``E_i w_p^i = b_i`` with ``w_p^i`` orthogonal to ``Z_i`` (the minimum-norm solution), and
     the unit vectors of the coordinates no row involves kept as they are."""
-    from jis_gym.mpc.condensed import _contact_null_spaces
+    from jis_gym.mpc.condensed_kernels import _contact_null_spaces
 
     rng = np.random.default_rng(5)
     counts = np.array([6, 12, 6, 3, 12, 9, 6, 0, 6, 12])

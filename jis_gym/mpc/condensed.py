@@ -12,9 +12,12 @@ sample by sample.
 
 The reduced build runs every control tick. Its loops over samples and rows (the null spaces
 of the contact rows, the residuals and gradient, the masked Hessian sum, the constraint
-rows) are compiled with numba (the ``_`` kernels at the end of the module): as numpy calls
-they were ~150 small operations of 2-15 us each, whatever they computed. The products with
-real flops (the Gram matrices of the cost groups, ``X^i [Z_i | w_p^i]``) stay in BLAS.
+rows) are compiled with numba (:mod:`jis_gym.mpc.condensed_kernels`): as numpy calls they
+were ~150 small operations of 2-15 us each, whatever they computed. The products with real
+flops (the Gram matrices of the cost groups, ``X^i [Z_i | w_p^i]``) stay in BLAS. The
+right-hand sides of stability (15), ZMP (12) and joint limits (16) come from one of those
+kernels in both builds. The null-space elimination itself (:class:`ReducedQP`) is in
+:mod:`jis_gym.mpc.null_space`.
 """
 
 from __future__ import annotations
@@ -22,11 +25,19 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 from scipy.linalg.blas import dsyrk as _dsyrk
 
+from jis_gym.mpc.condensed_kernels import (
+    _constraint_bounds,
+    _constraint_rows,
+    _cost_gradient,
+    _limit_bounds,
+    _limit_rows_within,
+    _masked_hessian,
+)
 from jis_gym.mpc.config import ZMP_HEIGHTS
+from jis_gym.mpc.null_space import ReducedQP, _NullSpacePattern
 from jis_gym.mpc.prediction import (
     FeasibilityMaps,
     position_matrix,
@@ -199,7 +210,6 @@ class CondensedQP:
             self._limits = (np.asarray(joint_lower, float), np.asarray(joint_upper, float))
             # (16): q_j^j = q_j^0 + j δ q̇_j^0 + Σ_i Ψ_{ji} u^i, one row per (j, joint).
             self._A_limits = np.kron(self.Psi_p, self._selector)
-            self._limits_tiled = (np.tile(self._limits[0], C), np.tile(self._limits[1], C))
 
         # Preallocated work arrays.
         self._J_p = np.zeros((C, self._w_p.size, nv))
@@ -286,18 +296,27 @@ class CondensedQP:
         Pe = Psi.T @ (e * sw)
         g += np.einsum("imn,im->in", J, Pe * sw).reshape(-1)
 
-    def joint_limit_rows(self, ts: TaskState, w: np.ndarray | None = None):
+    def joint_limit_rows(self, ts: TaskState, limit_rows=None):
         """Joint positions (16) over the horizon and their bounds, one row per (j, joint).
 
+        ``q_j^j = q_j^0 + j δ q̇_j^0 + Σ_i Ψ_{ji} u^i``: the rows are ``Σ_i Ψ_{ji} u^i``, the
+        bounds the limits less the free motion ``q_j^0 + j δ q̇_j^0``
+        (:func:`~jis_gym.mpc.condensed_kernels._limit_bounds`, as in :meth:`build_reduced`).
+
+        Args:
+            limit_rows: indices ``(j − 1) n + joint`` of the rows to return (all if None).
+
         Returns:
-            ``(A, lower, upper, q)``: rows ``A`` (``C n × C nv``), bounds on ``A w``, and the
-            predicted positions ``q`` for ``w`` (the free response when ``w`` is None).
+            ``(A, lower, upper)``: rows ``A`` (``C n × C nv``, or those of ``limit_rows``) and
+            the bounds on ``A w``.
         """
-        q_free = (ts.joint_position + self._ramp[:, None] * ts.joint_velocity).reshape(-1)
-        lower = self._limits_tiled[0] - q_free
-        upper = self._limits_tiled[1] - q_free
-        q = q_free if w is None else q_free + self.joint_limit_product(w)
-        return self._A_limits, lower, upper, q
+        sel = self._limit_selection(limit_rows)
+        lower, upper = np.empty(sel.size), np.empty(sel.size)
+        _limit_bounds(
+            ts.joint_position, ts.joint_velocity, self._ramp, *self._limits, sel,
+            np.zeros(sel.size), lower, upper,
+        )  # fmt: skip
+        return (self._A_limits if limit_rows is None else self._A_limits[sel]), lower, upper
 
     def joint_limit_rows_within(
         self, ts: TaskState, w: np.ndarray, margin: float, exclude=None
@@ -311,10 +330,6 @@ class CondensedQP:
             self._ramp, q_min, q_max, float(margin),
             self._no_rows if exclude is None else np.asarray(exclude, dtype=np.int64),
         )  # fmt: skip
-
-    def joint_limit_product(self, w: np.ndarray) -> np.ndarray:
-        """``A w`` for the rows ``A`` of :meth:`joint_limit_rows`: ``Σ_i Ψ_{ji} u^i``."""
-        return (self.Psi_p @ np.reshape(w, (self.C, self.nv))[:, 6:]).reshape(-1)
 
     def build(self, hk: HorizonKinematics, ts: TaskState, limit_rows=None) -> QPData:
         """Assemble the QP for the current tick.
@@ -377,14 +392,18 @@ class CondensedQP:
                 self._inv_mg_constant, self.Psi_p, sel, pattern.columns, pattern.sample, A_lim,
                 shift,
             )  # fmt: skip
-            _, lo_lim, up_lim, _ = self.joint_limit_rows(ts)
+            lo_lim, up_lim = np.empty(sel.size), np.empty(sel.size)
+            _limit_bounds(
+                ts.joint_position, ts.joint_velocity, self._ramp, *self._limits, sel, shift,
+                lo_lim, up_lim,
+            )  # fmt: skip
             m_z = 2 * self.C
             old = reuse.data
             data = QPData(
                 H=old.H, g=old.g, A_eq=old.A_eq, b_eq=old.b_eq,
                 A_in=np.concatenate([old.A_in[:m_z], A_lim]),
-                l=np.concatenate([old.l[:m_z], lo_lim[sel] - shift]),
-                u=np.concatenate([old.u[:m_z], up_lim[sel] - shift]),
+                l=np.concatenate([old.l[:m_z], lo_lim]),
+                u=np.concatenate([old.u[:m_z], up_lim]),
             )  # fmt: skip
             return ReducedQP(data, reuse.w_p, reuse.Z, reuse.valid, reuse.products)
         _, _, A_in, lower, upper = self._constraints(hk, ts, limit_rows)[:5]
@@ -488,23 +507,15 @@ class CondensedQP:
             pattern.columns, pattern.sample, AZ, shift,
         )  # fmt: skip
 
-        # Right-hand sides and bounds, less the rows' values at w_p: stability and ZMP from
-        # the free response and drifts (:meth:`_stability_rhs`, :meth:`_zmp_consts`), the
-        # joint limits from the free joint motion (:meth:`joint_limit_rows`), in one kernel.
+        # Right-hand sides and bounds, less the rows' values at w_p (:meth:`_constraint_rhs`).
         b_eq = np.empty(m_eq)
         self._dense_contact_rhs(layout, hk, ts, b_eq[2:])
         m_in = m - m_eq
         lower, upper = np.empty(m_in), np.empty(m_in)
-        q_min, q_max = self._limits if self._limits is not None else (ts.joint_position,) * 2
-        _constraint_bounds(
-            ts.com[:2], ts.com_velocity[:2], ts.dcm_tail, self._tail_gain, self.maps.Phi_u, M,
-            self.inv_mg_samples(inv_mg), hk.com_drift, hk.momentum_drift, self._ramp0,
-            ts.zmp_min, ts.zmp_max, ts.joint_position, ts.joint_velocity, self._ramp, q_min,
-            q_max, sel, shift, b_eq, lower, upper,
-        )  # fmt: skip
+        zmp_const = np.empty((2, C))
+        self._constraint_rhs(hk, ts, (M, inv_mg), sel, shift, b_eq, lower, upper, zmp_const)
         if self.tracking != "feasibility":
             # Ablation: ZMP tracks the box centre; its rows are those of (12), projected.
-            zmp_const = self._zmp_consts(hk, ts.com[:2], ts.com_velocity[:2], (M, inv_mg))
             for axis in range(2):
                 rows = slice(m_eq + axis * C, m_eq + (axis + 1) * C)
                 Zr, r = AZ[rows], zmp_const[axis] - ts.zmp_centre[axis] + shift[rows]
@@ -757,54 +768,67 @@ class CondensedQP:
             )
         return groups
 
-    def _constraints(self, hk: HorizonKinematics, ts: TaskState, limit_rows, split=False):
+    def _constraints(self, hk: HorizonKinematics, ts: TaskState, limit_rows):
         """``(A_eq, b_eq, A_in, l, u, zmp_rows, zmp_const)``: stability (15), contact (17);
-        ZMP (12) and joint limits (16). ``split``: ``A_eq`` has the rows that involve more
-        than one sample only, and an 8th item lists the others, ``(owner, E, b)``."""
+        ZMP (12) and joint limits (16)."""
         Jc_xy = hk.com_jacobian[:, :2]  # (C, 2, nv)
-        x0, xd0 = ts.com[:2], ts.com_velocity[:2]
-        zmp_rows, zmp_const = self._zmp_rows(hk, x0, xd0)
+        coefficients = self.zmp_coefficients(hk)
+        zmp_rows = self._zmp_rows(hk, coefficients)
+        # Right-hand side of (15) and bounds of (12) (:meth:`_constraint_rhs`, no shift).
+        C = self.C
+        b_stab, zmp_const = np.empty(2), np.empty((2, C))
+        lower_zmp, upper_zmp = np.empty(2 * C), np.empty(2 * C)
+        self._constraint_rhs(
+            hk, ts, coefficients, self._no_rows, np.zeros(2 + 2 * C), b_stab, lower_zmp,
+            upper_zmp, zmp_const,
+        )  # fmt: skip
 
         # Equalities: stability (15) in x and y, contact (17).
         Phi_u = self.maps.Phi_u
         A_stab = np.zeros((2, self.n))
         for axis in range(2):
             A_stab[axis] = (Phi_u[:, None] * Jc_xy[:, axis]).reshape(-1)
-        b_stab = self._stability_rhs(hk, ts)
-        if split:
-            groups = self._contact_groups(hk, ts)
-            local = [grp for grp in groups if grp[0] >= 0]
-            dense = [grp for grp in groups if grp[0] < 0]
-            A_eq = np.vstack([A_stab] + [A for _, A, _ in dense])
-            b_eq = np.concatenate([b_stab] + [b for _, _, b in dense])
-        else:
-            A_contact, b_contact = self._contact_rows(hk, ts)
-            A_eq = np.vstack([A_stab, A_contact])
-            b_eq = np.concatenate([b_stab, b_contact])
+        A_contact, b_contact = self._contact_rows(hk, ts)
+        A_eq = np.vstack([A_stab, A_contact])
+        b_eq = np.concatenate([b_stab, b_contact])
 
         # Inequalities: ZMP (12) and joint limits (16).
-        A_in = [zmp_rows[0], zmp_rows[1]]
-        lower = [ts.zmp_min[0] - zmp_const[0], ts.zmp_min[1] - zmp_const[1]]
-        upper = [ts.zmp_max[0] - zmp_const[0], ts.zmp_max[1] - zmp_const[1]]
+        A_in, lower, upper = [zmp_rows[0], zmp_rows[1]], [lower_zmp], [upper_zmp]
         if self._limits is not None:
-            A_lim, lo_lim, up_lim, _ = self.joint_limit_rows(ts)
-            if limit_rows is not None:
-                A_lim, lo_lim, up_lim = A_lim[limit_rows], lo_lim[limit_rows], up_lim[limit_rows]
+            A_lim, lo_lim, up_lim = self.joint_limit_rows(ts, limit_rows)
             A_in.append(A_lim)
             lower.append(lo_lim)
             upper.append(up_lim)
-        out = (
+        return (
             A_eq, b_eq, np.vstack(A_in), np.concatenate(lower), np.concatenate(upper),
             zmp_rows, zmp_const,
         )  # fmt: skip
-        return out + (local,) if split else out
 
-    def _stability_rhs(self, hk: HorizonKinematics, ts: TaskState) -> np.ndarray:
-        """Right-hand side of the stability constraint (15) in x and y: ``Σ_i Φ_u,i ẍ_c^i``
-        must equal ``x̃_u^{k+C}`` minus the free response and the drift terms."""
-        x0, xd0 = ts.com[:2], ts.com_velocity[:2]
-        phi = x0 + self._tail_gain * xd0
-        return ts.dcm_tail[:2] - phi - self.maps.Phi_u @ hk.com_drift[:, :2]
+    def _constraint_rhs(
+        self, hk: HorizonKinematics, ts: TaskState, coefficients, limit_rows, shift, b_eq, lower,
+        upper, zmp_const,
+    ) -> None:  # fmt: skip
+        """Right-hand sides and bounds of stability (15), ZMP (12) and the joint-limit rows
+        (16) ``limit_rows``, each less ``shift`` (its row's value at ``w_p`` in the reduced
+        build, 0 in the full one), into ``b_eq[:2]``, ``lower``, ``upper`` (ZMP x, y, then the
+        limits); ``b_eq[2:]`` only loses its shift. ``zmp_const`` ``(2, C)`` gets the free
+        response and drift terms of the ZMP (x, y over ``i = 0..C−1``). ``coefficients``: of
+        :meth:`zmp_coefficients`. Both builds take these from the one kernel,
+        :func:`~jis_gym.mpc.condensed_kernels._constraint_bounds`.
+
+        (15): ``Σ_i Φ_u,i ẍ_c^i`` must equal ``x̃_u^{k+C}`` less the free response
+        ``x_c + (1/η + C δ) ẋ_c`` and the drift terms ``Σ_i Φ_u,i ẍ_c,drift^i``. (12): ``X_z
+        = Z w + z_const`` with ``z_const = x_c + i δ ẋ_c + M Ẍ_c,drift ∓ l̇_{y,x},drift /
+        (m g)`` (:meth:`_zmp_rows`). (16): the limits less ``q_j^0 + j δ q̇_j^0``.
+        """
+        M, inv_mg = coefficients
+        q_min, q_max = self._limits if self._limits is not None else (ts.joint_position,) * 2
+        _constraint_bounds(
+            ts.com[:2], ts.com_velocity[:2], ts.dcm_tail, self._tail_gain, self.maps.Phi_u, M,
+            self.inv_mg_samples(inv_mg), hk.com_drift, hk.momentum_drift, self._ramp0,
+            ts.zmp_min, ts.zmp_max, ts.joint_position, ts.joint_velocity, self._ramp, q_min,
+            q_max, limit_rows, shift, b_eq, lower, upper, zmp_const,
+        )  # fmt: skip
 
     @staticmethod
     def _zmp_tracking(cons, ts: TaskState):
@@ -835,15 +859,16 @@ class CondensedQP:
         M[diag, diag] = -hk.com_height / load
         return M, 1.0 / (self.mass * load)
 
-    def _zmp_rows(self, hk: HorizonKinematics, x0, xd0):
-        """ZMP (10-11) along x and y: ``X_z = Z w + z_const`` over ``i = 0..C−1``.
+    def _zmp_rows(self, hk: HorizonKinematics, coefficients):
+        """ZMP (10-11) along x and y: the rows ``Z`` of ``X_z = Z w + z_const`` over
+        ``i = 0..C−1`` (``z_const``: :meth:`_constraint_rhs`), ``coefficients`` those of
+        :meth:`zmp_coefficients`.
 
         ``x_z^i = x_c^i − ẍ_c^i / η² − l̇_y^i / (m g)``,
         ``y_z^i = y_c^i − ÿ_c^i / η² + l̇_x^i / (m g)``; with ``zmp_height="auxiliary"``
         ``1/η²`` is ``z̄_i / (g + z̄̈_i)`` and ``m g`` is ``m (g + z̄̈_i)`` (eq. 6).
         """
         C, nv = self.C, self.nv
-        coefficients = self.zmp_coefficients(hk)
         M, inv_mg = coefficients
         inv_mg_col = np.reshape(inv_mg, (-1, 1))
         diag = np.arange(C)
@@ -854,18 +879,7 @@ class CondensedQP:
             # Angular-momentum term on the diagonal blocks (M_l = ∓ I / (m g)).
             Z[diag, diag] += sign * inv_mg_col * hk.momentum_jacobian[:, l_axis]
             rows.append(Z.reshape(C, C * nv))
-        return rows, self._zmp_consts(hk, x0, xd0, coefficients)
-
-    def _zmp_consts(self, hk: HorizonKinematics, x0, xd0, coefficients=None) -> np.ndarray:
-        """``z_const`` ``(2, C)`` of :meth:`_zmp_rows` for x and y: free response and drift
-        terms, ``μ + M ẍ_c^drift ∓ l̇_{y,x}^drift / (m g)``."""
-        M, inv_mg = self.zmp_coefficients(hk) if coefficients is None else coefficients
-        consts = self._ramp0 * xd0[:, None]
-        consts += x0[:, None]
-        consts += (M @ hk.com_drift[:, :2]).T
-        consts[0] -= inv_mg * hk.momentum_drift[:, 1]
-        consts[1] += inv_mg * hk.momentum_drift[:, 0]
-        return consts
+        return rows
 
     def _contact_rows(self, hk: HorizonKinematics, ts: TaskState):
         """Contact (17) rows ``(A, b)`` of :meth:`_contact_groups`, stacked."""
@@ -985,543 +999,3 @@ class _ContactLayout:
     dense_rows: int
     dense_g_rows: np.ndarray
     dense_coefficients: np.ndarray
-
-
-# ------------------------------------------------------------ compiled kernels
-# Two loops of the reduced build that numpy can only express as dozens of small calls
-# (each ~2-15 us in the closed loop, whatever it computes): the null spaces of the contact
-# rows of every sample, and the masked sum of the cost groups' Gram matrices. numba compiles
-# them once (cached on disk); everything with real flops stays in BLAS / LAPACK.
-
-
-@numba.njit(cache=True)
-def _reflect(v, tau, j, s, x):  # pragma: no cover - compiled
-    """``x[:s] ← (I − τ v vᵀ) x[:s]`` in place for the Householder reflector ``H_j`` whose
-    vector ``v`` is 1 at ``j``, zero before it and ``v[j+1:s]`` after (``geqrf``'s layout)."""
-    dot = x[j]
-    for r in range(j + 1, s):
-        dot += v[r] * x[r]
-    dot *= tau
-    x[j] -= dot
-    for r in range(j + 1, s):
-        x[r] -= dot * v[r]
-
-
-@numba.njit(cache=True)
-def _contact_null_spaces(E, rhs, counts, Z, w_p):  # pragma: no cover - compiled
-    """Null spaces of the one-sample contact rows (17) of each sample, by Householder QR.
-
-    Args:
-        E: ``(nb, k_max, n)`` the rows ``E_i`` of block ``i``, its first ``counts[i]`` rows
-            used; rhs: ``(nb, k_max)`` their right-hand sides ``b_i``.
-        Z: ``(nb, n, kz)`` output: an orthonormal basis ``Z_i`` of ``{x : E_i x = 0}`` in its
-            first ``n − counts[i]`` columns (the others zero); w_p: ``(nb, n)`` output,
-            ``w_p^i = E_i⁺ b_i``, the minimum-norm solution of ``E_i x = b_i``.
-
-    Returns:
-        ``(min, max)`` of ``|R_jj|`` over the blocks (rank test of the caller); min is 0 when
-        a block has fewer nonzero coordinates than rows.
-
-    The QR is of ``E_iᵀ`` restricted to its support, the coordinates some row involves (a
-    sole's rows: the base and that leg's joints): the others are left alone by every
-    reflector, so ``Z_i`` holds their unit vectors as they are, and the QR is of at most
-    18 × 12 instead of 26 × 12. ``E_iᵀ = Q_i [R_i; 0]``: ``Z_i`` is ``Q_i [0; I]`` and
-    ``w_p^i = Q_i [R_i⁻ᵀ b_i; 0]``.
-    """
-    nb, k_max, n = E.shape
-    kz = Z.shape[2]
-    V = np.empty((k_max, n))  # columns of E_iᵀ on the support: reflectors below R's diagonal
-    tau = np.empty(k_max)
-    support = np.empty(n, np.bool_)
-    perm = np.empty(n, np.int64)  # support coordinates first, then the others
-    W = np.empty((n, n))  # null-space columns on the support (rows of W: columns of Z_i)
-    y = np.empty(n)
-    d_min, d_max = np.inf, 0.0
-    for i in range(nb):
-        k = counts[i]
-        s = 0
-        for r in range(n):
-            support[r] = False
-            for c in range(k):
-                if E[i, c, r] != 0.0:
-                    support[r] = True
-                    break
-            if support[r]:
-                perm[s] = r
-                s += 1
-        if s < k:
-            return 0.0, 1.0
-        t = s
-        for r in range(n):
-            if not support[r]:
-                perm[t] = r
-                t += 1
-        for c in range(k):
-            for r in range(s):
-                V[c, r] = E[i, c, perm[r]]
-        # Householder QR (LAPACK's dgeqr2: H_j = I − τ_j v_j v_jᵀ, v_j[j] = 1).
-        for j in range(k):
-            vj = V[j]
-            alpha = vj[j]
-            sigma = 0.0
-            for r in range(j + 1, s):
-                sigma += vj[r] * vj[r]
-            if sigma == 0.0:
-                tau[j] = 0.0
-                beta = alpha
-            else:
-                beta = -np.copysign(np.sqrt(alpha * alpha + sigma), alpha)
-                tau[j] = (beta - alpha) / beta
-                scale = 1.0 / (alpha - beta)
-                for r in range(j + 1, s):
-                    vj[r] *= scale
-            vj[j] = beta
-            for c in range(j + 1, k):
-                vc = V[c]
-                dot = vc[j]
-                for r in range(j + 1, s):
-                    dot += vj[r] * vc[r]
-                dot *= tau[j]
-                vc[j] -= dot
-                for r in range(j + 1, s):
-                    vc[r] -= dot * vj[r]
-        for j in range(k):
-            d = abs(V[j, j])
-            d_min = min(d_min, d)
-            d_max = max(d_max, d)
-        # y = [R⁻ᵀ b; 0] (R[c, j] = V[j, c], c ≤ j), and the unit vectors of the null space.
-        for r in range(s):
-            y[r] = 0.0
-        for j in range(k):
-            acc = rhs[i, j]
-            for c in range(j):
-                acc -= V[j, c] * y[c]
-            y[j] = acc / V[j, j]
-        m = s - k
-        for c in range(m):
-            wc = W[c]
-            for r in range(s):
-                wc[r] = 0.0
-            wc[k + c] = 1.0
-        # Apply Q_i = H_0 H_1 ⋯ H_{k−1} (from the last reflector).
-        for j in range(k - 1, -1, -1):
-            t_j = tau[j]
-            if t_j == 0.0:
-                continue
-            vj = V[j]
-            for c in range(m):
-                _reflect(vj, t_j, j, s, W[c])
-            _reflect(vj, t_j, j, s, y)
-        Zi = Z[i]
-        for r in range(n):
-            for c in range(kz):
-                Zi[r, c] = 0.0
-            w_p[i, r] = 0.0
-        for r in range(s):
-            pr = perm[r]
-            w_p[i, pr] = y[r]
-            for c in range(m):
-                Zi[pr, c] = W[c, r]
-        for u in range(n - s):
-            Zi[perm[s + u], m + u] = 1.0
-    return d_min, d_max
-
-
-@numba.njit(cache=True)
-def _masked_hessian(K, masks, starts, w_acc, H):  # pragma: no cover - compiled
-    """``H = Σ_t K_t ∘ (M_t ⊗ 1) + w_a I`` for the four terms of the reduced Hessian of the
-    cost (task rows by the ``Ψᵀ Ψ`` mask they carry, :class:`CondensedQP`).
-
-    Args:
-        K: ``(4, n, n)`` Gram matrices ``(J Z)ᵀ W (J Z)`` of the terms, each its upper
-            triangle in Fortran order (BLAS dsyrk's output): entry ``(a, b)``, ``a ≤ b``, is
-            ``K[t, b, a]``; masks: ``(4, C, C)`` their masks ``M_t``;
-        starts: ``(C + 1,)``: the variables of sample ``s`` are ``starts[s]:starts[s + 1]``;
-        w_acc: the acceleration weight; H: ``(n, n)`` output (both triangles).
-
-    Row by row, a sample's variables at a time: the masks are constant there and ``K`` is
-    read along its rows.
-    """
-    n = H.shape[0]
-    sb = 0
-    for b in range(n):
-        while b >= starts[sb + 1]:
-            sb += 1
-        for s in range(sb + 1):
-            m0, m1, m2, m3 = masks[0, s, sb], masks[1, s, sb], masks[2, s, sb], masks[3, s, sb]
-            for a in range(starts[s], min(starts[s + 1], b + 1)):
-                h = K[0, b, a] * m0 + K[1, b, a] * m1 + K[2, b, a] * m2 + K[3, b, a] * m3
-                H[b, a] = h
-                H[a, b] = h
-        H[b, b] += w_acc
-
-
-@numba.njit(cache=True)
-def _cost_gradient(
-    G, columns, sample, Psi, weights, ramp, f_ramp, alpha, r0, rdot0, torso_reference,
-    foot_reference, com_height, joint_reference, l0, l_ref, f_centre, com, com_velocity, drift,
-    g,
-):  # fmt: skip  # pragma: no cover - compiled
-    """Gradient of the reduced cost at ``y = 0``: ``g = Σ_g Σ_j (J Z)ᵀ W_g e_g^j``.
-
-    Args:
-        G: ``(C, m_g, kz + 1)`` per-sample products ``X^i [Z_i | w_p^i]`` (task rows: torso
-            0:3, soles 3:15, CoM z 15, joints 16:16+nj, angular momentum, CoM x, y);
-        columns, sample: the variables' columns on ``G``'s ``(C, kz + 1)`` layout and samples;
-        Psi: ``(3, C, C)`` ``Ψ`` of the position, velocity and feasibility groups; weights:
-            ``(3, m_g)`` their weights on their rows (0 elsewhere);
-        ramp: ``(C,)`` ``j δ``; f_ramp: ``(C,)`` ``α j δ + β``; alpha: ``α``;
-        r0, rdot0: ``(16 + nj,)`` position-group task values and rates at ``t_k`` (eq. 8);
-        torso_reference ``(C, 3)``, foot_reference ``(C, 12)``, com_height, joint_reference
-            ``(nj,)``: its references; l0: ``(3,)`` angular momentum ``l^0``; l_ref: ``(C, 3)``
-            its reference ``l_d^j`` (eq. 9);
-        f_centre: ``(2, C)`` ``f̃^j``; com, com_velocity: ``(2,)`` CoM x, y state (Section VI);
-        drift: ``(C, m_g)`` the drifts ``J̇^i ν̄^i`` of the task rows (0 for the joints);
-        g: ``(n_r,)`` output.
-
-    The residuals are those of eq. (8)-(9) and Section VI-B: ``e_g^j = free_g^j − ref_g^j +
-    Σ_i Ψ_g[j, i] (drift^i + X^i w_p^i)``.
-    """
-    C, m_g, width = G.shape
-    kz = width - 1
-    n_p = r0.shape[0]  # position rows 0:n_p, joints n_p − nj:n_p
-    nj = joint_reference.shape[0]
-    D = np.empty((C, m_g))
-    for i in range(C):
-        for r in range(m_g):
-            D[i, r] = drift[i, r] + G[i, r, kz]
-    free = np.zeros((3, C, m_g))
-    for j in range(C):
-        for r in range(n_p):
-            free[0, j, r] = r0[r] + ramp[j] * rdot0[r]
-        for r in range(3):
-            free[0, j, r] -= torso_reference[j, r]
-        for r in range(12):
-            free[0, j, 3 + r] -= foot_reference[j, r]
-        free[0, j, 15] -= com_height
-        for r in range(nj):
-            free[0, j, 16 + r] -= joint_reference[r]
-            free[1, j, 16 + r] = rdot0[16 + r]  # joint velocities q̇_j^0
-        for r in range(3):
-            free[1, j, n_p + r] = l0[r] - l_ref[j, r]  # angular momentum l^0 − l_d^j
-        for a in range(2):
-            free[2, j, n_p + 3 + a] = alpha * com[a] + f_ramp[j] * com_velocity[a] - f_centre[a, j]
-    coef = np.zeros((C, m_g))  # Σ_g Ψ_gᵀ W_g e_g
-    for grp in range(3):
-        for j in range(C):
-            for r in range(m_g):
-                w = weights[grp, r]
-                if w == 0.0:
-                    continue
-                e = free[grp, j, r]
-                for i in range(C):
-                    e += Psi[grp, j, i] * D[i, r]
-                e *= w
-                for i in range(C):
-                    coef[i, r] += Psi[grp, j, i] * e
-    for c in range(columns.shape[0]):
-        i = sample[c]
-        k = columns[c] - i * width
-        acc = 0.0
-        for r in range(m_g):
-            acc += G[i, r, k] * coef[i, r]
-        g[c] = acc
-
-
-@numba.njit(cache=True)
-def _constraint_rows(
-    G, with_equalities, dense, Phi_u, M, inv_mg, Psi_p, limit_rows, columns, sample, AZ, shift
-):  # fmt: skip  # pragma: no cover - compiled
-    """Constraint rows on the variables ``y`` (``A Z``) and their values at ``w_p`` (``A w_p``).
-
-    Rows, in order: with ``with_equalities``, stability (15) in x and y, the contact rows (17)
-    that involve several samples (``dense`` ``(m_d, C, kz + 1)``, their products formed by the
-    caller), ZMP (12) in x (``C`` rows) and y; then the joint-limit rows (16) ``limit_rows``
-    (indices ``(j − 1) nj + joint``). ``G`` as in :func:`_cost_gradient` (joints from row 16,
-    the angular momentum and CoM x, y its last five rows); ``M`` ``(C, C)`` and ``inv_mg``
-    ``(C,)`` the ZMP model's ``M`` and ``1 / (m (g + z̄̈))``. Output ``AZ`` ``(m, n_r)``,
-    ``shift`` ``(m,)``.
-    """
-    C, m_g, width = G.shape
-    kz = width - 1
-    nj = m_g - 21
-    com0, mom0 = m_g - 2, m_g - 5
-    m_head = 2 + dense.shape[0] + 2 * C if with_equalities else 0
-    row = np.empty((C, width))
-    for q in range(m_head + limit_rows.shape[0]):
-        if q >= m_head:  # joint limit: q_j^j = Σ_i Ψ_ji q̈_j^i + ...
-            j, joint = divmod(limit_rows[q - m_head], nj)
-            for i in range(C):
-                for k in range(width):
-                    row[i, k] = Psi_p[j, i] * G[i, 16 + joint, k]
-        elif q < 2:  # stability: Σ_i Φ_u,i ẍ_c^i
-            for i in range(C):
-                for k in range(width):
-                    row[i, k] = Phi_u[i] * G[i, com0 + q, k]
-        elif q < 2 + dense.shape[0]:
-            for i in range(C):
-                for k in range(width):
-                    row[i, k] = dense[q - 2, i, k]
-        else:  # ZMP: x_z^j = Σ_i M_ji ẍ_c^i ∓ l̇_{y,x}^j / (m g)
-            axis, j = divmod(q - 2 - dense.shape[0], C)
-            for i in range(C):
-                for k in range(width):
-                    row[i, k] = M[j, i] * G[i, com0 + axis, k]
-            sign = -1.0 if axis == 0 else 1.0
-            for k in range(width):
-                row[j, k] += sign * inv_mg[j] * G[j, mom0 + 1 - axis, k]
-        total = 0.0
-        for i in range(C):
-            total += row[i, kz]
-        shift[q] = total
-        for c in range(columns.shape[0]):
-            i = sample[c]
-            AZ[q, c] = row[i, columns[c] - i * width]
-
-
-@numba.njit(cache=True)
-def _constraint_bounds(
-    x0, xd0, dcm_tail, tail_gain, Phi_u, M, inv_mg, com_drift, momentum_drift, ramp0, zmp_min,
-    zmp_max, q0, qd0, ramp, q_min, q_max, limit_rows, shift, b_eq, lower, upper,
-):  # fmt: skip  # pragma: no cover - compiled
-    """Right-hand sides and bounds of the reduced QP's rows, each less its row's value at
-    ``w_p`` (``shift``, :func:`_constraint_rows`' row order).
-
-    Stability (15) into ``b_eq[:2]``: ``x̃_u^{k+C} − x_c − (1/η + C δ) ẋ_c − Σ_i Φ_u,i
-    ẍ_c,drift^i`` (``tail_gain = 1/η + C δ``; :meth:`CondensedQP._stability_rhs`); the rest of
-    ``b_eq`` (the contact rows, filled by the caller) only loses its shift. ZMP (12) into
-    ``lower[:2C]``, ``upper[:2C]`` (x, then y): the box bounds ``zmp_min``, ``zmp_max``
-    ``(2, C)`` less ``x_c + i δ ẋ_c + Σ_l M_il ẍ_c,drift^l ∓ l̇_{y,x},drift^i / (m g)``
-    (``inv_mg`` ``(C,)``; :meth:`CondensedQP._zmp_consts`). Joint limits (16), rows
-    ``limit_rows`` (``j nj + joint``), after them: ``q_min``, ``q_max`` less ``q_j^0 +
-    (j + 1) δ q̇_j^0`` (``ramp``; :meth:`CondensedQP.joint_limit_rows`).
-    """
-    C, nj, m_eq = Phi_u.shape[0], q0.shape[0], b_eq.shape[0]
-    for a in range(2):
-        drift = 0.0
-        for i in range(C):
-            drift += Phi_u[i] * com_drift[i, a]
-        b_eq[a] = dcm_tail[a] - (x0[a] + tail_gain * xd0[a]) - drift
-    for r in range(m_eq):
-        b_eq[r] -= shift[r]
-    for a in range(2):
-        sign = -1.0 if a == 0 else 1.0
-        for j in range(C):
-            z = ramp0[j] * xd0[a] + x0[a]
-            drift = 0.0
-            for i in range(C):
-                drift += M[j, i] * com_drift[i, a]
-            z += drift
-            z += sign * (inv_mg[j] * momentum_drift[j, 1 - a])
-            q = a * C + j
-            lower[q] = zmp_min[a, j] - z - shift[m_eq + q]
-            upper[q] = zmp_max[a, j] - z - shift[m_eq + q]
-    for k in range(limit_rows.shape[0]):
-        j, joint = divmod(limit_rows[k], nj)
-        q_free = q0[joint] + ramp[j] * qd0[joint]
-        q = 2 * C + k
-        lower[q] = q_min[joint] - q_free - shift[m_eq + q]
-        upper[q] = q_max[joint] - q_free - shift[m_eq + q]
-
-
-@numba.njit(cache=True)
-def _limit_rows_within(Psi_p, w, q0, qd0, ramp, q_min, q_max, margin, exclude):  # pragma: no cover
-    """Rows ``j nj + joint`` of (16) whose predicted position ``q_j^{j+1} = q_j^0 + (j+1) δ
-    q̇_j^0 + Σ_i Ψ_{j i} q̈_j^i`` (accelerations ``w[:, 6:]``) is within ``margin`` of a limit
-    (beyond it by more than ``−margin`` for a negative margin), the rows ``exclude`` left out.
-    """
-    C, nj = w.shape[0], q0.shape[0]
-    hit = np.zeros(C * nj, np.bool_)
-    for j in range(C):
-        for r in range(nj):
-            q = q0[r] + ramp[j] * qd0[r]
-            for i in range(C):
-                q += Psi_p[j, i] * w[i, 6 + r]
-            if q - q_min[r] < margin or q_max[r] - q < margin:
-                hit[j * nj + r] = True
-    for e in exclude:
-        hit[e] = False
-    return np.nonzero(hit)[0]
-
-
-# ------------------------------------------------------------ block-local equalities
-@dataclass(frozen=True)
-class ReducedQP:
-    """A :class:`QPData` with its block-local equality rows eliminated.
-
-    ``w = w_p + Z y``: ``Z`` is block diagonal, block ``i`` an orthonormal basis ``Z_i`` of the
-    null space of the equality rows that involve block ``i`` only; ``w_p`` satisfies those
-    rows. ``data`` is the same QP in ``y`` (fewer variables and rows).
-
-    Attributes:
-        Z: ``(nb, block, kz)`` the ``Z_i``, zero-padded to ``kz`` columns.
-        valid: ``(nb · kz,)`` indices of the padded columns that are variables of ``y``.
-        products: what :meth:`CondensedQP.build_reduced` needs to rebuild the joint-limit
-            rows for ``reuse`` (its per-sample products and null-space pattern), or None.
-    """
-
-    data: QPData
-    w_p: np.ndarray
-    Z: np.ndarray
-    valid: np.ndarray
-    products: tuple | None = field(default=None, repr=False, compare=False)
-
-    def expand(self, y: np.ndarray) -> np.ndarray:
-        """``w = w_p + Z y``."""
-        nb, block, kz = self.Z.shape
-        yp = np.zeros(nb * kz)
-        yp[self.valid] = y
-        return self.w_p + np.matmul(self.Z, yp.reshape(nb, kz, 1)).reshape(-1)
-
-
-def reduce_block_equalities(data: QPData, block: int, rank_tol: float = 1e-9):
-    """Eliminate the equality rows whose support is one block of ``block`` variables.
-
-    The contact rows (17) of a foot that stays in contact are ``J^{j−1} ν̇^{j−1} = b``: they
-    involve sample ``j − 1`` only. Each block's rows ``E_i`` (``k_i × nv``, full row rank) give
-    ``ν̇^i = E_i⁺ b_i + Z_i y_i`` with ``Z_i`` an orthonormal null-space basis (QR of
-    ``E_iᵀ``), so the QP shrinks by ``Σ k_i`` variables and rows; the remaining rows and the
-    Hessian are projected block by block (``Z`` orthonormal: the conditioning of ``H`` is
-    kept). The minimiser is the same: ``w* = w_p + Z y*``. Returns None when there is nothing
-    to eliminate or a block's rows are rank deficient (the caller then solves ``data``).
-    """
-    with blas_threads(1):
-        return _reduce_block_equalities(data, block, rank_tol)
-
-
-def _block_null_spaces(A_eq: np.ndarray, b_eq: np.ndarray, block: int, rank_tol: float):
-    """``(local, Z, w_p, valid)`` of :func:`reduce_block_equalities`, or None."""
-    n = A_eq.shape[1]
-    m_eq = A_eq.shape[0]
-    if m_eq == 0 or n % block:
-        return None
-    nb = n // block
-    touched = np.abs(A_eq).reshape(m_eq, nb, block).sum(axis=2) > 0.0  # (m_eq, nb)
-    local = np.count_nonzero(touched, axis=1) == 1
-    if not local.any():
-        return None
-    rows = np.flatnonzero(local)
-    owner = np.argmax(touched[rows], axis=1)
-    E = A_eq[rows[:, None], owner[:, None] * block + np.arange(block)]
-    ns = _null_spaces(owner, E, b_eq[rows], nb, rank_tol)
-    return None if ns is None else (local, *ns)
-
-
-def _null_spaces(owner, E, b, nb: int, rank_tol: float):
-    """Null spaces of block-local equality rows ``E_r ν̇^{owner_r} = b_r``.
-
-    Args:
-        owner: ``(r,)`` block of each row; E: ``(r, block)`` the rows; b: ``(r,)``.
-
-    Returns:
-        ``(Z, w_p, valid)`` (see :class:`ReducedQP`), or None if a block's rows are rank
-        deficient (or as many as its variables).
-    """
-    pattern = _NullSpacePattern.of(owner, nb, E.shape[1])
-    ns = None if pattern is None else pattern.null_spaces(E, b, rank_tol)
-    return None if ns is None else (*ns, pattern.valid)
-
-
-@dataclass
-class _NullSpacePattern:
-    """Index bookkeeping of :func:`_null_spaces` for one row pattern ``owner`` (kept by
-    :meth:`CondensedQP.build_reduced` while the contact pattern is unchanged).
-
-    ``order`` sorts the rows by block (stable); ``pos`` is each sorted row's place in its
-    block; ``counts`` the rows per block; ``kz = block − min counts``; ``valid`` the kept
-    columns of the padded ``(nb, kz)`` layout, ``columns`` the same on a ``(nb, kz + 1)``
-    layout, ``sample`` the block of each, ``starts`` ``(nb + 1,)`` where each block's kept
-    columns start (they are in block order). :meth:`CondensedQP._pattern_for` adds the
-    gather of the task rows (``g_index``).
-    """
-
-    nb: int
-    block: int
-    order: np.ndarray
-    owner: np.ndarray
-    pos: np.ndarray
-    counts: np.ndarray
-    k_max: int
-    kz: int
-    valid: np.ndarray
-    columns: np.ndarray
-    sample: np.ndarray
-    starts: np.ndarray
-    g_index: np.ndarray | None = None
-
-    @classmethod
-    def of(cls, owner: np.ndarray, nb: int, block: int) -> _NullSpacePattern | None:
-        order = np.argsort(owner, kind="stable")  # grouped by block, order kept
-        owner = owner[order]
-        counts = np.bincount(owner, minlength=nb)
-        k_max = int(counts.max())
-        if k_max >= block:
-            return None
-        first = np.cumsum(counts) - counts
-        pos = np.arange(owner.size) - first[owner]
-        kz = block - int(counts.min())
-        keep = np.arange(kz)[None, :] < (block - counts)[:, None]  # (nb, kz)
-        valid = np.flatnonzero(keep.reshape(-1))
-        bi, ci = np.divmod(valid, kz)
-        return cls(
-            nb=nb, block=block, order=order, owner=owner, pos=pos, counts=counts, k_max=k_max,
-            kz=kz, valid=valid, columns=bi * (kz + 1) + ci, sample=bi,
-            starts=np.searchsorted(bi, np.arange(nb + 1)),
-        )  # fmt: skip
-
-    def null_spaces(self, E: np.ndarray, b: np.ndarray, rank_tol: float):
-        """``(Z, w_p)`` for rows ``E`` (``(r, block)``), right-hand sides ``b`` in the order
-        of ``owner``; None if a block's rows are rank deficient."""
-        E_rows = np.zeros((self.nb, self.k_max, self.block))
-        E_rows[self.owner, self.pos] = E[self.order]
-        rhs = np.zeros((self.nb, self.k_max))
-        rhs[self.owner, self.pos] = b[self.order]
-        return self.null_spaces_rows(E_rows, rhs, rank_tol)
-
-    def null_spaces_rows(self, E_rows: np.ndarray, rhs: np.ndarray, rank_tol: float):
-        """``(Z, w_p)`` for the rows ``E_i`` of each block given zero-padded, ``E_rows``
-        ``(nb, k_max, block)``, with their right-hand sides ``rhs`` ``(nb, k_max)``; None if a
-        block's rows are rank deficient (:func:`_contact_null_spaces`)."""
-        Z = np.empty((self.nb, self.block, self.kz))
-        w_p = np.empty((self.nb, self.block))
-        d_min, d_max = _contact_null_spaces(E_rows, rhs, self.counts, Z, w_p)
-        if d_min <= rank_tol * max(d_max, 1.0):
-            return None
-        return Z, w_p.reshape(-1)
-
-
-def _reduce_block_equalities(data: QPData, block: int, rank_tol: float):
-    n = data.H.shape[0]
-    ns = _block_null_spaces(data.A_eq, data.b_eq, block, rank_tol)
-    if ns is None:
-        return None
-    local, Z, w_p, valid = ns
-    nb, kz = n // block, Z.shape[2]
-    A_eq = data.A_eq
-    rest = np.flatnonzero(~local)
-    m_r = rest.size
-    A = np.vstack([A_eq[rest], data.A_in])
-    m = A.shape[0]
-    H = data.H
-    n_r = valid.size
-    # H Z block by block (batched, padded columns), its valid columns, then Zᵀ (H Z).
-    HZ = np.empty((n, nb * kz))
-    np.matmul(H.reshape(n, nb, block).transpose(1, 0, 2), Z,
-              out=HZ.reshape(n, nb, kz).transpose(1, 0, 2))  # fmt: skip
-    HZ = HZ.take(valid, axis=1)
-    H_r = np.matmul(Z.transpose(0, 2, 1), HZ.reshape(nb, block, n_r)).reshape(nb * kz, n_r)
-    AZ = np.empty((m, nb * kz))
-    np.matmul(A.reshape(m, nb, block).transpose(1, 0, 2), Z,
-              out=AZ.reshape(m, nb, kz).transpose(1, 0, 2))  # fmt: skip
-    g_full = data.g + H @ w_p
-    g_r = np.matmul(Z.transpose(0, 2, 1), g_full.reshape(nb, block, 1)).reshape(-1)
-    if n_r < nb * kz:
-        H_r = H_r.take(valid, axis=0)
-        AZ = AZ.take(valid, axis=1)
-        g_r = g_r[valid]
-    shift = A @ w_p
-    reduced = QPData(
-        H=H_r, g=g_r, A_eq=AZ[:m_r], b_eq=data.b_eq[rest] - shift[:m_r], A_in=AZ[m_r:],
-        l=data.l - shift[m_r:], u=data.u - shift[m_r:],
-    )  # fmt: skip
-    return ReducedQP(reduced, w_p, Z, valid)

@@ -21,9 +21,10 @@ from jis_gym.gait.footsteps import EVENT_TOLERANCE_S, FootstepPlan
 from jis_gym.gait.swing import feet_pose_reference
 from jis_gym.gait.zmp import ZmpPreview
 from jis_gym.mpc.adaptation import StepAdaptation, adapt_plan
-from jis_gym.mpc.condensed import CondensedQP, HorizonKinematics, ReducedQP, TaskState
+from jis_gym.mpc.condensed import CondensedQP, HorizonKinematics, TaskState
 from jis_gym.mpc.config import MPCConfig
 from jis_gym.mpc.kalman import ComKalmanFilter
+from jis_gym.mpc.null_space import ReducedQP
 from jis_gym.mpc.prediction import FeasibilityMaps
 from jis_gym.mpc.qp import QPProblem, blas_threads, make_solver
 from jis_gym.robot import description as desc
