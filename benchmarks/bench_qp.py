@@ -1,4 +1,4 @@
-"""Benchmark the dense QP backends of ``jis_gym.mpc.qp`` on JIS-MPC-shaped problems.
+"""Benchmark the dense QP backends (``jis_gym.mpc.qp_solvers``) on JIS-MPC-shaped problems.
 
 Synthetic, slowly varying sequence with the structure of the condensed JIS-MPC QP:
 

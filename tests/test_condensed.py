@@ -610,7 +610,8 @@ def test_daqp_keeps_its_model_as_the_joint_limit_rows_change():
     """The controller's joint-limit rows (16) change from tick to tick and between its
     re-solves: daqp's spare rows take them without a new setup (the working set is kept),
     and the minimiser is that of a cold solve."""
-    from jis_gym.mpc.qp import DaqpSolver, QPProblem
+    from jis_gym.mpc.qp import QPProblem
+    from jis_gym.mpc.qp_solvers import DaqpSolver
 
     hk, ts = _synthetic(22)
     qp = _qp()

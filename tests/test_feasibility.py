@@ -17,7 +17,8 @@ import pytest
 from scipy.linalg import solve_triangular
 
 from jis_gym.mpc.prediction import FeasibilityMaps
-from jis_gym.mpc.qp import DaqpSolver, OsqpSolver, QPProblem, QPStatus
+from jis_gym.mpc.qp import QPProblem, QPStatus
+from jis_gym.mpc.qp_solvers import DaqpSolver, OsqpSolver
 
 C = 10
 DT = 0.1

@@ -1,4 +1,4 @@
-"""Tests of the dense QP interface (jis_gym.mpc.qp)."""
+"""Tests of the dense QP interface (jis_gym.mpc.qp) and its backends (jis_gym.mpc.qp_solvers)."""
 
 from __future__ import annotations
 
@@ -8,13 +8,12 @@ import pytest
 from jis_gym.mpc.qp import (
     DEFAULT_SOLVER,
     SOLVER_NAMES,
-    DaqpSolver,
-    OsqpSolver,
     QPProblem,
     QPResult,
     QPStatus,
     make_solver,
 )
+from jis_gym.mpc.qp_solvers import DaqpSolver, OsqpSolver
 
 N = 260
 N_IN = 220

@@ -17,7 +17,8 @@ were ~150 small operations of 2-15 us each, whatever they computed. The products
 flops (the Gram matrices of the cost groups, ``X^i [Z_i | w_p^i]``) stay in BLAS. The
 right-hand sides of stability (15), ZMP (12) and joint limits (16) come from one of those
 kernels in both builds. The null-space elimination itself (:class:`ReducedQP`) is in
-:mod:`jis_gym.mpc.null_space`.
+:mod:`jis_gym.mpc.null_space`; the contact rows (17), their layout by contact pattern and
+their values, in :mod:`jis_gym.mpc.contact_rows`.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from jis_gym.mpc.condensed_kernels import (
     _masked_hessian,
 )
 from jis_gym.mpc.config import ZMP_HEIGHTS
+from jis_gym.mpc.contact_rows import ContactRows
 from jis_gym.mpc.null_space import ReducedQP, _NullSpacePattern
 from jis_gym.mpc.prediction import (
     FeasibilityMaps,
@@ -159,9 +161,10 @@ class CondensedQP:
         maps: feasibility maps for ``(C, δ_t, η)``; mass: robot mass [kg]; gravity [m/s²];
         weights: the ``MPCWeights`` dataclass; joint_lower, joint_upper: limits (16) or
         None to drop them; tracking: ``"feasibility"`` or ``"zmp"``; touchdown: add the
-        position rows of :meth:`_touchdown_rows` (not in the paper; off by default);
-        zmp_height: ``"constant"`` (eq. 10) or ``"auxiliary"`` (eq. 6 about the auxiliary
-        trajectory), see :meth:`zmp_coefficients`.
+        position rows of :meth:`ContactRows.touchdown_rows
+        <jis_gym.mpc.contact_rows.ContactRows.touchdown_rows>` (not in the paper; off by
+        default); zmp_height: ``"constant"`` (eq. 10) or ``"auxiliary"`` (eq. 6 about the
+        auxiliary trajectory), see :meth:`zmp_coefficients`.
     """
 
     def __init__(
@@ -266,7 +269,9 @@ class CondensedQP:
         ratio = weights.joint_velocity_ratio
         self._hessian_masks = np.array([mask_p, mask_p + ratio * mask_v, mask_v, mask_f])
         self._pattern_cache: dict = {}
-        self._layout_cache: dict = {}
+        self._contact = ContactRows(
+            control_steps=C, delta_t=delta_t, nv=nv, Psi_p=self.Psi_p, touchdown=touchdown
+        )
         self._gram = np.empty((4, 0, 0))
         # Drifts of the position and velocity groups of the full build (eq. 8-9); the joint
         # columns stay 0.
@@ -436,16 +441,17 @@ class CondensedQP:
         (eq. 7-16): projecting ``X^i`` on ``Z_i`` (and applying it to ``w_p^i``) once per
         sample and then combining gives ``A Z`` and ``A w_p`` without forming any
         ``C nv``-wide row. The row layout of (17) and the null-space bookkeeping are those
-        of the contact pattern (:meth:`_contact_layout`, cached); the loops over rows and
+        of the contact pattern (:meth:`ContactRows.layout
+        <jis_gym.mpc.contact_rows.ContactRows.layout>`, cached); the loops over rows and
         samples are compiled (:func:`_contact_null_spaces`, :func:`_cost_gradient`,
         :func:`_masked_hessian`, :func:`_constraint_rows`).
         """
         C, nv, nj = self.C, self.nv, self.nj
-        layout = self._contact_layout(ts)
+        layout = self._contact.layout(ts, self._pattern_for)
         pattern = layout.pattern
         if pattern is None:
             return None
-        E_rows, b_rows = self._local_contact_rows(layout, hk, ts)
+        E_rows, b_rows = self._contact.local_rows(layout, hk, ts)
         ns = pattern.null_spaces_rows(E_rows, b_rows, rank_tol)
         if ns is None:
             return None
@@ -509,7 +515,7 @@ class CondensedQP:
 
         # Right-hand sides and bounds, less the rows' values at w_p (:meth:`_constraint_rhs`).
         b_eq = np.empty(m_eq)
-        self._dense_contact_rhs(layout, hk, ts, b_eq[2:])
+        self._contact.dense_rhs(layout, hk, ts, b_eq[2:])
         m_in = m - m_eq
         lower, upper = np.empty(m_in), np.empty(m_in)
         zmp_const = np.empty((2, C))
@@ -555,142 +561,6 @@ class CondensedQP:
         D[:, 16 + nj : 19 + nj] = hk.momentum_drift
         D[:, 19 + nj :] = hk.com_drift[:, :2]
         return D
-
-    # ------------------------------------------------------------ contact rows (17)
-    def _contact_layout(self, ts: TaskState) -> _ContactLayout:
-        """The row layout of the contact constraints (17) for the contact pattern of ``ts``
-        (:meth:`_contact_groups`' rows, as specifications; cached by the pattern)."""
-        contact = np.asarray(ts.contact, dtype=bool)
-        key = (contact.tobytes(), contact.shape)
-        if self.touchdown:
-            key += (np.asarray(ts.airborne, bool).tobytes(), np.asarray(ts.tilted, bool).tobytes())
-        layout = self._layout_cache.get(key)
-        if layout is None:
-            if len(self._layout_cache) > 256:
-                self._layout_cache.clear()
-            layout = self._layout_cache[key] = self._make_contact_layout(ts)
-        return layout
-
-    def _contact_schedule(self, ts: TaskState) -> list[tuple[int, str, int, int, int]]:
-        """The contact rows (17) of the horizon, in row order, as ``(owner, kind, foot, j,
-        rows)``: ``owner`` the one sample the rows involve (−1: several), ``kind`` one of
-        ``"land"`` (touch-down position rows, :meth:`_touchdown_rows`), ``"slide"`` (x, y,
-        yaw of a tilted sole seated again), ``"hold"`` (the sole still over a sample it was
-        already in contact at) or ``"first"`` (its first contact sample: the full sum).
-
-        A sole above its footprint now must first touch down at j = 1 (position rows); one
-        constant acceleration cannot also zero its velocity there, so the full-sum velocity
-        row moves to j = 2."""
-        C = self.C
-        contact = np.asarray(ts.contact, dtype=bool).tolist()  # Python bools: a cheap loop
-        specs = []
-        for foot in range(2):
-            pending = False
-            for j in range(1, C + 1):
-                if not contact[j - 1][foot]:
-                    pending = False
-                    continue
-                landing = self.touchdown and j == 1 and bool(ts.airborne[foot])
-                if landing or (self.touchdown and j > 1 and not contact[j - 2][foot]):
-                    specs.append((0 if j == 1 else -1, "land", foot, j, self._TOUCHDOWN.size))
-                if landing:
-                    if ts.tilted[foot]:
-                        specs.append((0, "slide", foot, j, self._SLIDE.size))
-                    pending = True
-                    continue
-                if j > 1 and contact[j - 2][foot] and not pending:
-                    specs.append((j - 1, "hold", foot, j, 6))
-                else:
-                    specs.append((0 if j == 1 else -1, "first", foot, j, 6))
-                pending = False
-        return specs
-
-    def _make_contact_layout(self, ts: TaskState) -> _ContactLayout:
-        """:meth:`_contact_schedule` as the index layout of the reduced build."""
-        C = self.C
-        specs = self._contact_schedule(ts)
-        local = [s for s in specs if s[0] >= 0]
-        dense = [s for s in specs if s[0] < 0]
-        extra = [s for s in local if s[1] in ("land", "slide")]
-        # Source rows of the local rows: the sole Jacobians J^i (C · 12 rows), δ J^0 of
-        # both soles (12), the touch-down and slide rows computed per tick, a zero row.
-        n_plain = 12 * C + 12
-        n_src = n_plain + sum(s[4] for s in extra) + 1
-        source, r_extra = [], n_plain
-        for _, kind, foot, j, rows in local:
-            if kind == "hold":
-                source.append(12 * (j - 1) + 6 * foot + np.arange(6))
-            elif kind == "first":
-                source.append(12 * C + 6 * foot + np.arange(6))
-            else:
-                source.append(r_extra + np.arange(rows))
-                r_extra += rows
-        # The rows over several samples as coefficients c_i (i < j) of sole rows of G: δ
-        # for the full sum of a first contact sample, Ψ_{j i} for the touch-down rows.
-        g_rows, coefficients = [], []
-        for _, kind, foot, j, rows in dense:
-            coordinates = self._TOUCHDOWN if kind == "land" else np.arange(6)
-            g_rows.append(3 + 6 * foot + coordinates)
-            c = np.zeros(C)
-            c[:j] = self.Psi_p[j - 1, :j] if kind == "land" else self.dt
-            coefficients.append(np.tile(c, (rows, 1)))
-        pattern = None
-        ep_index = None
-        if local:
-            owner = np.concatenate([np.full(s[4], s[0]) for s in local])
-            pattern = self._pattern_for(owner)
-        if pattern is not None:
-            # E_i padded to k_max rows (as _NullSpacePattern.null_spaces lays them out).
-            ep_index = np.full((self.C, pattern.k_max), n_src - 1)
-            ep_index[pattern.owner, pattern.pos] = np.concatenate(source)[pattern.order]
-            ep_index = ep_index.reshape(-1)
-        return _ContactLayout(
-            pattern=pattern, ep_index=ep_index, n_src=n_src, extra=extra, dense=dense,
-            dense_rows=sum(s[4] for s in dense),
-            dense_g_rows=np.concatenate(g_rows) if dense else np.zeros(0, dtype=int),
-            dense_coefficients=np.concatenate(coefficients) if dense else np.zeros((0, C)),
-        )  # fmt: skip
-
-    def _local_contact_rows(self, layout: _ContactLayout, hk, ts):
-        """``(E_rows, b_rows)``: the one-sample rows of (17) of each sample, ``E_i`` zero-padded
-        to ``(C, k_max, nv)`` and their right-hand sides ``(C, k_max)``."""
-        C, nv, dt = self.C, self.nv, self.dt
-        n_plain = 12 * C + 12
-        src = np.empty((layout.n_src, nv))
-        b_src = np.empty(layout.n_src)
-        src[: 12 * C] = hk.foot_jacobian.reshape(12 * C, nv)
-        np.negative(hk.foot_drift.reshape(-1), out=b_src[: 12 * C])
-        # First sample of a contact (j = 1): ṗ^1 = ṗ^0 + δ (J^0 ν̇^0 + J̇^0 ν̄^0) = 0.
-        np.multiply(dt, hk.foot_jacobian[0].reshape(12, nv), out=src[12 * C : n_plain])
-        b_src[12 * C : n_plain] = (-ts.foot_velocity - dt * hk.foot_drift[0]).reshape(-1)
-        r = n_plain
-        for _, kind, foot, j, rows in layout.extra:
-            if kind == "land":  # (j = 1: the touch-down rows of sample 0 alone)
-                src[r : r + rows] = self.Psi_p[0, 0] * hk.foot_jacobian[0, foot][self._TOUCHDOWN]
-                b = self._touchdown_rhs(hk, ts, foot, j)
-            else:
-                sl = self._SLIDE
-                src[r : r + rows] = dt * hk.foot_jacobian[0, foot][sl]
-                b = -ts.foot_velocity[foot, sl] - dt * hk.foot_drift[0, foot, sl]
-            b_src[r : r + rows] = b
-            r += rows
-        src[-1] = 0.0
-        b_src[-1] = 0.0
-        k_max = layout.pattern.k_max
-        E_rows = src.take(layout.ep_index, axis=0).reshape(C, k_max, nv)
-        return E_rows, b_src.take(layout.ep_index).reshape(C, k_max)
-
-    def _dense_contact_rhs(self, layout: _ContactLayout, hk, ts, out: np.ndarray) -> None:
-        """Right-hand sides of the rows of (17) that involve more than one sample (their
-        rows: ``layout.dense_g_rows``, ``layout.dense_coefficients``) into ``out``."""
-        r = 0
-        for _, kind, foot, j, rows in layout.dense:
-            if kind == "land":
-                out[r : r + rows] = self._touchdown_rhs(hk, ts, foot, j)
-            else:  # ṗ^j = ṗ^0 + δ Σ_{i<j} (J^i ν̇^i + J̇^i ν̄^i) = 0
-                drift = hk.foot_drift[:j, foot].sum(axis=0)
-                out[r : r + rows] = -ts.foot_velocity[foot] - self.dt * drift
-            r += rows
 
     def _pattern_for(self, owner: np.ndarray) -> _NullSpacePattern | None:
         """The :class:`_NullSpacePattern` of one-sample contact rows of samples ``owner``,
@@ -788,7 +658,7 @@ class CondensedQP:
         A_stab = np.zeros((2, self.n))
         for axis in range(2):
             A_stab[axis] = (Phi_u[:, None] * Jc_xy[:, axis]).reshape(-1)
-        A_contact, b_contact = self._contact_rows(hk, ts)
+        A_contact, b_contact = self._contact.rows(hk, ts)
         A_eq = np.vstack([A_stab, A_contact])
         b_eq = np.concatenate([b_stab, b_contact])
 
@@ -880,122 +750,3 @@ class CondensedQP:
             Z[diag, diag] += sign * inv_mg_col * hk.momentum_jacobian[:, l_axis]
             rows.append(Z.reshape(C, C * nv))
         return rows
-
-    def _contact_rows(self, hk: HorizonKinematics, ts: TaskState):
-        """Contact (17) rows ``(A, b)`` of :meth:`_contact_groups`, stacked."""
-        groups = self._contact_groups(hk, ts)
-        if not groups:
-            return np.zeros((0, self.n)), np.zeros(0)
-        nv = self.nv
-        A = np.zeros((sum(b.size for _, _, b in groups), self.n))
-        r = 0
-        for owner, Ag, b in groups:
-            if owner < 0:
-                A[r : r + b.size] = Ag
-            else:
-                A[r : r + b.size, owner * nv : (owner + 1) * nv] = Ag
-            r += b.size
-        return A, np.concatenate([b for _, _, b in groups])
-
-    def _contact_groups(self, hk: HorizonKinematics, ts: TaskState):
-        """Contact (17): ``ṗ_sf^j = 0`` for every foot in contact at ``j = 1..C``.
-
-        ``ṗ^j = ṗ^0 + δ Σ_{i<j} (J^i ν̇^i + J̇^i ν̄^i)``. When the foot is also in contact at
-        ``j − 1`` the row reduces to ``J^{j−1} ν̇^{j−1} = −J̇^{j−1} ν̄^{j−1}`` (same set,
-        block-sparse); the first sample of a contact keeps the full sum.
-
-        Returns:
-            ``[(owner, A, b)]`` in row order: rows that involve sample ``owner`` only have
-            ``A`` of shape ``(r, nv)`` (its block); the others ``owner = −1``, ``A (r, C nv)``.
-        """
-        nv, dt = self.nv, self.dt
-        groups = []
-        neg_drift = -hk.foot_drift
-        for owner, kind, foot, j, _ in self._contact_schedule(ts):
-            if kind == "land":
-                A_land, b_land = self._touchdown_rows(hk, ts, foot, j)
-                groups.append((0, A_land[:, :nv], b_land) if j == 1 else (-1, A_land, b_land))
-            elif kind == "slide":
-                # A loaded sole on its edge is seated again by the rows above; it must not
-                # slide or turn meanwhile: x, y and yaw of (17) at j = 1.
-                rows = self._SLIDE
-                b = -ts.foot_velocity[foot, rows] - dt * hk.foot_drift[0, foot, rows]
-                groups.append((0, dt * hk.foot_jacobian[0, foot][rows], b))
-            elif kind == "hold":
-                groups.append((owner, hk.foot_jacobian[j - 1, foot], neg_drift[j - 1, foot]))
-            else:  # "first"
-                b = -ts.foot_velocity[foot] - dt * hk.foot_drift[:j, foot].sum(axis=0)
-                if j == 1:
-                    groups.append((0, dt * hk.foot_jacobian[0, foot], b))
-                else:
-                    A = np.zeros((6, self.n))
-                    A[:, : j * nv] = dt * hk.foot_jacobian[:j, foot].transpose(1, 0, 2).reshape(
-                        6, j * nv
-                    )
-                    groups.append((-1, A, b))
-        return groups
-
-    #: Velocity coordinates of (17) kept at j = 1 while a tilted sole is seated again.
-    _SLIDE = np.array([0, 1, 5])
-
-    #: Pose coordinates fixed at touch-down: height, roll and pitch of the sole.
-    _TOUCHDOWN = np.array([2, 3, 4])
-
-    def _touchdown_rows(self, hk: HorizonKinematics, ts: TaskState, foot: int, j: int):
-        """Touch-down: the sole reaches its footprint flat at its first contact sample ``j``.
-
-        The velocity form (17) of the contact constraint keeps a sole still from then on; it
-        presumes the position form (2), ``p_sf = footprint``, already holds. With 0.1-s
-        samples the swing foot otherwise brakes early and stops above the floor, and the
-        moving box shifts the ZMP onto a foot that carries no load. Rows:
-        ``r^j = r^0 + j δ ṙ^0 + Σ_{i<j} Ψ_{ji} (J^i ν̇^i + J̇^i ν̄^i) = r_d^j`` for height, roll
-        and pitch (eq. 8).
-        """
-        nv, rows = self.nv, self._TOUCHDOWN
-        A = np.zeros((rows.size, self.n))
-        psi = self.Psi_p[j - 1, :j]
-        A[:, : j * nv] = (
-            (psi[:, None, None] * hk.foot_jacobian[:j, foot][:, rows])
-            .transpose(1, 0, 2)
-            .reshape(rows.size, j * nv)
-        )
-        return A, self._touchdown_rhs(hk, ts, foot, j)
-
-    def _touchdown_rhs(self, hk: HorizonKinematics, ts: TaskState, foot: int, j: int):
-        """Right-hand side of :meth:`_touchdown_rows`: ``r_d^j − r^0 − j δ ṙ^0 − Σ_{i<j}
-        Ψ_{ji} J̇^i ν̄^i``."""
-        rows, psi = self._TOUCHDOWN, self.Psi_p[j - 1, :j]
-        free = ts.foot_pose[foot, rows] + j * self.dt * ts.foot_velocity[foot, rows]
-        free = free + psi @ hk.foot_drift[:j, foot][:, rows]
-        return ts.foot_reference[j - 1, foot, rows] - free
-
-
-@dataclass(frozen=True)
-class _ContactLayout:
-    """Row layout of the contact constraints (17) for one contact pattern (cached by
-    :meth:`CondensedQP._contact_layout`).
-
-    The rows of :meth:`CondensedQP._contact_groups` as specifications
-    ``(owner, kind, foot, j, rows)``: ``kind`` ``"hold"`` (``J^{j−1} ν̇^{j−1} = −J̇ ν̄``),
-    ``"first"`` (the full sum from ``ṗ^0``), ``"land"`` (touch-down rows) or ``"slide"``
-    (x, y, yaw of a tilted sole); ``owner`` the one sample the rows involve, −1 for several.
-
-    Attributes:
-        pattern: null-space bookkeeping of the one-sample rows (None: nothing to eliminate).
-        ep_index: ``(C · k_max,)`` row of the per-tick row source (sole Jacobians, ``δ J^0``,
-            the ``extra`` rows, a zero row) of each padded column of the ``E_iᵀ``.
-        n_src: rows of that source; extra: its per-tick one-sample rows (land, slide).
-        dense: the rows that involve several samples, in row order; dense_rows: their count;
-        dense_g_rows: ``(dense_rows,)`` the sole row of ``G`` (:meth:`CondensedQP.build_reduced`)
-            each is a combination of; dense_coefficients: ``(dense_rows, C)`` its coefficient
-            at each sample.
-    """
-
-    pattern: _NullSpacePattern | None
-    ep_index: np.ndarray | None
-    n_src: int
-    extra: list
-    dense: list
-    dense_rows: int
-    dense_g_rows: np.ndarray
-    dense_coefficients: np.ndarray
