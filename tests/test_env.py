@@ -365,33 +365,21 @@ def test_decision_once_per_footstep() -> None:
     env.close()
 
 
-def test_truncated_at_plan_end(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("settle_s", [0.0, 0.03])
+def test_truncated_at_plan_end(monkeypatch: pytest.MonkeyPatch, settle_s: float) -> None:
+    """The episode truncates at the plan's end, or settle_s later, standing."""
     monkeypatch.setattr(FootstepPlan, "end_time", property(lambda self: 0.05))
-    env = make(mode="mpc", max_episode_steps=100)
-    env.reset(seed=0)
-    for k in range(10):  # noqa: B007 - k is checked after the loop
-        _, _, terminated, truncated, info = env.step(None)
-        if terminated or truncated:
-            break
-    assert truncated and not terminated and k == 4
-    assert info["truncation_reason"] == "plan_end"
-    with pytest.raises(RuntimeError, match="reset"):
-        env.unwrapped.step(None)
-    env.close()
-
-
-def test_settle_after_plan_end(monkeypatch: pytest.MonkeyPatch) -> None:
-    """With settle_s the episode goes on standing after the plan, then truncates."""
-    monkeypatch.setattr(FootstepPlan, "end_time", property(lambda self: 0.05))
-    env = make(mode="mpc", max_episode_steps=100, settle_s=0.03)
+    env = make(mode="mpc", max_episode_steps=100, settle_s=settle_s)
     env.reset(seed=0)
     for k in range(20):  # noqa: B007 - k is checked after the loop
         _, _, terminated, truncated, info = env.step(None)
         if terminated or truncated:
             break
-    assert truncated and not terminated and k == 7
+    assert truncated and not terminated and k == 4 + round(settle_s / 0.01)
     assert info["truncation_reason"] == "plan_end"
-    assert info["time_s"] == pytest.approx(0.08)
+    assert info["time_s"] == pytest.approx(0.05 + settle_s)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.unwrapped.step(None)
     env.close()
 
 
