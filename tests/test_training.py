@@ -176,8 +176,10 @@ def test_a_checkpoint_exports_as_the_policy_it_was(tmp_path: Path, capsys) -> No
     )
     out = tmp_path / "run"
     args = ["--out", str(out), "--conf-file", str(conf), "--no-progress"]
-    assert main([*args, "--timesteps", "16", "--save-freq", "16", "--eval-freq", "0"]) == 0
-    assert main([*args, "--export-checkpoint", "16"]) == 0
+    env_kwargs = ["--env-kwargs", "reward_weights:{action_rate: 0.5}", "settle_s:0.2"]
+    assert main([*args, *env_kwargs, "--timesteps", "16", "--save-freq", "16",
+                 "--eval-freq", "0"]) == 0  # fmt: skip
+    assert main([*args, "--export-checkpoint", "16"]) == 0  # the run's own env kwargs
     assert f"exported {out / 'policy_16'}" in capsys.readouterr().out
     policy = Policy.load(out / "policy_16")
     with (out / "checkpoints" / "rl_model_vecnormalize_16_steps.pkl").open("rb") as f:
@@ -192,8 +194,29 @@ def test_a_checkpoint_exports_as_the_policy_it_was(tmp_path: Path, capsys) -> No
     np.testing.assert_allclose(policy(obs), np.clip(expected[0], -1, 1), atol=1e-5)
     assert policy.metadata["command"].startswith("jis-train")  # the run's, from training.json
     assert policy.metadata["model"] == "rl_model_16_steps.zip"
+    assert policy.metadata["env_kwargs"]["reward_weights"] == {"action_rate": 0.5}
+    assert policy.metadata["env_kwargs"]["settle_s"] == 0.2
     assert main([*args, "--export-checkpoint", "24"]) == 2
     assert "no complete checkpoint of 24 steps" in capsys.readouterr().err
+    assert main([*args, "--env-kwargs", "settle_s:0.3", "--export-checkpoint", "16"]) == 2
+    assert "differ from those the run" in capsys.readouterr().err
+
+
+def test_env_kwargs_are_parsed_as_yaml_and_checked(tmp_path: Path, capsys) -> None:
+    from jis_gym.training.train import parse_env_kwargs
+
+    assert parse_env_kwargs(["settle_s:1", "gait:[standard, long-step]",
+                             "reward_weights:{alive: 5.0}"]) == {  # fmt: skip
+        "settle_s": 1, "gait": ["standard", "long-step"], "reward_weights": {"alive": 5.0}
+    }
+    for bad in ("settle_s", "1x:2", "a:[1,"):
+        with pytest.raises(ValueError, match="--env-kwargs"):
+            parse_env_kwargs([bad])
+    out = ["--out", str(tmp_path / "r")]
+    assert main([*out, "--env-kwargs", "no_such_argument:1"]) == 2
+    assert "no_such_argument" in capsys.readouterr().err
+    assert main([*out, "--env-kwargs", "settle_s:-1"]) == 2
+    assert "settle_s must be in [0, 10] s" in capsys.readouterr().err
 
 
 def test_resumed_evaluations_keep_the_history_and_the_best(tmp_path: Path) -> None:

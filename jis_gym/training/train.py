@@ -163,6 +163,7 @@ class TrainConfig:
         eval_episodes: int | None = None,
         progress: bool = True,
         env_id: str | None = None,
+        env_kwargs: dict[str, Any] | None = None,
     ) -> None:
         if algo not in ALGOS:
             raise ValueError(f"--algo must be one of {list(ALGOS)}, got {algo!r}")
@@ -184,6 +185,52 @@ class TrainConfig:
                              f"{self.timesteps}")  # fmt: skip
         self.save_freq, self.eval_freq, self.eval_episodes = save_freq, eval_freq, eval_episodes
         self.progress = progress
+        self.env_kwargs = run_env_kwargs(self.out, env_kwargs)
+        if self.env_kwargs:  # a wrong name or value fails here, with the env's own message
+            try:
+                _gym_make(self.env_id, **self.env_kwargs).close()
+            except TypeError as exc:
+                raise ValueError(f"--env-kwargs: {exc}") from exc
+
+
+#: The run folder's record of the env arguments it was started with (``--env-kwargs``).
+ENV_KWARGS_FILE = "env_kwargs.json"
+
+
+def run_env_kwargs(out: Path, given: dict[str, Any] | None) -> dict[str, Any]:
+    """The ``--env-kwargs`` of the run in ``out``: those it was started with, if it was
+    (``<out>/env_kwargs.json``), else ``given``.
+
+    Raises:
+        ValueError: ``given`` differs from those the run was started with, which a resume
+            or an export would silently mix.
+    """
+    path = Path(out) / ENV_KWARGS_FILE
+    given = json.loads(json.dumps(given or {}))  # as they are stored
+    if not path.is_file():
+        return given
+    started = json.loads(path.read_text())
+    if given and given != started:
+        raise ValueError(f"--env-kwargs {given} differ from those the run in {out} was started "
+                         f"with, {started}: give the same or none")  # fmt: skip
+    return started
+
+
+def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
+    """rl-zoo3's ``--env-kwargs key:value ...``, each value read as YAML (PyYAML
+    ``safe_load``: ``settle_s:0.5``, ``reward_weights:{action_rate: 1.0}``)."""
+    import yaml
+
+    kwargs: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, value = item.partition(":")
+        if not sep or not key.isidentifier():
+            raise ValueError(f"--env-kwargs: expected key:value, got {item!r}")
+        try:
+            kwargs[key] = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            raise ValueError(f"--env-kwargs: {key}: not a YAML value, {value!r}") from exc
+    return kwargs
 
 
 def _gym_make(env_id: str, **kwargs: Any):
@@ -226,7 +273,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     policy = entry.pop("policy", "MlpPolicy")
     for key in _ZOO_KEYS:
         entry.pop(key, None)
-    env = _make_env(cfg.env_id, cfg.seed, cfg.n_envs)
+    (out / ENV_KWARGS_FILE).write_text(json.dumps(cfg.env_kwargs, indent=1))
+    env = _make_env(cfg.env_id, cfg.seed, cfg.n_envs, cfg.env_kwargs)
     resumed = latest_checkpoint(ckpt_dir, with_vecnormalize=bool(normalize))
     if resumed is not None:
         path, steps = resumed
@@ -251,7 +299,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         episodes = eval_episodes(cfg.env_id)[: cfg.eval_episodes]  # None: all
         from stable_baselines3.common.vec_env import DummyVecEnv
 
-        eval_env = DummyVecEnv([_eval_env(cfg.env_id, kwargs) for kwargs in episodes])
+        eval_env = DummyVecEnv([_eval_env(cfg.env_id, cfg.env_kwargs | kwargs)
+                                for kwargs in episodes])  # fmt: skip
         if normalize:
             eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
         best_stats = out / "best" / BEST_VECNORMALIZE
@@ -321,7 +370,7 @@ def export_checkpoint(cfg: TrainConfig, steps: int) -> Path:
     model = {"ppo": PPO, "sac": SAC}[cfg.algo].load(path, device="cpu")
     vec_norm = None
     if normalize:
-        env = _make_env(cfg.env_id, cfg.seed, 1)
+        env = _make_env(cfg.env_id, cfg.seed, 1, cfg.env_kwargs)
         vec_norm = VecNormalize.load(str(stats), env)
         env.close()
     record = _record(cfg, model, 0.0, None)
@@ -393,8 +442,8 @@ def _record(cfg: TrainConfig, model, wall_s: float, resumed) -> dict[str, Any]:
     spec = gym.spec(cfg.env_id)
     # The env's resolved action settings, so that a later change of ActionConfig's defaults
     # does not change what the policy acts through (jis-policy reads them back).
-    env = gym.make(cfg.env_id)
-    kwargs = dict(spec.kwargs) | {
+    env = gym.make(cfg.env_id, **cfg.env_kwargs)
+    kwargs = dict(spec.kwargs) | cfg.env_kwargs | {
         "action": dataclasses.asdict(env.unwrapped.action_config),
         "decision_period": env.unwrapped.decision_period,
     }
@@ -438,6 +487,15 @@ def main(argv: list[str] | None = None) -> int:
         help="rl-zoo3 hyperparameter YAML (default: the shipped one of --algo)",
     )
     parser.add_argument("--env", default=None, help="env id in the file (default: its first)")
+    parser.add_argument(
+        "--env-kwargs",
+        nargs="+",
+        default=None,
+        metavar="KEY:VALUE",
+        help="arguments of the env beyond its registered ones, as in rl-zoo3 (values in "
+        "YAML: reward_weights:'{action_rate: 1.0}'); kept in <out>/env_kwargs.json, so a "
+        "resume or an export uses the run's own",
+    )
     parser.add_argument(
         "--out",
         type=Path,
@@ -484,7 +542,8 @@ def main(argv: list[str] | None = None) -> int:
         conf = args.conf_file or default_hyperparams(args.algo)
         common = dict(algo=args.algo, hyperparams=conf, timesteps=args.timesteps,
                       save_freq=args.save_freq, eval_freq=args.eval_freq,
-                      eval_episodes=args.eval_episodes, env_id=args.env)  # fmt: skip
+                      eval_episodes=args.eval_episodes, env_id=args.env,
+                      env_kwargs=parse_env_kwargs(args.env_kwargs))  # fmt: skip
         if args.seeds is None:
             runs = [dict(common, out=args.out, seed=args.seed, progress=not args.no_progress)]
         else:
