@@ -23,9 +23,13 @@ A thin layer over SB3, kept to what SB3 does not do itself:
   and on a gait mixture each gait unpushed; SB3's ``EvalCallback``, which keeps the best
   model with its VecNormalize statistics), a TensorBoard log (``<out>/tb``), a progress
   bar, seeds.
+* **Env arguments** beyond the registered ones (``--env-kwargs key:value``, rl-zoo3's
+  syntax, values in YAML), kept in ``<out>/env_kwargs.json`` for the resume and the export
+  and written into the policy, which acts through them.
 * **Export**: at the end, the final and the best model are written as pickle-free policies
   (:mod:`jis_gym.training.policy`) that ``jis-eval --controller jis-policy --policy PATH``
-  and :class:`~jis_gym.training.policy.Policy` load.
+  and :class:`~jis_gym.training.policy.Policy` load; ``--export-checkpoint STEPS`` exports
+  any checkpoint of a run the same way.
 * **Several seeds** (``--seeds``) run as separate processes, or as Ray tasks with
   ``--backend ray`` (one run per task, each with its own ``n_envs`` CPUs).
 """
