@@ -383,6 +383,23 @@ def test_truncated_at_plan_end(monkeypatch: pytest.MonkeyPatch, settle_s: float)
     env.close()
 
 
+def test_plan_steps_are_drawn_per_episode() -> None:
+    """plan_steps=(low, high): each reset draws the plan's steps, from the seed."""
+    env = make(plan_steps=(2, 5))
+    drawn = [env.reset(seed=s)[1]["plan_steps"] for s in range(12)]
+    assert set(drawn) <= {2, 3, 4, 5} and len(set(drawn)) > 1
+    assert drawn == [env.reset(seed=s)[1]["plan_steps"] for s in range(12)]
+    assert env.unwrapped.plan.num_swings == drawn[-1]
+    assert make().reset(seed=0)[1]["plan_steps"] == 15  # the gait's own
+    env.close()
+
+
+@pytest.mark.parametrize("plan_steps", [(0, 3), (4, 2), (1.5, 3), (3,), "3-5", (True, 3)])
+def test_plan_steps_rejects_bad_values(plan_steps: object) -> None:
+    with pytest.raises(ValueError, match=r"plan_steps must be None or integers \(low, high\)"):
+        make(plan_steps=plan_steps)
+
+
 @pytest.mark.parametrize("settle_s", [-0.1, 11.0, float("nan"), "1"])
 def test_settle_s_rejects_bad_values(settle_s: object) -> None:
     with pytest.raises(ValueError, match=r"settle_s must be in \[0, 10\] s"):
@@ -718,3 +735,4 @@ def test_gait_mixture_draws_a_gait_per_episode_with_its_mpc_settings() -> None:
     starts = {e["pushes"][0].start_s for e in episodes[:24]}
     assert starts == {2.3, 3.8}  # two instants of the cycle, neither the campaign's 3 s
     assert len(eval_episodes("jis_gym/HRP4PushRecovery-v1")) == 24
+    assert all(e["plan_steps"] is None for e in episodes)  # fixed plans, whatever the run

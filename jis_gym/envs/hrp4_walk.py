@@ -320,6 +320,9 @@ class HRP4WalkEnv(gym.Env, EzPickle):
     max_qp_failures        int                       5           consecutive QP failures
     settle_s               float                     0           time standing after the
                                                                  plan's end [s], in [0, 10]
+    plan_steps             (low, high) | None        None        each reset draws the plan's
+                                                                 number of steps in it
+                                                                 (info["plan_steps"])
     render_mode            None | "rgb_array" |      None        see Rendering ("human"
                            "human"                               needs a display)
     width, height          int                       640, 480    frame size [px]
@@ -359,6 +362,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         reward_weights: RewardWeights | Mapping[str, float] | None = None,
         max_qp_failures: int = 5,
         settle_s: float = 0.0,
+        plan_steps: Sequence[int] | None = None,
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
@@ -369,7 +373,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             gait_overrides=gait_overrides, decision_period=decision_period,
             action=action, pushes=pushes, controller=controller,
             setup=setup, reward_weights=reward_weights, max_qp_failures=max_qp_failures,
-            settle_s=settle_s,
+            settle_s=settle_s, plan_steps=plan_steps,
             render_mode=render_mode, width=width, height=height, camera=camera,
         )  # fmt: skip
         if mode not in MODES:
@@ -405,6 +409,8 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             raise ValueError(f"settle_s must be in [0, 10] s, got {settle_s!r}")
         #: Simulated time the episode goes on after the plan's end, standing [s].
         self.settle_s = float(settle_s)
+        #: ``(low, high)``: each reset draws the plan's number of steps in it; None: the gait's.
+        self.plan_steps = self._make_plan_steps(plan_steps)
         self.push_distribution, self.fixed_pushes = self._make_pushes(pushes)
         self.setup = loop_setup(setup)
         self.setup_name = setup
@@ -535,6 +541,17 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         return replace_nested(config, changes, path="gait_overrides.") if changes else config
 
     @staticmethod
+    def _make_plan_steps(plan_steps) -> tuple[int, int] | None:
+        if plan_steps is None:
+            return None
+        pair = tuple(plan_steps) if isinstance(plan_steps, Sequence) else ()
+        if not (len(pair) == 2 and all(isinstance(n, int) and not isinstance(n, bool)
+                                       for n in pair) and 1 <= pair[0] <= pair[1] <= 1000):
+            raise ValueError(f"plan_steps must be None or integers (low, high) with "
+                             f"1 <= low <= high <= 1000, got {plan_steps!r}")  # fmt: skip
+        return (int(pair[0]), int(pair[1]))
+
+    @staticmethod
     def _make_pushes(pushes) -> tuple[PushDistribution | None, tuple[Push, ...]]:
         if pushes is None or (isinstance(pushes, str) and pushes == "none"):
             return None, ()
@@ -617,6 +634,10 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             self.gait_config, self.mpc_config = self.gait_configs[k], self.mpc_configs[k]
             self.controller.configure(self.mpc_config)
             self.observer.eta = self.mpc_config.eta
+        if self.plan_steps is not None:  # (no random number drawn without it)
+            steps = int(self.np_random.integers(self.plan_steps[0], self.plan_steps[1] + 1))
+            self.gait_config = dataclasses.replace(self.gait_configs[self.gait_index],
+                                                   num_steps=steps)  # fmt: skip
         soles = [
             (float(m.sole_positions[i, 0]), float(m.sole_positions[i, 1]),
              yaw_of(m.sole_rotations[i]))
@@ -639,6 +660,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
         info = self._info(m, None, {})
         info["pushes"] = [dataclasses.asdict(p) for p in self.pushes]
         info["gait_index"] = self.gait_index
+        info["plan_steps"] = self.plan.num_swings
         obs = self._observation(m, None)
         self.last_timings = StepTimings(wall_time_s=time.perf_counter() - t_call)
         if self.render_mode == "human":

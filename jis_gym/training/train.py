@@ -119,11 +119,12 @@ def eval_episodes(env_id: str) -> list[dict[str, Any]]:
 
     gait = gym.spec(env_id).kwargs.get("gait")
     mixture = gait is not None and not isinstance(gait, str)
-    pushed = [{"pushes": [Push(**p) for p in ps]} for ps in eval_pushes()]
+    # Fixed episodes: the gaits' own plans, even if the run draws plan lengths (plan_steps).
+    pushed = [{"pushes": [Push(**p) for p in ps], "plan_steps": None} for ps in eval_pushes()]
     if not mixture:
         return pushed
     return [e | {"gait": "push-recovery"} for e in pushed] + [
-        {"gait": g, "pushes": None} for g in gait if g != "push-recovery"
+        {"gait": g, "pushes": None, "plan_steps": None} for g in gait if g != "push-recovery"
     ]
 
 
