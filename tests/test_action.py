@@ -143,6 +143,31 @@ def test_rate_limit_and_freeze() -> None:
     assert res.applied.advance_s > 0.0 and res.applied.shift_m[0] > 0.0
 
 
+def test_swing_rate_law_slows_the_residual_towards_the_touch_down() -> None:
+    """rate_law="swing": the rates scale by min(1, (τ / rate_full_s)²), τ the time left."""
+    plan, preview, maps = _plan_and_maps()
+    cfg = ActionConfig(base="nominal", feasibility_filter=False, max_shift_rate_mps=0.3,
+                       max_retiming_rate=0.3, max_retiming_s=0.0, rate_law="swing",
+                       rate_full_s=0.5)  # fmt: skip
+    res = FootstepResidual(plan, cfg, preview, maps, control_dt=0.01)
+    res.request(np.array([1.0, 0.0, 0.0]))
+    j = 2
+    t = float(plan.t_start[j]) + 0.01
+    previous, executed, steps = AppliedResidual(), plan, []
+    while float(executed.t_land[j]) - t > cfg.freeze_s + 1e-9:
+        executed = res(executed, t, np.zeros(2))
+        tau = float(executed.t_land[j]) - t
+        step = float(np.hypot(*(res.applied.vector() - previous.vector())[:2]))
+        limit = 0.3 * 0.01 * min(1.0, (tau / 0.5) ** 2)
+        assert step <= limit + 1e-12
+        steps.append((tau, step, limit))
+        previous = res.applied
+        t += 0.01
+    early = [s for tau, s, limit in steps if tau > 0.5 and s > 0]
+    late = [s for tau, s, limit in steps if tau < 0.3 and s > 0]
+    assert early and late and max(late) < 0.4 * min(early)  # (0.3 / 0.5)² = 0.36
+
+
 @pytest.mark.parametrize(
     ("changes", "match"),
     [
@@ -154,6 +179,8 @@ def test_rate_limit_and_freeze() -> None:
         ({"max_shift_rate_mps": float("nan")}, "action.max_shift_rate_mps"),
         ({"adjusted_steps": 3}, "action.adjusted_steps.*1 or 2"),
         ({"filter_advances": ()}, "action.filter_advances"),
+        ({"rate_law": "linear"}, "action.rate_law.*constant.*swing"),
+        ({"rate_full_s": 0.0}, r"action.rate_full_s.*\(0, 2\] s"),
     ],
 )
 def test_action_config_names_the_field_and_the_range(changes, match) -> None:

@@ -51,6 +51,7 @@ from jis_gym.mpc.prediction import FeasibilityMaps
 
 __all__ = [
     "BASES",
+    "RATE_LAWS",
     "ActionConfig",
     "AppliedResidual",
     "Base",
@@ -60,6 +61,8 @@ __all__ = [
 
 Base = Literal["nominal", "adaptation"]
 BASES: tuple[Base, ...] = ("nominal", "adaptation")
+RateLaw = Literal["constant", "swing"]
+RATE_LAWS: tuple[RateLaw, ...] = ("constant", "swing")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -84,6 +87,12 @@ class ActionConfig:
             [m/s] per axis, in (0, 10] (a swing leg redirected faster pitches the body).
         max_retiming_rate: the applied advance follows the requested one at most this fast
             [s/s], in (0, 10].
+        rate_law: ``"constant"`` (default): the two rates above at every tick; ``"swing"``:
+            scaled by ``min(1, (τ / rate_full_s)²)``, ``τ`` the time left to the touch-down,
+            so that a swing can be redirected fast early and only slowly near its end
+            (the falls without rate limits came from late changes, docs/deviations.md §15).
+        rate_full_s: with ``rate_law="swing"``, the time to the touch-down above which the
+            full rates apply [s], in (0, 2].
         filter_margin: the filter acts when ``f`` would come within this fraction of
             ``F``'s half width of its edge, and brings it that far inside, in [0, 0.9];
             0 (default): when ``f`` would leave ``F`` (0.1 made the zero residual fall in
@@ -103,6 +112,8 @@ class ActionConfig:
     freeze_s: float = 0.2
     max_shift_rate_mps: float = 0.1
     max_retiming_rate: float = 0.1
+    rate_law: RateLaw = "constant"
+    rate_full_s: float = 0.5
     filter_margin: float = 0.0
     filter_advances: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.5, 1.0)
     adaptation: StepAdaptationConfig = field(default_factory=StepAdaptationConfig)
@@ -126,6 +137,9 @@ class ActionConfig:
              and 0.0 < self.max_shift_rate_mps <= 10.0, "(0, 10] m/s"),
             ("max_retiming_rate", _finite(self.max_retiming_rate)
              and 0.0 < self.max_retiming_rate <= 10.0, "(0, 10] s/s"),
+            ("rate_law", self.rate_law in RATE_LAWS, f"one of {list(RATE_LAWS)}"),
+            ("rate_full_s", _finite(self.rate_full_s) and 0.0 < self.rate_full_s <= 2.0,
+             "(0, 2] s"),
             ("filter_margin", _finite(self.filter_margin)
              and 0.0 <= self.filter_margin <= 0.9, "[0, 0.9]"),
             ("filter_advances", len(advances) > 0 and all(-1.0 <= a <= 1.0 for a in advances),
@@ -314,13 +328,16 @@ class FootstepResidual:
         rot = np.array([[c, -s], [s, c]])
         target = rot @ (cfg.max_shift_m * a[:2])
         now = np.asarray(self.applied.shift_m)
-        step = cfg.max_shift_rate_mps * self.control_dt
+        scale = 1.0
+        if cfg.rate_law == "swing":
+            scale = min(1.0, ((float(plan.t_land[j]) - t) / cfg.rate_full_s) ** 2)
+        step = cfg.max_shift_rate_mps * self.control_dt * scale
         d = now + np.clip(target - now, -step, step)
         clipped = kinematic_clip(self.base, j, d, cfg.adaptation)
         # (the box's frame turns d and back: keep d itself where the box does not bind)
         d = np.where(np.abs(clipped - d) > 1e-12, clipped, d)
         lo, hi = _advance_bounds(self.base, j, t, cfg)
-        step_t = cfg.max_retiming_rate * self.control_dt
+        step_t = cfg.max_retiming_rate * self.control_dt * scale
         want = cfg.max_retiming_s * float(a[2])
         advance = self.applied.advance_s + min(max(want - self.applied.advance_s, -step_t), step_t)
         advance = min(max(advance, lo), hi)
