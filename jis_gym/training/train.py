@@ -135,15 +135,24 @@ def latest_checkpoint(folder: Path, *, with_vecnormalize: bool = False) -> tuple
     written too: SB3's ``CheckpointCallback`` writes the model, then the replay buffer, then
     the statistics, so a process killed in between leaves a model without them.
     """
-    if not folder.is_dir():
-        return None
-    found = [(int(m.group(1)), p) for p in folder.iterdir() if (m := _CHECKPOINT.match(p.name))]
-    if with_vecnormalize:
-        found = [(n, p) for n, p in found if _checkpoint_file(folder, "vecnormalize", n).is_file()]
+    found = checkpoints(folder, with_vecnormalize=with_vecnormalize)
     if not found:
         return None
-    steps, path = max(found)
-    return path, steps
+    steps = max(found)
+    return found[steps], steps
+
+
+def checkpoints(folder: Path, *, with_vecnormalize: bool = False) -> dict[int, Path]:
+    """Every ``rl_model_<N>_steps.zip`` in ``folder``, by ``N``; with ``with_vecnormalize``,
+    only those whose ``VecNormalize`` statistics were written too (:func:`latest_checkpoint`).
+    """
+    if not folder.is_dir():
+        return {}
+    found = {int(m.group(1)): p for p in folder.iterdir() if (m := _CHECKPOINT.match(p.name))}
+    if with_vecnormalize:
+        found = {n: p for n, p in found.items()
+                 if _checkpoint_file(folder, "vecnormalize", n).is_file()}  # fmt: skip
+    return found
 
 
 def _checkpoint_file(folder: Path, kind: str, steps: int) -> Path:
@@ -364,14 +373,12 @@ def export_checkpoint(cfg: TrainConfig, steps: int) -> Path:
     from jis_gym.training.policy import export_policy
 
     ckpt_dir = cfg.out / "checkpoints"
-    path = ckpt_dir / f"{CHECKPOINT_PREFIX}_{steps}_steps.zip"
     normalize = bool(cfg.entry.get("normalize", False))
-    stats = _checkpoint_file(ckpt_dir, "vecnormalize", steps)
-    if not path.is_file() or (normalize and not stats.is_file()):
-        have = sorted(int(m.group(1)) for p in ckpt_dir.glob("*.zip")
-                      if (m := _CHECKPOINT.match(p.name)))  # fmt: skip
+    complete = checkpoints(ckpt_dir, with_vecnormalize=normalize)
+    if steps not in complete:
         raise ValueError(f"--export-checkpoint: no complete checkpoint of {steps} steps in "
-                         f"{ckpt_dir}; the run has {have or 'none'}")  # fmt: skip
+                         f"{ckpt_dir}; the run has {sorted(complete) or 'none'}")  # fmt: skip
+    path, stats = complete[steps], _checkpoint_file(ckpt_dir, "vecnormalize", steps)
     model = {"ppo": PPO, "sac": SAC}[cfg.algo].load(path, device="cpu")
     vec_norm = None
     if normalize:
