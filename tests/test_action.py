@@ -13,7 +13,13 @@ import numpy as np
 import pytest
 
 import jis_gym  # noqa: F401 - registers the ids
-from jis_gym.envs.action import ActionConfig, AppliedResidual, FootstepResidual, filtered_residual
+from jis_gym.envs.action import (
+    ActionConfig,
+    AppliedResidual,
+    FootstepResidual,
+    feasibility_authority,
+    filtered_residual,
+)
 from jis_gym.gait.config import gait_preset
 from jis_gym.gait.footsteps import plan_from_velocity
 from jis_gym.gait.zmp import ZmpPreview
@@ -168,6 +174,49 @@ def test_swing_rate_law_slows_the_residual_towards_the_touch_down() -> None:
     assert early and late and max(late) < 0.4 * min(early)  # (0.3 / 0.5)² = 0.36
 
 
+def test_feasibility_authority_is_a_ramp_in_the_normalised_offset() -> None:
+    assert feasibility_authority(np.array([0.3, -0.6]), 0.7, 1.0) == 0.0
+    assert feasibility_authority(np.array([0.1, -0.85]), 0.7, 1.0) == pytest.approx(0.5)
+    assert feasibility_authority(np.array([2.0, 0.0]), 0.7, 1.0) == 1.0
+
+
+def test_feasibility_authority_gates_the_action_and_holds_its_peak() -> None:
+    """authority="feasibility": a full action does nothing while f keeps to F's centre; once
+    f has gone past F's edge it acts, and goes on acting for authority_hold_s after f is back."""
+    plan, preview, maps = _plan_and_maps()
+    cfg = ActionConfig(base="nominal", feasibility_filter=False, authority="feasibility",
+                       authority_hold_s=0.15, max_retiming_s=0.0)  # fmt: skip
+    res = FootstepResidual(plan, cfg, preview, maps, control_dt=0.01)
+    res.request(np.array([1.0, 0.0, 0.0]))
+    j = 2
+    t = float(plan.t_start[j]) + 0.01
+
+    def f_at(offset: float, t: float) -> np.ndarray:
+        lower, upper = plan_region(plan, t, preview, maps)
+        return 0.5 * (lower + upper) + offset * 0.5 * (upper - lower)
+
+    executed = plan
+    for _ in range(5):  # f at the centre: no authority, no residual
+        executed = res(executed, t, f_at(0.0, t))
+        t += 0.01
+    assert res.authority == 0.0 and res.applied.is_zero
+    executed = res(executed, t, f_at(1.25, t))  # f outside: half the authority
+    t += 0.01
+    assert res.authority == pytest.approx(0.5)
+    executed = res(executed, t, f_at(1.6, t))  # further out: full authority
+    t += 0.01
+    assert res.authority == 1.0 and res.applied.shift_m[0] > 0.0
+    held, shifts = [], []
+    for _ in range(25):  # back at the centre: held for 0.15 s, then released
+        executed = res(executed, t, f_at(0.0, t))
+        held.append(res.authority)
+        shifts.append(res.applied.shift_m[0])
+        t += 0.01
+    assert held[:14] == [1.0] * 14 and held[-1] == 0.0
+    peak = int(np.argmax(shifts))
+    assert 10 <= peak <= 16 and shifts[-1] < shifts[peak]  # rose while held, then back to 0
+
+
 @pytest.mark.parametrize(
     ("changes", "match"),
     [
@@ -181,6 +230,10 @@ def test_swing_rate_law_slows_the_residual_towards_the_touch_down() -> None:
         ({"filter_advances": ()}, "action.filter_advances"),
         ({"rate_law": "linear"}, "action.rate_law.*constant.*swing"),
         ({"rate_full_s": 0.0}, r"action.rate_full_s.*\(0, 2\] s"),
+        ({"authority": "always"}, "action.authority.*full.*feasibility"),
+        ({"authority_offsets": (1.0, 0.5)}, r"action.authority_offsets.*0 <= low < high"),
+        ({"authority_offsets": 0.5}, r"action.authority_offsets"),
+        ({"authority_hold_s": -1.0}, r"action.authority_hold_s.*\[0, 10\] s"),
     ],
 )
 def test_action_config_names_the_field_and_the_range(changes, match) -> None:

@@ -37,7 +37,7 @@ INFO_KEYS = (
     "time_s", "f", "region_lower", "region_upper", "region_centre", "f_offset", "f_inside",
     "qp_status", "qp_ok", "zmp", "push_force", "push_active",
     "footstep_index", "residual_requested", "residual_applied", "filter_ticks",
-    "step_adaptations",
+    "residual_authority", "step_adaptations",
     "termination_reason", "truncation_reason", "com", "com_velocity", "contact",
     *REWARD_KEYS,
 )  # fmt: skip

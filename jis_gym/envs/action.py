@@ -50,12 +50,14 @@ from jis_gym.mpc.adaptation import (
 from jis_gym.mpc.prediction import FeasibilityMaps
 
 __all__ = [
+    "AUTHORITIES",
     "BASES",
     "RATE_LAWS",
     "ActionConfig",
     "AppliedResidual",
     "Base",
     "FootstepResidual",
+    "feasibility_authority",
     "filtered_residual",
 ]
 
@@ -63,6 +65,8 @@ Base = Literal["nominal", "adaptation"]
 BASES: tuple[Base, ...] = ("nominal", "adaptation")
 RateLaw = Literal["constant", "swing"]
 RATE_LAWS: tuple[RateLaw, ...] = ("constant", "swing")
+Authority = Literal["full", "feasibility"]
+AUTHORITIES: tuple[Authority, ...] = ("full", "feasibility")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -93,6 +97,15 @@ class ActionConfig:
             (the falls without rate limits came from late changes, docs/deviations.md §15).
         rate_full_s: with ``rate_law="swing"``, the time to the touch-down above which the
             full rates apply [s], in (0, 2].
+        authority: ``"full"`` (default): the action as it is; ``"feasibility"``: the action
+            scaled by :func:`feasibility_authority` of ``f``'s offset in ``F``, held at its
+            peak for ``authority_hold_s``, so that the residual acts only where the region
+            says the MPC needs help (docs/deviations.md §15).
+        authority_offsets: ``(low, high)``, ``0 <= low < high <= 10``: the normalised offset
+            ``‖(f − f̃) / half width‖_∞`` at which the authority starts to rise from 0, and at
+            which it is full; by default from where ``f`` leaves ``F`` (the unpushed long
+            step reaches 0.96) to half a half width beyond.
+        authority_hold_s: how long the authority stays at its peak [s], in [0, 10].
         filter_margin: the filter acts when ``f`` would come within this fraction of
             ``F``'s half width of its edge, and brings it that far inside, in [0, 0.9];
             0 (default): when ``f`` would leave ``F`` (0.1 made the zero residual fall in
@@ -114,6 +127,9 @@ class ActionConfig:
     max_retiming_rate: float = 0.1
     rate_law: RateLaw = "constant"
     rate_full_s: float = 0.5
+    authority: Authority = "full"
+    authority_offsets: tuple[float, float] = (1.0, 1.5)
+    authority_hold_s: float = 1.0
     filter_margin: float = 0.0
     filter_advances: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.5, 1.0)
     adaptation: StepAdaptationConfig = field(default_factory=StepAdaptationConfig)
@@ -121,6 +137,13 @@ class ActionConfig:
     def __post_init__(self) -> None:
         advances = tuple(float(a) for a in self.filter_advances)
         object.__setattr__(self, "filter_advances", advances)
+        raw = self.authority_offsets
+        offsets = tuple(raw) if isinstance(raw, (tuple, list)) else ()
+        offsets_ok = len(offsets) == 2 and all(_finite(x) for x in offsets)
+        if offsets_ok:
+            offsets = (float(offsets[0]), float(offsets[1]))
+            object.__setattr__(self, "authority_offsets", offsets)
+            offsets_ok = 0.0 <= offsets[0] < offsets[1] <= 10.0
         checks = [
             ("base", self.base in BASES, f"one of {list(BASES)}"),
             ("feasibility_filter", isinstance(self.feasibility_filter, bool), "True or False"),
@@ -140,6 +163,10 @@ class ActionConfig:
             ("rate_law", self.rate_law in RATE_LAWS, f"one of {list(RATE_LAWS)}"),
             ("rate_full_s", _finite(self.rate_full_s) and 0.0 < self.rate_full_s <= 2.0,
              "(0, 2] s"),
+            ("authority", self.authority in AUTHORITIES, f"one of {list(AUTHORITIES)}"),
+            ("authority_offsets", offsets_ok, "(low, high) with 0 <= low < high <= 10"),
+            ("authority_hold_s", _finite(self.authority_hold_s)
+             and 0.0 <= self.authority_hold_s <= 10.0, "[0, 10] s"),
             ("filter_margin", _finite(self.filter_margin)
              and 0.0 <= self.filter_margin <= 0.9, "[0, 0.9]"),
             ("filter_advances", len(advances) > 0 and all(-1.0 <= a <= 1.0 for a in advances),
@@ -159,6 +186,14 @@ class ActionConfig:
 
 def _finite(x: object) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def feasibility_authority(offset: np.ndarray, low: float, high: float) -> float:
+    """The residual's authority, ``clip((‖n‖_∞ − low) / (high − low), 0, 1)``, from the
+    normalised offset ``n = (f − f̃) / half width`` of ``f`` in ``F`` (eq. 18): none while
+    ``‖n‖_∞ <= low``, full from ``high`` on."""
+    n = float(np.max(np.abs(offset)))
+    return min(max((n - low) / (high - low), 0.0), 1.0)
 
 
 @dataclass(frozen=True)
@@ -276,6 +311,7 @@ class FootstepResidual:
     Attributes:
         requested: the residual asked for by the last action, on the current footprint.
         applied: the residual in the executed plan, after the bounds and the filter.
+        authority: the factor on the action, in [0, 1] (always 1 with ``authority="full"``).
         filtered_ticks: ticks on which the filter changed the request.
         outside_ticks: ticks on which no candidate put ``f`` inside ``F``.
         adaptations: what the analytic adaptation did (``base="adaptation"``).
@@ -297,6 +333,8 @@ class FootstepResidual:
         self.requested = AppliedResidual()
         self.applied = AppliedResidual()
         self._base_applied = plan
+        self.authority = 1.0 if config.authority == "full" else 0.0
+        self._authority_since = -math.inf
         self.filtered_ticks = 0
         self.outside_ticks = 0
         self.adaptations: list[StepAdaptation] = []
@@ -322,7 +360,7 @@ class FootstepResidual:
         """The action as a residual on footprint ``j``: shifts in the stance frame turned to
         the world, clipped to the kinematic box; the advance clipped to its bounds; both
         moved from the applied residual towards their targets at most at the rate limits."""
-        cfg, a = self.config, self._action
+        cfg, a = self.config, self.authority * self._action
         stance_yaw = float(plan.yaws[j - 1]) if j >= 1 else 0.0
         c, s = math.cos(stance_yaw), math.sin(stance_yaw)
         rot = np.array([[c, -s], [s, c]])
@@ -347,12 +385,24 @@ class FootstepResidual:
             d2 = (float(d2v[0]), float(d2v[1]))
         return AppliedResidual(j, (float(d[0]), float(d[1])), float(advance), d2)
 
+    def _update_authority(self, plan: FootstepPlan, t: float, f: np.ndarray) -> None:
+        """``authority`` from ``f``'s offset in the ``F`` of the plan executed so far (the
+        region the observation reports), held at its peak for ``authority_hold_s``."""
+        cfg = self.config
+        lower, upper = plan_region(plan, t, self.preview, self.maps)
+        half = np.maximum(0.5 * (upper - lower), 1e-9)
+        now = feasibility_authority((f - 0.5 * (lower + upper)) / half, *cfg.authority_offsets)
+        if now >= self.authority or t - self._authority_since >= cfg.authority_hold_s - 1e-9:
+            self.authority, self._authority_since = now, t
+
     def __call__(self, plan: FootstepPlan, t: float, f: np.ndarray) -> FootstepPlan:
         cfg = self.config
         pending = plan.upcoming_indices(t, 1)
         if not pending:
             return plan
         j = pending[0]
+        if cfg.authority == "feasibility":
+            self._update_authority(plan, t, f)
         if j != self.applied.footstep:
             # A new footprint: the plan executed so far is the base of its residual.
             self.base = self._base_applied = plan

@@ -202,6 +202,8 @@ class HRP4WalkEnv(gym.Env, EzPickle):
     (``"adaptation"`` by default, or ``"nominal"``), re-applied every tick, absolute (not
     cumulative) and held until its footprint lands. The feasibility filter (on by default)
     maps a request that would put ``f`` outside ``F`` to the nearest one that does not.
+    With ``action.authority="feasibility"`` the action is scaled by an authority in [0, 1]
+    that rises as ``f`` nears the edge of ``F`` (``info["residual_authority"]``).
     ``info["residual_requested"]`` and ``info["residual_applied"]`` report both, as
     ``(dx, dy, Δ, dx2, dy2)`` [m, m, s, m, m]. Redirected swings re-plan from where their
     reference is, so the reference never jumps. Out-of-range values are clipped to [-1, 1];
@@ -855,6 +857,7 @@ class HRP4WalkEnv(gym.Env, EzPickle):
             "footstep_index": applied.footstep,
             "residual_requested": requested.vector(),
             "residual_applied": applied.vector(),
+            "residual_authority": r.authority if r is not None else 0.0,
             "filter_ticks": self._filtered_ticks,
             "step_adaptations": len(
                 r.adaptations if r is not None else getattr(self.mpc, "adaptations", ())
