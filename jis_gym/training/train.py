@@ -505,7 +505,9 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         metavar="KEY:VALUE",
         help="arguments of the env beyond its registered ones, as in rl-zoo3 (values in "
-        "YAML: reward_weights:'{action_rate: 1.0}'); kept in <out>/env_kwargs.json, so a "
+        "YAML: reward_weights:'{action_rate: 1.0}'); a key given replaces the registered "
+        "value whole, as in gym.make (pushes:'{count: 3}' leaves the other push fields at "
+        "PushDistribution's defaults, not the task's); kept in <out>/env_kwargs.json, so a "
         "resume or an export uses the run's own",
     )
     parser.add_argument(
