@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import pickle
@@ -29,8 +30,8 @@ def _vec_env():
     return VecNormalize(venv)
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
-def test_exported_policy_acts_as_the_sb3_model(algo: str) -> None:
+@pytest.mark.parametrize("algo", ["ppo", "sac", "sac-gsde"])
+def test_exported_policy_acts_as_the_sb3_model(algo: str, tmp_path: Path) -> None:
     from stable_baselines3 import PPO, SAC
 
     venv = _vec_env()
@@ -39,6 +40,8 @@ def test_exported_policy_acts_as_the_sb3_model(algo: str) -> None:
     venv.obs_rms.mean = rng.normal(0.0, 0.3, n)
     venv.obs_rms.var = rng.uniform(0.5, 2.0, n)
     kwargs = {"policy_kwargs": {"net_arch": [16, 16]}}
+    if algo == "sac-gsde":  # the actor's mean goes through Hardtanh(-2, 2) before the tanh
+        algo, kwargs = "sac", kwargs | {"use_sde": True}
     model = (PPO if algo == "ppo" else SAC)("MlpPolicy", venv, seed=0, device="cpu", **kwargs)
     for p in model.policy.parameters():  # not the near-zero initial output layer
         p.data.normal_(0.0, 0.3)
@@ -46,6 +49,11 @@ def test_exported_policy_acts_as_the_sb3_model(algo: str) -> None:
     obs = rng.normal(0.0, 1.0, (7, n)).astype(np.float32)
     expected, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
     np.testing.assert_allclose(policy(obs), expected, atol=1e-5)
+    if kwargs.get("use_sde"):
+        assert policy.mean_clip == 2.0
+        unclipped = dataclasses.replace(policy, mean_clip=None)
+        assert np.any(np.abs(unclipped(obs) - expected) > 1e-3)  # the clip acted here
+        np.testing.assert_array_equal(Policy.load(policy.save(tmp_path / "p"))(obs), policy(obs))
     venv.close()
 
 

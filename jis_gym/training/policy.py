@@ -76,6 +76,8 @@ class Policy:
         activations: per hidden layer, a name of :data:`_ACTIVATIONS` (the last layer has
             none; its output goes through ``squash``).
         squash: ``"clip"`` (PPO: clip to [-1, 1]) or ``"tanh"`` (SAC).
+        mean_clip: the last layer's output is clipped to ``[-mean_clip, mean_clip]`` before
+            ``squash`` (SB3's SAC actor with gSDE, ``clip_mean``); ``None``: not clipped.
         obs_mean, obs_var: normalisation statistics (``None``: no normalisation).
         clip_obs, epsilon: as SB3's ``VecNormalize``.
         metadata: the JSON file's contents (env id and kwargs, training record).
@@ -85,6 +87,7 @@ class Policy:
     biases: tuple[np.ndarray, ...]
     activations: tuple[str, ...]
     squash: str = "clip"
+    mean_clip: float | None = None
     obs_mean: np.ndarray | None = None
     obs_var: np.ndarray | None = None
     clip_obs: float = 10.0
@@ -100,6 +103,11 @@ class Policy:
                 raise ValueError(f"policy: unknown activation {name!r}; valid: {valid}")
         if self.squash not in ("clip", "tanh"):
             raise ValueError(f"policy: squash must be 'clip' or 'tanh', got {self.squash!r}")
+        if self.mean_clip is not None and not (
+            isinstance(self.mean_clip, (int, float)) and 0.0 < self.mean_clip < math.inf
+        ):
+            raise ValueError(f"policy: mean_clip must be > 0 and finite or None, "
+                             f"got {self.mean_clip!r}")  # fmt: skip
         for k in range(1, len(self.weights)):
             if self.weights[k].shape[1] != self.weights[k - 1].shape[0]:
                 raise ValueError(f"policy: layer {k} takes {self.weights[k].shape[1]} inputs, "
@@ -134,6 +142,8 @@ class Policy:
             x = x @ w.T + b
             if k < len(self.activations):
                 x = _ACTIVATIONS[self.activations[k]](x)
+        if self.mean_clip is not None:
+            x = np.clip(x, -self.mean_clip, self.mean_clip)
         return np.tanh(x) if self.squash == "tanh" else np.clip(x, -1.0, 1.0)
 
     # ------------------------------------------------------------------ files
@@ -160,7 +170,7 @@ class Policy:
         norm = meta.get("normalization") or {}
         return cls(
             weights=weights, biases=biases, activations=tuple(meta["activations"]),
-            squash=meta["squash"], obs_mean=mean, obs_var=var,
+            squash=meta["squash"], mean_clip=meta.get("mean_clip"), obs_mean=mean, obs_var=var,
             clip_obs=float(norm.get("clip_obs", 10.0)), epsilon=float(norm.get("epsilon", 1e-8)),
             metadata=meta,
         )  # fmt: skip
@@ -179,6 +189,7 @@ class Policy:
         meta = {
             **self.metadata, "format": FORMAT, "layers": len(self.weights),
             "activations": list(self.activations), "squash": self.squash,
+            "mean_clip": self.mean_clip,
             "normalization": None if self.obs_mean is None
             else {"clip_obs": self.clip_obs, "epsilon": self.epsilon},
         }  # fmt: skip
@@ -221,6 +232,7 @@ def export_policy(model, vec_normalize=None, *, metadata: dict[str, Any] | None 
     from stable_baselines3 import PPO, SAC
 
     policy = model.policy
+    mean_clip = None
     if isinstance(model, PPO):
         w, b, acts = _linear_stack(policy.mlp_extractor.policy_net)
         w2, b2, _ = _linear_stack([policy.action_net])
@@ -228,8 +240,17 @@ def export_policy(model, vec_normalize=None, *, metadata: dict[str, Any] | None 
         if getattr(policy, "squash_output", False):
             raise ValueError("PPO with squash_output=True (gSDE) is not supported")
     elif isinstance(model, SAC):
+        import torch.nn as nn
+
         w, b, acts = _linear_stack(policy.actor.latent_pi)
-        w2, b2, _ = _linear_stack([policy.actor.mu])
+        mu = policy.actor.mu  # with gSDE: Sequential(Linear, Hardtanh(-clip_mean, clip_mean))
+        head = list(mu) if isinstance(mu, nn.Sequential) else [mu]
+        if head and isinstance(head[-1], nn.Hardtanh):
+            if head[-1].min_val != -head[-1].max_val:
+                raise ValueError("export_policy: an asymmetric Hardtanh on the mean")
+            mean_clip = float(head[-1].max_val)
+            head = head[:-1]
+        w2, b2, _ = _linear_stack(head)
         squash, algo = "tanh", "sac"
     else:
         raise ValueError(f"export_policy: PPO or SAC, got {type(model).__name__}")
@@ -243,6 +264,6 @@ def export_policy(model, vec_normalize=None, *, metadata: dict[str, Any] | None 
         clip_obs, eps = float(vec_normalize.clip_obs), float(vec_normalize.epsilon)
     return Policy(
         weights=tuple(w + w2), biases=tuple(b + b2), activations=tuple(acts), squash=squash,
-        obs_mean=mean, obs_var=var, clip_obs=clip_obs, epsilon=eps,
+        mean_clip=mean_clip, obs_mean=mean, obs_var=var, clip_obs=clip_obs, epsilon=eps,
         metadata={"algo": algo, **(metadata or {})},
     )  # fmt: skip
