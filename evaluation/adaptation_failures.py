@@ -14,7 +14,7 @@ push through ``HRP4Walk`` with a zero residual on the adaptation (which reproduc
 As the baseline it also walks the unpushed gaits and reports the largest offset they reach.
 
     python evaluation/adaptation_failures.py --out DIR [--probe] [--directions 0 30 ...]
-        [--campaign docs/push-campaign-four-controllers/success_grid.csv]
+        [--campaign docs/push-campaign-four-controllers]
 
 Writes ``DIR/adaptation_failures.json`` and prints one line per run.
 """
@@ -22,8 +22,6 @@ Writes ``DIR/adaptation_failures.json`` and prints one line per run.
 from __future__ import annotations
 
 import argparse
-import collections
-import csv
 import itertools
 import json
 from pathlib import Path
@@ -32,24 +30,20 @@ import gymnasium as gym
 import numpy as np
 
 import jis_gym  # noqa: F401  (registers the envs)
+from jis_gym.evaluation.campaign import load_results, summarize_push_campaign
 from jis_gym.sim.simulator import Push
 
 CAMPAIGN = Path(__file__).resolve().parents[1] / "docs/push-campaign-four-controllers"
 UNPUSHED_GAITS = ("standard", "long-step", "short-step", "push-recovery")
 
 
-def first_failures(grid_csv: Path, controller: str = "jis-adapt") -> dict[float, float]:
-    """Per direction [deg], the smallest force [N] at which ``controller`` fell."""
-    outcome: dict[float, dict[float, bool]] = collections.defaultdict(dict)
-    with open(grid_csv) as fh:
-        for row in csv.DictReader(fh):
-            if row["controller"] == controller:
-                outcome[float(row["direction_deg"])][float(row["force_n"])] = (
-                    row["success"] == "True"
-                )
+def first_failures(campaign: Path, controller: str = "jis-adapt") -> dict[float, float]:
+    """Per direction [deg], the smallest force [N] at which ``controller`` fell in the
+    campaign folder's ``results.jsonl`` (read as ``jis-eval push-campaign`` reads it)."""
+    grid = summarize_push_campaign(load_results(campaign))["success_grid"].get(controller, {})
     return {
-        d: min(f for f, ok in forces.items() if not ok)
-        for d, forces in sorted(outcome.items())
+        float(d): min(float(f) for f, ok in forces.items() if not ok)
+        for d, forces in sorted(grid.items(), key=lambda item: float(item[0]))
         if not all(forces.values())
     }
 
@@ -96,8 +90,9 @@ def walk(
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--campaign", type=Path, default=CAMPAIGN / "success_grid.csv",
-                        help="a push campaign's success_grid.csv holding jis-adapt's runs")
+    parser.add_argument("--campaign", type=Path, default=CAMPAIGN,
+                        help="a push campaign's folder (its results.jsonl) holding "
+                             "jis-adapt's runs")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--probe", action="store_true",
                         help="also try the 27 constant actions on each first failure")

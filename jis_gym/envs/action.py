@@ -47,6 +47,7 @@ from jis_gym.mpc.adaptation import (
     kinematic_clip,
     plan_region,
 )
+from jis_gym.mpc.controller import FeasibilityRegion
 from jis_gym.mpc.prediction import FeasibilityMaps
 
 __all__ = [
@@ -385,15 +386,19 @@ class FootstepResidual:
             d2 = (float(d2v[0]), float(d2v[1]))
         return AppliedResidual(j, (float(d[0]), float(d[1])), float(advance), d2)
 
-    def _update_authority(self, plan: FootstepPlan, t: float, f: np.ndarray) -> None:
-        """``authority`` from ``f``'s offset in the ``F`` of the plan executed so far (the
-        region the observation reports), held at its peak for ``authority_hold_s``."""
+    def _update_authority(
+        self, plan: FootstepPlan, t: float, f: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``authority`` from ``f``'s offset in the ``F`` that ``plan`` (the plan executed so
+        far) gives at ``t``, held at its peak for ``authority_hold_s``; returns that ``F``'s
+        bounds, which the filter reuses when the plan does not change on this tick."""
         cfg = self.config
         lower, upper = plan_region(plan, t, self.preview, self.maps)
-        half = np.maximum(0.5 * (upper - lower), 1e-9)
-        now = feasibility_authority((f - 0.5 * (lower + upper)) / half, *cfg.authority_offsets)
+        region = FeasibilityRegion(lower=lower, upper=upper, f=f, centre=0.5 * (lower + upper))
+        now = feasibility_authority(region.normalised_offset(), *cfg.authority_offsets)
         if now >= self.authority or t - self._authority_since >= cfg.authority_hold_s - 1e-9:
             self.authority, self._authority_since = now, t
+        return lower, upper
 
     def __call__(self, plan: FootstepPlan, t: float, f: np.ndarray) -> FootstepPlan:
         cfg = self.config
@@ -401,8 +406,9 @@ class FootstepResidual:
         if not pending:
             return plan
         j = pending[0]
+        region_of_plan = None  # F of the incoming plan at t, once computed
         if cfg.authority == "feasibility":
-            self._update_authority(plan, t, f)
+            region_of_plan = self._update_authority(plan, t, f)
         if j != self.applied.footstep:
             # A new footprint: the plan executed so far is the base of its residual.
             self.base = self._base_applied = plan
@@ -421,7 +427,10 @@ class FootstepResidual:
         executed = None  # the plan of (base, residual), once built
         if cfg.feasibility_filter and j >= 2:
             candidate = plan if unchanged else _apply(self.base, residual, t)
-            lower, upper = plan_region(candidate, t, self.preview, self.maps)
+            if unchanged and region_of_plan is not None:
+                lower, upper = region_of_plan
+            else:
+                lower, upper = plan_region(candidate, t, self.preview, self.maps)
             centre, reach = 0.5 * (lower + upper), (1 - cfg.filter_margin) * 0.5 * (upper - lower)
             if np.any(np.abs(f - centre) > reach):
                 residual, inside = filtered_residual(
