@@ -54,6 +54,7 @@ failed; eps 1e-5 without polishing gives ~3e-3).
 
 from __future__ import annotations
 
+import copy
 import time
 from typing import Any, Literal
 
@@ -156,6 +157,21 @@ class DaqpSolver(QPSolver):
 
     def _reset(self) -> None:
         self._model = None
+
+    def __deepcopy__(self, memo: dict) -> DaqpSolver:
+        """A copy whose first solve sets daqp up cold (daqp's model, a C object, cannot be
+        copied; its working set is only a warm start, so the copy solves the same QPs)."""
+        clone = object.__new__(type(self))
+        memo[id(self)] = clone
+        for key, value in self.__dict__.items():
+            if key == "_daqp":
+                clone._daqp = value  # the module
+            elif key == "_model":
+                clone._model = None
+            else:
+                setattr(clone, key, copy.deepcopy(value, memo))
+        clone._structure = None  # a setup (work arrays) at the first solve
+        return clone
 
     def _keeps_state(self, structure: tuple[int, int, int]) -> bool:
         """The same ``n`` and equality rows, and inequality rows that fit the model's."""

@@ -59,8 +59,9 @@ __all__ = [
     "train",
 ]
 
-#: Algorithms with a shipped hyperparameter file.
-ALGOS = ("ppo", "sac")
+#: Algorithms with a shipped hyperparameter file ("bc": behaviour cloning of searched
+#: demonstrations, :mod:`jis_gym.training.cloning`).
+ALGOS = ("ppo", "sac", "bc")
 CHECKPOINT_PREFIX = "rl_model"
 #: The best model's VecNormalize statistics, in ``<out>/best``.
 BEST_VECNORMALIZE = "vecnormalize.pkl"
@@ -193,7 +194,11 @@ class TrainConfig:
         self.env_id, entry = load_hyperparams(hyperparams, env_id)
         self.entry = entry
         self.n_envs = int(entry.get("n_envs", 1))
-        self.timesteps = int(timesteps if timesteps is not None else entry.get("n_timesteps", 1e5))
+        if algo == "bc" and timesteps is not None:
+            raise ValueError("--timesteps does not apply to --algo bc, which searches the "
+                             "file's n_episodes episodes")  # fmt: skip
+        budget = entry.get("n_episodes", 1000) if algo == "bc" else entry.get("n_timesteps", 1e5)
+        self.timesteps = int(timesteps if timesteps is not None else budget)
         if self.n_envs < 1 or self.timesteps < 1:
             raise ValueError(f"n_envs and n_timesteps must be >= 1, got {self.n_envs}, "
                              f"{self.timesteps}")  # fmt: skip
@@ -278,6 +283,10 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
 
     from jis_gym.training.policy import export_policy
 
+    if cfg.algo == "bc":
+        from jis_gym.training.cloning import train_cloning
+
+        return train_cloning(cfg)
     torch.set_num_threads(1)
     algo_cls = {"ppo": PPO, "sac": SAC}[cfg.algo]
     out, ckpt_dir = cfg.out, cfg.out / "checkpoints"
@@ -353,7 +362,7 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
             out / "policy_best"
         )
     env.close()
-    _append_wall(out, record)
+    append_wall(out, record)
     return record
 
 
@@ -446,24 +455,30 @@ def _eval_env(env_id: str, kwargs: dict[str, Any]):
     return make
 
 
-def _record(cfg: TrainConfig, model, wall_s: float, resumed) -> dict[str, Any]:
+def resolved_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The registered and given arguments of ``env_id``, with the env's resolved action
+    settings, so that a later change of ActionConfig's defaults does not change what a
+    policy acts through (jis-policy reads them back)."""
     import dataclasses
 
     import gymnasium as gym
 
-    spec = gym.spec(cfg.env_id)
-    # The env's resolved action settings, so that a later change of ActionConfig's defaults
-    # does not change what the policy acts through (jis-policy reads them back).
-    env = gym.make(cfg.env_id, **cfg.env_kwargs)
-    kwargs = dict(spec.kwargs) | cfg.env_kwargs | {
+    env = gym.make(env_id, **env_kwargs)
+    kwargs = dict(gym.spec(env_id).kwargs) | env_kwargs | {
         "action": dataclasses.asdict(env.unwrapped.action_config),
         "decision_period": env.unwrapped.decision_period,
     }
     env.close()
+    return kwargs
+
+
+def _record(cfg: TrainConfig, model, wall_s: float, resumed) -> dict[str, Any]:
+    import gymnasium as gym
+
     return {
-        "env_id": cfg.env_id, "env_kwargs": kwargs,
-        "max_episode_steps": spec.max_episode_steps, "algo": cfg.algo, "seed": cfg.seed,
-        "timesteps": int(model.num_timesteps), "hyperparams": cfg.entry,
+        "env_id": cfg.env_id, "env_kwargs": resolved_env_kwargs(cfg.env_id, cfg.env_kwargs),
+        "max_episode_steps": gym.spec(cfg.env_id).max_episode_steps, "algo": cfg.algo,
+        "seed": cfg.seed, "timesteps": int(model.num_timesteps), "hyperparams": cfg.entry,
         "hyperparams_file": cfg.hyperparams_path.name,
         "command": "jis-train " + " ".join(sys.argv[1:]),
         "resumed_from_steps": None if resumed is None else resumed[1],
@@ -471,7 +486,7 @@ def _record(cfg: TrainConfig, model, wall_s: float, resumed) -> dict[str, Any]:
     }  # fmt: skip
 
 
-def _append_wall(out: Path, record: dict[str, Any]) -> None:
+def append_wall(out: Path, record: dict[str, Any]) -> None:
     """Keep the run's record with the wall time summed over resumed calls."""
     path = out / "training.json"
     previous = json.loads(path.read_text()) if path.is_file() else {}
@@ -582,7 +597,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if len(runs) == 1:
         record = _train_one(runs[0])
-        print(f"jis-train: {record['timesteps']} steps; policy in {args.out}/policy_final.json")
+        print(f"jis-train: {record['timesteps']} {record.get('unit', 'steps')}; policy in "
+              f"{args.out}/policy_final.json")  # fmt: skip
         return 0
     if backend.get("backend") == "ray":
         import ray

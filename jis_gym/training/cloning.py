@@ -1,0 +1,280 @@
+"""Behaviour cloning of the searched demonstrations into a footstep-residual policy.
+
+The demonstrations (:mod:`jis_gym.training.demonstrations`) say, for episodes of the
+task's distribution, what to do: nothing where the base planner walks, a held action over
+the hold window where one saves the push. A deterministic MLP is fitted to them by
+weighted least squares on its ``tanh`` output:
+
+* **the samples**: every decision of the episodes that walk (label zero) or are saved (zero,
+  the saving action over the hold window, zero again), and the decisions before the hold
+  of the episodes that no action saves (what follows a push nobody saves teaches nothing);
+* **the weights**: the samples in a hold window have as much weight in all as the zero
+  ones times ``react_weight``, so that the rare pushes that need an action are not
+  drowned by the walking that needs none;
+* **masked inputs**: the observation's ``previous_action`` and ``residual`` entries are
+  normalised to zero (mean 0, variance 1e16), so the policy cannot copy its last action
+  (a demonstration's action changes twice per episode, and a copy would be right at every
+  other decision: the causal confusion of imitation learning, de Haan et al. 2019);
+* **validation**: a fraction of the episodes (by seed) is held out; the fit stops at the
+  epoch of the least validation loss.
+
+The result is a :class:`~jis_gym.training.policy.Policy` (``squash="tanh"``, ReLU hidden
+layers), saved and loaded as every exported policy is.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from jis_gym.training.demonstrations import Demonstration
+from jis_gym.training.policy import Policy
+
+__all__ = ["CloningConfig", "Dataset", "build_dataset", "fit_policy"]
+
+#: Variance given to a masked input: its normalised value is ~1e-8 of its raw one.
+_MASKED_VAR = 1e16
+
+
+@dataclass(frozen=True, kw_only=True)
+class CloningConfig:
+    """How the policy is fitted.
+
+    Attributes:
+        hidden: hidden layer widths (ReLU), each >= 1.
+        epochs: passes over the training samples, >= 1.
+        batch_size: samples per gradient step, >= 1.
+        learning_rate: Adam's step size, > 0.
+        weight_decay: Adam's L2 weight decay, >= 0.
+        react_weight: the hold windows' total weight over the zero samples' total, > 0.
+        masked: observation entries normalised to zero (names of the observation layout).
+        validation_fraction: the share of episodes held out, in [0, 0.9].
+        seed: of the split, the initial weights and the batches.
+    """
+
+    hidden: tuple[int, ...] = (256, 256)
+    epochs: int = 300
+    batch_size: int = 512
+    learning_rate: float = 1e-3
+    weight_decay: float = 1e-5
+    react_weight: float = 0.5
+    masked: tuple[str, ...] = ("previous_action", "residual")
+    validation_fraction: float = 0.2
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "hidden", tuple(self.hidden))
+        object.__setattr__(self, "masked", tuple(self.masked))
+        ints = (("epochs", self.epochs), ("batch_size", self.batch_size), ("seed", self.seed))
+        for name, value in ints + tuple(("hidden", h) for h in self.hidden):
+            low = 0 if name == "seed" else 1
+            if not (isinstance(value, int) and value >= low):
+                raise ValueError(f"cloning {name} must be an integer >= {low}, got {value!r}")
+        positive = (("learning_rate", self.learning_rate), ("react_weight", self.react_weight))
+        for name, value in positive:
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"cloning {name} must be finite and > 0, got {value!r}")
+        if not (math.isfinite(self.weight_decay) and self.weight_decay >= 0):
+            raise ValueError(f"cloning weight_decay must be >= 0, got {self.weight_decay!r}")
+        if not 0.0 <= self.validation_fraction <= 0.9:
+            raise ValueError("cloning validation_fraction must be in [0, 0.9], "
+                             f"got {self.validation_fraction!r}")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """Samples of the demonstrations: observations, labels, weights, the episode of each,
+    and whether it lies in a hold window."""
+
+    observations: np.ndarray
+    actions: np.ndarray
+    weights: np.ndarray
+    episode: np.ndarray
+    react: np.ndarray
+
+
+def build_dataset(demos: Sequence[Demonstration], react_weight: float) -> Dataset:
+    """The samples and weights of the module docstring."""
+    obs, act, ep, react = [], [], [], []
+    for d in demos:
+        start = d.hold_window_s[0]
+        if d.outcome == "unsaved":
+            before = d.times_s < start - 1e-9
+            keep = before if math.isfinite(start) else np.zeros(len(d.times_s), dtype=bool)
+        else:
+            keep = np.ones(len(d.times_s), dtype=bool)
+        in_hold = np.any(d.actions != 0.0, axis=1)
+        obs.append(d.observations[keep])
+        act.append(d.actions[keep])
+        ep.append(np.full(int(keep.sum()), d.seed))
+        react.append(in_hold[keep])
+    if not obs or sum(len(o) for o in obs) == 0:
+        raise ValueError("no samples in the demonstrations")
+    observations, actions = np.concatenate(obs), np.concatenate(act)
+    react_mask = np.concatenate(react)
+    weights = np.ones(len(actions))
+    n_react, n_zero = int(react_mask.sum()), int((~react_mask).sum())
+    if n_react and n_zero:
+        weights[react_mask] = react_weight * n_zero / n_react
+    return Dataset(observations, actions, weights / weights.mean(), np.concatenate(ep), react_mask)
+
+
+def _normalisation(x: np.ndarray, slices: dict[str, slice], masked: Sequence[str]):
+    mean, var = x.mean(axis=0), x.var(axis=0)
+    var = np.maximum(var, 1e-6)
+    for name in masked:
+        if name not in slices:
+            raise ValueError(f"cloning masked: no observation entry {name!r}; "
+                             f"valid: {sorted(slices)}")  # fmt: skip
+        mean[slices[name]] = 0.0
+        var[slices[name]] = _MASKED_VAR
+    return mean, var
+
+
+def fit_policy(
+    demos: Sequence[Demonstration], config: CloningConfig, observation_slices: dict[str, slice],
+    *, metadata: dict[str, Any] | None = None, log=print,
+) -> tuple[Policy, dict[str, Any]]:
+    """Fit the policy (module docstring); (policy, the fit's record: sample counts, losses,
+    the validation errors in and out of the hold windows)."""
+    import torch
+    from torch import nn
+
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    data = build_dataset(demos, config.react_weight)
+    seeds = np.unique(data.episode)
+    held_out = rng.permutation(seeds)[: int(round(config.validation_fraction * len(seeds)))]
+    val = np.isin(data.episode, held_out)
+    mean, var = _normalisation(data.observations[~val], observation_slices, config.masked)
+    clip_obs, eps = 10.0, 1e-8
+
+    def tensor(x):
+        return torch.as_tensor(x, dtype=torch.float32)
+
+    x = tensor(np.clip((data.observations - mean) / np.sqrt(var + eps), -clip_obs, clip_obs))
+    y, w = tensor(data.actions), tensor(data.weights)
+    sizes = (x.shape[1], *config.hidden, y.shape[1])
+    layers: list[nn.Module] = []
+    for k in range(len(sizes) - 1):
+        layers.append(nn.Linear(sizes[k], sizes[k + 1]))
+        if k < len(sizes) - 2:
+            layers.append(nn.ReLU())
+    net = nn.Sequential(*layers)
+    optimiser = torch.optim.Adam(net.parameters(), lr=config.learning_rate,
+                                 weight_decay=config.weight_decay)  # fmt: skip
+    train_idx = np.flatnonzero(~val)
+    val_t = torch.as_tensor(np.flatnonzero(val))
+
+    def loss_of(idx) -> torch.Tensor:
+        err = (torch.tanh(net(x[idx])) - y[idx]) ** 2
+        return (w[idx] * err.mean(dim=1)).sum() / w[idx].sum()
+
+    best = (math.inf, None, -1)
+    history = []
+    for epoch in range(config.epochs):
+        net.train()
+        for batch in np.array_split(rng.permutation(train_idx),
+                                    max(len(train_idx) // config.batch_size, 1)):  # fmt: skip
+            optimiser.zero_grad()
+            loss = loss_of(torch.as_tensor(batch))
+            loss.backward()
+            optimiser.step()
+        with torch.no_grad():
+            net.eval()
+            train_loss = float(loss_of(torch.as_tensor(train_idx)))
+            val_loss = float(loss_of(val_t)) if len(val_t) else train_loss
+        history.append((train_loss, val_loss))
+        if val_loss < best[0]:
+            best = (val_loss, [p.detach().clone() for p in net.parameters()], epoch)
+        if log is not None and (epoch % 25 == 0 or epoch == config.epochs - 1):
+            log(f"cloning: epoch {epoch}: train loss {train_loss:.4f}, validation {val_loss:.4f}")
+    with torch.no_grad():
+        for p, q in zip(net.parameters(), best[1], strict=True):
+            p.copy_(q)
+    linears = [m for m in net if isinstance(m, nn.Linear)]
+    policy = Policy(
+        weights=tuple(m.weight.detach().numpy().astype(np.float64) for m in linears),
+        biases=tuple(m.bias.detach().numpy().astype(np.float64) for m in linears),
+        activations=("relu",) * len(config.hidden), squash="tanh", obs_mean=mean,
+        obs_var=var, clip_obs=clip_obs, epsilon=eps,
+        metadata={"algo": "bc", **(metadata or {}), "cloning": asdict(config)},
+    )  # fmt: skip
+    record = {
+        "samples": int(len(y)), "hold_samples": int(data.react.sum()),
+        "episodes": int(len(seeds)), "validation_episodes": int(len(held_out)),
+        "best_epoch": best[2], "best_validation_loss": best[0],
+        **_errors(policy, data, val),
+    }  # fmt: skip
+    return policy, record
+
+
+def _errors(policy: Policy, data: Dataset, val: np.ndarray) -> dict[str, float]:
+    """Validation errors: the mean absolute action where the label is zero, and, in the
+    hold windows, the share of components with the label's sign (of non-zero labels)."""
+    out: dict[str, float] = {}
+    for name, part in (("train", ~val), ("validation", val)):
+        if not part.any():
+            continue
+        pred = policy(data.observations[part])
+        label, react = data.actions[part], data.react[part]
+        out[f"{name}_zero_mean_abs"] = float(np.abs(pred[~react]).mean()) if (~react).any() else 0.0
+        nz = label[react] != 0
+        if nz.any():
+            out[f"{name}_hold_sign_agreement"] = float(
+                (np.sign(pred[react][nz]) == np.sign(label[react][nz])).mean()
+            )
+    return out
+
+
+def train_cloning(cfg) -> dict[str, Any]:
+    """``jis-train --algo bc``: search the demonstrations of the file's ``n_episodes``
+    episodes into ``<out>/demonstrations`` (resumable; ``n_envs`` worker processes), fit
+    the policy, write ``<out>/policy_final`` and ``<out>/training.json``.
+
+    The file's entry: ``n_episodes``, ``n_envs``, ``search`` (fields of
+    :class:`~jis_gym.training.demonstrations.SearchConfig` but the env) and ``cloning``
+    (fields of :class:`CloningConfig` but the seed, which is ``--seed``).
+    """
+    import sys
+    import time
+
+    import gymnasium as gym
+
+    from jis_gym.training.demonstrations import SearchConfig, collect, load_demonstrations
+    from jis_gym.training.train import append_wall, resolved_env_kwargs
+
+    entry = dict(cfg.entry)
+    unknown = set(entry) - {"n_episodes", "n_envs", "search", "cloning"}
+    if unknown:
+        raise ValueError(f"{cfg.hyperparams_path}: unknown keys for --algo bc: {sorted(unknown)}"
+                         "; valid: n_episodes, n_envs, search, cloning")  # fmt: skip
+    search = SearchConfig(env_id=cfg.env_id, env_kwargs=cfg.env_kwargs, **entry.get("search", {}))
+    cloning = CloningConfig(**entry.get("cloning", {}), seed=cfg.seed)
+    t0 = time.perf_counter()
+    folder = cfg.out / "demonstrations"
+    seeds = range(cfg.timesteps)  # n_episodes
+    counts = collect(folder, seeds, search, workers=cfg.n_envs, progress=cfg.progress)
+    print(f"jis-train: demonstrations {counts}")
+    demos = load_demonstrations(folder, seeds)
+    env = gym.make(cfg.env_id, **cfg.env_kwargs)
+    slices = dict(env.unwrapped.observation_slices)
+    env.close()
+    record = {
+        "env_id": cfg.env_id, "env_kwargs": resolved_env_kwargs(cfg.env_id, cfg.env_kwargs),
+        "max_episode_steps": gym.spec(cfg.env_id).max_episode_steps, "algo": "bc",
+        "seed": cfg.seed, "timesteps": len(demos), "unit": "episodes",
+        "demonstrations": counts, "hyperparams": entry,
+        "hyperparams_file": cfg.hyperparams_path.name,
+        "command": "jis-train " + " ".join(sys.argv[1:]),
+    }  # fmt: skip
+    policy, fit = fit_policy(demos, cloning, slices, metadata=record)
+    record |= {"fit": fit, "wall_time_s_this_call": round(time.perf_counter() - t0, 1)}
+    policy = Policy(**{**policy.__dict__, "metadata": {**policy.metadata, **record}})
+    policy.save(cfg.out / "policy_final")
+    append_wall(cfg.out, record)
+    return record

@@ -1,0 +1,166 @@
+"""Demonstrations by search and their behaviour cloning (jis_gym.training.demonstrations,
+jis_gym.training.cloning)."""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import jis_gym  # noqa: F401 - registers the ids
+from jis_gym.sim.simulator import Push
+from jis_gym.training import Policy
+from jis_gym.training.cloning import CloningConfig, build_dataset, fit_policy
+from jis_gym.training.demonstrations import (
+    CANDIDATES,
+    Demonstration,
+    SearchConfig,
+    _snapshot,
+    search_episode,
+)
+
+#: jis-adapt's first failure from 60° on the paper's grid (the campaign's 8-step gait).
+PUSHED = dict(gait="push-recovery", settle_s=1.0, gait_overrides={"num_steps": 8},
+              pushes=[Push(angle_deg=60.0, magnitude_n=50.0, start_s=3.0, duration_s=0.1)],
+              max_episode_steps=1000)  # fmt: skip
+
+
+def test_candidates_are_the_nonzero_corners_smallest_first():
+    assert len(CANDIDATES) == 26 and len(set(CANDIDATES)) == 26
+    assert (0.0, 0.0, 0.0) not in CANDIDATES
+    nonzero = [sum(x != 0 for x in a) for a in CANDIDATES]
+    assert nonzero == sorted(nonzero)
+
+
+def test_snapshot_continues_the_episode_bit_for_bit():
+    env = gym.make("jis_gym/HRP4Walk-v1", gait="push-recovery", pushes=PUSHED["pushes"],
+                   gait_overrides={"num_steps": 4}).unwrapped  # fmt: skip
+    env.reset(seed=0)
+    for _ in range(28):
+        env.step(np.zeros(3))
+    clone = _snapshot(env)
+    action = np.array([0.4, -0.8, 0.5])
+    a = [env.step(action)[0] for _ in range(12)]
+    b = [clone.step(action)[0] for _ in range(12)]
+    np.testing.assert_array_equal(np.array(a), np.array(b))
+    # The copy is independent: stepping it did not move the original.
+    assert env.sim.data.time == pytest.approx(clone.sim.data.time)
+    assert env.sim.data is not clone.sim.data
+    assert copy.deepcopy(env.controller.mpc.solver)._model is None
+
+
+def test_search_finds_the_first_saving_action_and_holds_it_over_the_window():
+    # (-1, 0, 0) does not save this push and (0, -1, 0) does (a 1-s hold).
+    config = SearchConfig(env_id="jis_gym/HRP4Walk-v1", env_kwargs=PUSHED,
+                          candidates=((-1.0, 0.0, 0.0), (0.0, -1.0, 0.0)))  # fmt: skip
+    demo = search_episode(0, config)
+    assert demo.outcome == "saved" and demo.tried == 2
+    np.testing.assert_array_equal(demo.action, [0.0, -1.0, 0.0])
+    t0, t1 = demo.hold_window_s
+    assert 3.05 <= t0 < 3.15 and t1 == pytest.approx(t0 + 1.0)
+    held = np.any(demo.actions != 0.0, axis=1)
+    assert np.all(demo.times_s[held] >= t0 - 1e-9) and np.all(demo.times_s[held] < t1)
+    assert held.sum() == 10 and np.all(demo.actions[held] == demo.action)
+    assert demo.times_s[-1] > 9.0  # walked its plan and the 1-s stop
+    assert demo.observations.shape == (len(demo.times_s), 43)
+
+
+def test_search_config_names_the_field_and_range():
+    with pytest.raises(ValueError, match="hold_s must be in"):
+        SearchConfig(hold_s=0.0)
+    with pytest.raises(ValueError, match="react_s must be in"):
+        SearchConfig(react_s=-0.1)
+    with pytest.raises(ValueError, match="candidates"):
+        SearchConfig(candidates=((2.0, 0.0, 0.0),))
+    with pytest.raises(ValueError, match="cloning epochs"):
+        CloningConfig(epochs=0)
+    with pytest.raises(ValueError, match="validation_fraction"):
+        CloningConfig(validation_fraction=1.0)
+
+
+def _synthetic(seed: int, outcome: str, rng) -> Demonstration:
+    """30 decisions; a 'push' at decision 10 sets obs[0] to ±1 for 5 decisions, and the
+    saving action is (sign, 0, 0) over them; previous_action (obs[-3:]) copies the label."""
+    n = 30
+    obs = rng.normal(0.0, 0.1, size=(n, 8))
+    sign = 1.0 if seed % 2 else -1.0
+    actions = np.zeros((n, 3))
+    obs[10:15, 0] = sign
+    if outcome == "saved":
+        actions[10:15, 0] = sign
+    obs[1:, -3:] = actions[:-1]
+    times = 0.1 * np.arange(n)
+    return Demonstration(seed=seed, outcome=outcome, observations=obs, actions=actions,
+                         times_s=times, action=np.array([sign, 0.0, 0.0]),
+                         hold_window_s=(1.0, 1.5), tried=1, pushes=[{}])  # fmt: skip
+
+
+def test_dataset_keeps_what_teaches_and_balances_the_hold_windows():
+    rng = np.random.default_rng(0)
+    demos = [_synthetic(s, outcome, rng) for s, outcome in
+             ((1, "saved"), (2, "walked"), (3, "unsaved"))]  # fmt: skip
+    data = build_dataset(demos, react_weight=0.5)
+    assert len(data.actions) == 30 + 30 + 10  # the unsaved one up to its hold
+    assert data.react.sum() == 5
+    total = data.weights.sum()
+    assert data.weights[data.react].sum() / data.weights[~data.react].sum() == pytest.approx(0.5)
+    assert total == pytest.approx(len(data.actions))
+
+
+def test_cloned_policy_acts_on_the_state_not_on_its_last_action():
+    rng = np.random.default_rng(0)
+    demos = [_synthetic(s, "saved" if s % 3 else "walked", rng) for s in range(40)]
+    slices = {"state": slice(0, 5), "previous_action": slice(5, 8)}
+    config = CloningConfig(hidden=(32, 32), epochs=150, batch_size=64, validation_fraction=0.2,
+                           masked=("previous_action",))
+    policy, record = fit_policy(demos, config, slices, metadata={"env_id": "test"}, log=None)
+    assert isinstance(policy, Policy) and policy.metadata["algo"] == "bc"
+    assert record["validation_hold_sign_agreement"] > 0.9
+    assert record["validation_zero_mean_abs"] < 0.2
+    probe = np.zeros(8)
+    probe[0] = 1.0
+    assert policy(probe)[0] > 0.5
+    probe[0] = -1.0
+    assert policy(probe)[0] < -0.5
+    # The masked input does not move the action: copying the last action is not learnt.
+    quiet = np.zeros(8)
+    loud = quiet.copy()
+    loud[5:] = (1.0, -1.0, 1.0)
+    np.testing.assert_allclose(policy(quiet), policy(loud), atol=1e-5)
+    assert math.isfinite(record["best_validation_loss"])
+
+
+def test_jis_train_bc_searches_fits_and_resumes(tmp_path, capsys):
+    from jis_gym.training.train import main
+
+    conf = tmp_path / "bc.yml"
+    conf.write_text(
+        "jis_gym/HRP4Walk-v1:\n  n_episodes: 1\n  n_envs: 1\n"
+        "  search:\n    candidates: [[-1, 0, 0], [0, -1, 0]]\n"
+        "  cloning:\n    hidden: [16]\n    epochs: 3\n    validation_fraction: 0.0\n"
+    )
+    out = tmp_path / "run"
+    pushes = ("pushes:{magnitude_n: [50, 50], angles_deg: [60], window_s: [3, 3], "
+              "duration_s: [0.1, 0.1]}")  # fmt: skip
+    args = ["--algo", "bc", "--conf-file", str(conf), "--out", str(out), "--no-progress",
+            "--env-kwargs", "gait:push-recovery", "gait_overrides:{num_steps: 8}",
+            "settle_s:1.0", pushes]  # fmt: skip
+    assert main(args) == 0
+    record = json.loads((out / "training.json").read_text())
+    assert record["demonstrations"] == {"walked": 0, "saved": 1, "unsaved": 0}
+    policy = Policy.load(out / "policy_final")
+    assert policy.metadata["algo"] == "bc" and policy.metadata["env_id"] == "jis_gym/HRP4Walk-v1"
+    assert policy.metadata["env_kwargs"]["action"]["base"] == "adaptation"
+    assert policy(np.zeros(policy.observation_size)).shape == (3,)
+    # Again: the demonstration is not searched again, the fit is repeated.
+    before = (out / "demonstrations" / "seed-000000.npz").stat().st_mtime_ns
+    assert main(args) == 0
+    assert (out / "demonstrations" / "seed-000000.npz").stat().st_mtime_ns == before
+    assert json.loads((out / "training.json").read_text())["calls"].__len__() == 2
+    capsys.readouterr()
+    assert main([*args, "--timesteps", "10"]) == 2
+    assert "--timesteps does not apply to --algo bc" in capsys.readouterr().err

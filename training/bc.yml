@@ -1,0 +1,24 @@
+# Behaviour cloning of searched demonstrations (jis-train --algo bc; not an rl-zoo3 algorithm,
+# but the same layout: the env id, then the settings). For each of n_episodes episodes of
+# the task (its gaits, its random pushes), the zero residual is walked; where it falls, the
+# 26 constant actions of {-1, 0, 1}^3 are tried from a snapshot taken when the push becomes
+# visible, each held for hold_s, until one walks the episode to its end. An MLP is fitted to
+# what was found (jis_gym/training/cloning.py). n_envs: the search's worker processes.
+jis_gym/HRP4PushRecovery-v3: &bc
+  n_episodes: 1000
+  n_envs: 2
+  search:
+    hold_s: 1.0
+    react_s: 0.05
+    min_fall_s: 0.4
+  cloning:
+    hidden: [256, 256]
+    epochs: 300
+    batch_size: 512
+    learning_rate: 1.0e-3
+    weight_decay: 1.0e-5
+    react_weight: 0.5
+    masked: [previous_action, residual]
+    validation_fraction: 0.2
+
+jis_gym/HRP4PushRecovery-v2: *bc
