@@ -3,13 +3,16 @@
 # gait cycle (2.5 s, 3.5 s) and with a longer push (0.2 s at 3 s), 6 directions x 7 forces.
 # The 0.2-s push is tested at half the forces (15-75 N), so that its impulses are those of
 # the 0.1-s pushes (3-15 N s) and the grid resolves the 3-6 N s where every controller fails.
-#   OUT=DIR CONTROLLERS="jis jis-adapt jis-policy ismpc" WORKERS=2 bash evaluation/push_offgrid.sh
+#   OUT=DIR CONTROLLERS="jis jis-adapt jis-policy ismpc" WORKERS=2 [POLICY=PREFIX] \
+#     bash evaluation/push_offgrid.sh
+# (POLICY: the jis-policy to run, by default the shipped one)
 for spec in "2.5 0.1 30 50 70 90 110 130 150" "3.5 0.1 30 50 70 90 110 130 150" \
             "3.0 0.2 15 25 35 45 55 65 75"; do
   set -- $spec
   time=$1 duration=$2
   shift 2
   jis-eval push-campaign --controller ${CONTROLLERS:-jis jis-adapt jis-policy ismpc} --no-progress \
+    ${POLICY:+--policy "$POLICY"} \
     --workers "${WORKERS:-2}" --push-time "$time" --push-duration "$duration" \
     --directions 0 60 120 180 240 300 --forces "$@" \
     --out "${OUT:-push-offgrid}/t$time-d$duration"

@@ -116,7 +116,7 @@ def test_cloned_policy_acts_on_the_state_not_on_its_last_action():
     demos = [_synthetic(s, "saved" if s % 3 else "walked", rng) for s in range(40)]
     slices = {"state": slice(0, 5), "previous_action": slice(5, 8)}
     config = CloningConfig(hidden=(32, 32), epochs=150, batch_size=64, validation_fraction=0.2,
-                           masked=("previous_action",))
+                           masked=("previous_action",), mirror=False)
     policy, record = fit_policy(demos, config, slices, metadata={"env_id": "test"}, log=None)
     assert isinstance(policy, Policy) and policy.metadata["algo"] == "bc"
     assert record["validation_hold_sign_agreement"] > 0.9
@@ -164,3 +164,28 @@ def test_jis_train_bc_searches_fits_and_resumes(tmp_path, capsys):
     capsys.readouterr()
     assert main([*args, "--timesteps", "10"]) == 2
     assert "--timesteps does not apply to --algo bc" in capsys.readouterr().err
+
+
+def test_mirror_image_of_the_standard_gait_is_its_next_step():
+    """One step later, the unpushed standard gait observes the mirror image of what it
+    observes now (HRP-4 and the gait are symmetric); without the mirror it does not."""
+    from jis_gym.envs.action import mirror_action
+    from jis_gym.envs.observation import mirror_map
+
+    env = gym.make("jis_gym/HRP4Walk-v1", gait="standard", max_episode_steps=1000).unwrapped
+    obs, _ = env.reset(seed=0)
+    perm, sign = mirror_map(env.observation_slices)
+    observations = [obs]
+    for _ in range(80):
+        observations.append(env.step(np.zeros(3))[0])
+    o = np.array(observations, dtype=np.float64)
+    gait = env.gait_config
+    step = int(round((gait.single_support_s + gait.double_support_s) / env.dt))
+    now, later = o[50 : 50 + step], o[50 + step : 50 + 2 * step]
+    span = np.ptp(o[50:], axis=0) + 0.05
+    assert np.max(np.abs(now[:, perm] * sign - later) / span) < 0.25
+    assert np.max(np.abs(now - later) / span) > 0.9  # (the support foot, the contacts, ...)
+    np.testing.assert_array_equal(perm[perm], np.arange(len(perm)))  # an involution
+    np.testing.assert_array_equal((now[:, perm] * sign)[:, perm] * sign, now)
+    np.testing.assert_array_equal(mirror_action(np.array([0.1, 0.2, 0.3])), [0.1, -0.2, 0.3])
+    np.testing.assert_array_equal(mirror_action(np.arange(5.0))[[1, 4]], [-1.0, -4.0])

@@ -20,5 +20,6 @@ jis_gym/HRP4PushRecovery-v3: &bc
     react_weight: 0.5
     masked: [previous_action, residual]
     validation_fraction: 0.2
+    patience: 50
 
 jis_gym/HRP4PushRecovery-v2: *bc

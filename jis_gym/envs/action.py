@@ -58,9 +58,26 @@ __all__ = [
     "AppliedResidual",
     "Base",
     "FootstepResidual",
+    "LATERAL_ACTION_INDICES",
     "feasibility_authority",
     "filtered_residual",
+    "mirror_action",
 ]
+
+#: The action's lateral shifts, ``a_y`` and ``a_y2``: those that change sign when left and
+#: right are exchanged (the stance frame's y axis points left).
+LATERAL_ACTION_INDICES: tuple[int, ...] = (1, 4)
+
+
+def mirror_action(action: np.ndarray) -> np.ndarray:
+    """The action of the robot mirrored in its sagittal plane (``(..., 3)`` or ``(..., 5)``):
+    the lateral shifts change sign, the forward shifts and the advance do not."""
+    out = np.array(action, dtype=np.float64, copy=True)
+    for k in LATERAL_ACTION_INDICES:
+        if k < out.shape[-1]:
+            out[..., k] = -out[..., k]
+    return out
+
 
 Base = Literal["nominal", "adaptation"]
 BASES: tuple[Base, ...] = ("nominal", "adaptation")

@@ -40,12 +40,13 @@ import numpy as np
 import pinocchio as pin
 from gymnasium import spaces
 
+from jis_gym.envs.action import LATERAL_ACTION_INDICES
 from jis_gym.gait.footsteps import FootstepPlan, wrap_angle
 from jis_gym.mpc.controller import FeasibilityRegion
 from jis_gym.robot.model import RobotModel
 from jis_gym.sim.simulator import Measurement
 
-__all__ = ["OBSERVATION_LAYOUT", "Observer", "rot2", "support_of", "yaw_of"]
+__all__ = ["OBSERVATION_LAYOUT", "Observer", "mirror_map", "rot2", "support_of", "yaw_of"]
 
 #: Observation layout before ``previous_action``: (name, size, low, high).
 OBSERVATION_LAYOUT: tuple[tuple[str, int, float, float], ...] = (
@@ -67,6 +68,41 @@ OBSERVATION_LAYOUT: tuple[tuple[str, int, float, float], ...] = (
     ("time_to_touchdown", 1, 0.0, 2.0),
     ("residual", 3, -1.0, 1.0),
 )
+
+
+def mirror_map(slices: dict[str, slice]) -> tuple[np.ndarray, np.ndarray]:
+    """The observation of the robot mirrored in its sagittal plane, as ``obs[..., perm] *
+    sign``: what it observes, with left and right exchanged.
+
+    Lateral components (``y``, roll, yaw, the ``x`` and ``z`` angular velocity and momentum,
+    the lateral and turning commands, the residual's and the last action's ``y`` shifts)
+    change sign, ``support_foot`` too; the two soles' contacts swap; the region's lateral
+    bounds swap and change sign (``lower_y' = −upper_y``). Exact for the region's world
+    axes when the support sole's yaw is zero (the straight gaits). Used to augment
+    demonstrations (:mod:`jis_gym.training.cloning`), as symmetric locomotion learning does.
+    """
+    n = max(sl.stop for sl in slices.values())
+    perm, sign = np.arange(n), np.ones(n)
+
+    def at(name: str, k: int) -> int:
+        return slices[name].start + k
+
+    for name, ks in (("com_position", (1,)), ("com_velocity", (1,)), ("dcm", (1,)),
+                     ("f_offset", (1,)), ("next_footsteps", (1, 2, 4, 5)),
+                     ("support_foot", (0,)), ("base_roll_pitch", (0,)),
+                     ("base_angular_velocity", (0, 2)), ("angular_momentum", (0, 2)),
+                     ("velocity_command", (1, 2)), ("residual", (1,))):  # fmt: skip
+        for k in ks:
+            sign[at(name, k)] = -1.0
+    lo, hi = at("region_lower", 1), at("region_upper", 1)
+    perm[lo], perm[hi], sign[lo], sign[hi] = hi, lo, -1.0, -1.0
+    c0, c1 = at("contact", 0), at("contact", 1)
+    perm[c0], perm[c1] = c1, c0
+    previous = slices["previous_action"]
+    for k in LATERAL_ACTION_INDICES:  # as mirror_action
+        if previous.start + k < previous.stop:
+            sign[previous.start + k] = -1.0
+    return perm, sign
 
 
 def yaw_of(rotation: np.ndarray) -> float:

@@ -15,6 +15,13 @@ weighted least squares on its ``tanh`` output:
   normalised to zero (mean 0, variance 1e16), so the policy cannot copy its last action
   (a demonstration's action changes twice per episode, and a copy would be right at every
   other decision: the causal confusion of imitation learning, de Haan et al. 2019);
+* **mirrored samples**: with ``mirror`` the training samples are doubled by their mirror
+  images in the sagittal plane (:func:`~jis_gym.envs.observation.mirror_map`,
+  :func:`~jis_gym.envs.action.mirror_action`): a push from the left in left support
+  teaches the push from the right in right support, as symmetry augmentation does in
+  locomotion learning (Mittal et al. 2024). HRP-4 and the task's gaits are symmetric;
+  the unpushed standard gait's observation one step later is its mirror image to within
+  18 % of each entry's range (``tests/test_cloning.py``);
 * **validation**: a fraction of the episodes (by seed) is held out; the fit stops at the
   epoch of the least validation loss.
 
@@ -53,6 +60,8 @@ class CloningConfig:
         react_weight: the hold windows' total weight over the zero samples' total, > 0.
         masked: observation entries normalised to zero (names of the observation layout).
         validation_fraction: the share of episodes held out, in [0, 0.9].
+        patience: stop after this many epochs without a lower validation loss, >= 1.
+        mirror: add the training samples' mirror images (module docstring).
         seed: of the split, the initial weights and the batches.
     """
 
@@ -64,12 +73,15 @@ class CloningConfig:
     react_weight: float = 0.5
     masked: tuple[str, ...] = ("previous_action", "residual")
     validation_fraction: float = 0.2
+    patience: int = 50
+    mirror: bool = True
     seed: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hidden", tuple(self.hidden))
         object.__setattr__(self, "masked", tuple(self.masked))
-        ints = (("epochs", self.epochs), ("batch_size", self.batch_size), ("seed", self.seed))
+        ints = (("epochs", self.epochs), ("batch_size", self.batch_size),
+                ("patience", self.patience), ("seed", self.seed))  # fmt: skip
         for name, value in ints + tuple(("hidden", h) for h in self.hidden):
             low = 0 if name == "seed" else 1
             if not (isinstance(value, int) and value >= low):
@@ -80,6 +92,8 @@ class CloningConfig:
                 raise ValueError(f"cloning {name} must be finite and > 0, got {value!r}")
         if not (math.isfinite(self.weight_decay) and self.weight_decay >= 0):
             raise ValueError(f"cloning weight_decay must be >= 0, got {self.weight_decay!r}")
+        if not isinstance(self.mirror, bool):
+            raise ValueError(f"cloning mirror must be true or false, got {self.mirror!r}")
         if not 0.0 <= self.validation_fraction <= 0.9:
             raise ValueError("cloning validation_fraction must be in [0, 0.9], "
                              f"got {self.validation_fraction!r}")  # fmt: skip
@@ -150,14 +164,25 @@ def fit_policy(
     seeds = np.unique(data.episode)
     held_out = rng.permutation(seeds)[: int(round(config.validation_fraction * len(seeds)))]
     val = np.isin(data.episode, held_out)
-    mean, var = _normalisation(data.observations[~val], observation_slices, config.masked)
     clip_obs, eps = 10.0, 1e-8
 
     def tensor(x):
         return torch.as_tensor(x, dtype=torch.float32)
 
-    x = tensor(np.clip((data.observations - mean) / np.sqrt(var + eps), -clip_obs, clip_obs))
-    y, w = tensor(data.actions), tensor(data.weights)
+    observations, actions, weights = data.observations, data.actions, data.weights
+    train_idx = np.flatnonzero(~val)
+    if config.mirror:  # the mirror images of the training samples, appended
+        from jis_gym.envs.action import mirror_action
+        from jis_gym.envs.observation import mirror_map
+
+        perm, sign = mirror_map(observation_slices)
+        observations = np.concatenate([observations, observations[train_idx][:, perm] * sign])
+        actions = np.concatenate([actions, mirror_action(actions[train_idx])])
+        weights = np.concatenate([weights, weights[train_idx]])
+        train_idx = np.concatenate([train_idx, len(data.actions) + np.arange(len(train_idx))])
+    mean, var = _normalisation(observations[train_idx], observation_slices, config.masked)
+    x = tensor(np.clip((observations - mean) / np.sqrt(var + eps), -clip_obs, clip_obs))
+    y, w = tensor(actions), tensor(weights)
     sizes = (x.shape[1], *config.hidden, y.shape[1])
     layers: list[nn.Module] = []
     for k in range(len(sizes) - 1):
@@ -167,7 +192,6 @@ def fit_policy(
     net = nn.Sequential(*layers)
     optimiser = torch.optim.Adam(net.parameters(), lr=config.learning_rate,
                                  weight_decay=config.weight_decay)  # fmt: skip
-    train_idx = np.flatnonzero(~val)
     val_t = torch.as_tensor(np.flatnonzero(val))
 
     def loss_of(idx) -> torch.Tensor:
@@ -191,7 +215,9 @@ def fit_policy(
         history.append((train_loss, val_loss))
         if val_loss < best[0]:
             best = (val_loss, [p.detach().clone() for p in net.parameters()], epoch)
-        if log is not None and (epoch % 25 == 0 or epoch == config.epochs - 1):
+        elif epoch - best[2] >= config.patience:
+            break
+        if log is not None and epoch % 25 == 0:
             log(f"cloning: epoch {epoch}: train loss {train_loss:.4f}, validation {val_loss:.4f}")
     with torch.no_grad():
         for p, q in zip(net.parameters(), best[1], strict=True):
@@ -207,7 +233,7 @@ def fit_policy(
     record = {
         "samples": int(len(y)), "hold_samples": int(data.react.sum()),
         "episodes": int(len(seeds)), "validation_episodes": int(len(held_out)),
-        "best_epoch": best[2], "best_validation_loss": best[0],
+        "epochs": len(history), "best_epoch": best[2], "best_validation_loss": best[0],
         **_errors(policy, data, val),
     }  # fmt: skip
     return policy, record
