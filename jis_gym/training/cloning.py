@@ -234,6 +234,8 @@ def fit_policy(
         "samples": int(len(y)), "hold_samples": int(data.react.sum()),
         "episodes": int(len(seeds)), "validation_episodes": int(len(held_out)),
         "epochs": len(history), "best_epoch": best[2], "best_validation_loss": best[0],
+        "loss_history": {"train": [round(a, 6) for a, _ in history],
+                         "validation": [round(b, 6) for _, b in history]},
         **_errors(policy, data, val),
     }  # fmt: skip
     return policy, record

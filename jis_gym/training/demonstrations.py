@@ -68,9 +68,10 @@ class SearchConfig:
             demonstration returns to the base planner once the push is absorbed.
         candidates: the actions tried, in order (each in the action box).
         min_fall_s: a zero run that falls sooner than this after the hold starts [s], in
-            [0, 5], is not searched (``"unsaved"``, ``tried`` 0): the residual's rate
-            limits (0.1 m/s and 0.1 s/s by default) move a footprint by millimetres in that
-            time. 0 searches every fall.
+            [0, 5], is not searched (``"unsaved"``, ``tried`` 0): at the default rate
+            limits (0.1 m/s, 0.1 s/s) the residual has moved a footprint by at most 4 cm
+            by then, and the six such falls of a first, full search were saved by none of
+            the 26 candidates (docs/deviations.md §15). 0 searches every fall.
     """
 
     env_id: str = "jis_gym/HRP4PushRecovery-v3"

@@ -4,6 +4,7 @@
     jis-train --algo sac --seed 0 --out runs/sac-s0 --timesteps 50000
     jis-train --algo ppo --seed 0 --out runs/ppo-s0                # again: resumes
     jis-train --algo ppo --seeds 0 1 2 --out runs/ppo --backend ray --address auto
+    jis-train --algo bc --seed 0 --out runs/bc-s0                  # search + cloning
 
 A thin layer over SB3, kept to what SB3 does not do itself:
 
@@ -30,6 +31,9 @@ A thin layer over SB3, kept to what SB3 does not do itself:
   (:mod:`jis_gym.training.policy`) that ``jis-eval --controller jis-policy --policy PATH``
   and :class:`~jis_gym.training.policy.Policy` load; ``--export-checkpoint STEPS`` exports
   any checkpoint of a run the same way.
+* **Behaviour cloning** (``--algo bc``, ``training/bc.yml``): demonstrations found by
+  search on the task's episodes, resumable per episode, and a policy fitted to them
+  (:mod:`jis_gym.training.demonstrations`, :mod:`jis_gym.training.cloning`).
 * **Several seeds** (``--seeds``) run as separate processes, or as Ray tasks with
   ``--backend ray`` (one run per task, each with its own ``n_envs`` CPUs).
 """
@@ -506,7 +510,9 @@ def main(argv: list[str] | None = None) -> int:
         prog="jis-train", description=__doc__.split("\n\n")[0].split(": ", 1)[-1],
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )  # fmt: skip
-    parser.add_argument("--algo", choices=ALGOS, default="ppo")
+    parser.add_argument("--algo", choices=ALGOS, default="ppo",
+                        help="ppo, sac (SB3) or bc (behaviour cloning of searched "
+                             "demonstrations, training/bc.yml)")  # fmt: skip
     parser.add_argument(
         "--conf-file",
         type=Path,
