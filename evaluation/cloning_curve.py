@@ -25,18 +25,13 @@ def grid_figures(folder: Path) -> tuple[float, int] | None:
     if not (folder / "results.jsonl").is_file():
         return None
     summary = summarize_push_campaign(load_results(folder))
+    maxima = summary["max_force"].get("jis-policy", {})
     grid = summary["success_grid"].get("jis-policy", {})
-    maxima, survived = [], 0
-    for forces in grid.values():
-        ordered = sorted(forces.items(), key=lambda kv: float(kv[0]))
-        survived += sum(bool(ok) for _, ok in ordered)
-        best = 0.0
-        for force, ok in ordered:
-            if not ok:
-                break
-            best = float(force)
-        maxima.append(best)
-    return (sum(maxima) / len(maxima), survived) if maxima else None
+    if not maxima:
+        return None
+    survived = sum(bool(ok) for forces in grid.values() for ok in forces.values())
+    mean = sum(m or 0.0 for m in maxima.values()) / len(maxima)  # "-" (None) counts as 0
+    return mean, survived
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -31,6 +31,7 @@ layers), saved and loaded as every exported policy is.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -268,13 +269,12 @@ def train_cloning(cfg) -> dict[str, Any]:
     :class:`~jis_gym.training.demonstrations.SearchConfig` but the env) and ``cloning``
     (fields of :class:`CloningConfig` but the seed, which is ``--seed``).
     """
-    import sys
     import time
 
     import gymnasium as gym
 
-    from jis_gym.training.demonstrations import SearchConfig, collect, load_demonstrations
-    from jis_gym.training.train import append_wall, resolved_env_kwargs
+    from jis_gym.training.demonstrations import SearchConfig, collect, outcome_counts
+    from jis_gym.training.train import append_wall, run_record
 
     entry = dict(cfg.entry)
     unknown = set(entry) - {"n_episodes", "n_envs", "search", "cloning"}
@@ -286,23 +286,16 @@ def train_cloning(cfg) -> dict[str, Any]:
     t0 = time.perf_counter()
     folder = cfg.out / "demonstrations"
     seeds = range(cfg.timesteps)  # n_episodes
-    counts = collect(folder, seeds, search, workers=cfg.n_envs, progress=cfg.progress)
+    demos = collect(folder, seeds, search, workers=cfg.n_envs, progress=cfg.progress)
+    counts = outcome_counts(demos)
     print(f"jis-train: demonstrations {counts}")
-    demos = load_demonstrations(folder, seeds)
     env = gym.make(cfg.env_id, **cfg.env_kwargs)
     slices = dict(env.unwrapped.observation_slices)
     env.close()
-    record = {
-        "env_id": cfg.env_id, "env_kwargs": resolved_env_kwargs(cfg.env_id, cfg.env_kwargs),
-        "max_episode_steps": gym.spec(cfg.env_id).max_episode_steps, "algo": "bc",
-        "seed": cfg.seed, "timesteps": len(demos), "unit": "episodes",
-        "demonstrations": counts, "hyperparams": entry,
-        "hyperparams_file": cfg.hyperparams_path.name,
-        "command": "jis-train " + " ".join(sys.argv[1:]),
-    }  # fmt: skip
+    record = run_record(cfg, len(demos)) | {"unit": "episodes", "demonstrations": counts}
     policy, fit = fit_policy(demos, cloning, slices, metadata=record)
     record |= {"fit": fit, "wall_time_s_this_call": round(time.perf_counter() - t0, 1)}
-    policy = Policy(**{**policy.__dict__, "metadata": {**policy.metadata, **record}})
+    policy = dataclasses.replace(policy, metadata=policy.metadata | record)
     policy.save(cfg.out / "policy_final")
     append_wall(cfg.out, record)
     return record

@@ -41,6 +41,7 @@ __all__ = [
     "SearchConfig",
     "collect",
     "load_demonstrations",
+    "outcome_counts",
     "search_episode",
 ]
 
@@ -154,24 +155,33 @@ def _snapshot(env):
     return clone
 
 
-def _walk(env, obs: np.ndarray, t: float, steps: int, policy) -> tuple:
+def _walk(env, obs: np.ndarray, t: float, steps: int, policy, until_s: float = math.inf):
     """Step ``env`` (whose last observation ``obs`` was taken at ``t``) with
-    ``policy(time_s)`` until it ends or ``steps`` decisions pass; (fell, observations,
-    actions, times, the last observation, its time), each observation the one its
-    action saw."""
+    ``policy(time_s)`` until it ends, ``steps`` decisions pass or an observation is taken
+    at ``until_s`` or later; (fell, ended, observations, actions, times, the last
+    observation, its time), each observation the one its action saw."""
     observations, actions, times = [], [], []
     for _ in range(steps):
+        if t >= until_s - 1e-9:
+            break
         action = policy(t)
         observations.append(obs)
         actions.append(action)
         times.append(t)
         obs, _, terminated, truncated, info = env.step(action)
         t = float(info["time_s"])
-        if terminated:
-            return True, observations, actions, times, obs, t
-        if truncated:
-            break
-    return False, observations, actions, times, obs, t
+        if terminated or truncated:
+            return terminated, True, observations, actions, times, obs, t
+    return False, False, observations, actions, times, obs, t
+
+
+def _max_steps(config: SearchConfig) -> int:
+    """The episode's decision limit, as ``gym.make`` sets it (its ``max_episode_steps``
+    argument, else the registered one); the search steps the unwrapped env."""
+    import gymnasium as gym
+
+    limit = config.env_kwargs.get("max_episode_steps", gym.spec(config.env_id).max_episode_steps)
+    return int(limit) if limit is not None else 10**6
 
 
 def search_episode(seed: int, config: SearchConfig, env=None) -> Demonstration:
@@ -184,30 +194,26 @@ def search_episode(seed: int, config: SearchConfig, env=None) -> Demonstration:
     own = env is None
     if own:
         env = gym.make(config.env_id, **config.env_kwargs).unwrapped
-    max_steps = gym.spec(config.env_id).max_episode_steps or 10**6
+    max_steps = _max_steps(config)
     try:
         obs, info = env.reset(seed=seed)
         t, pushes = float(info["time_s"]), info["pushes"]
         zero = np.zeros(env.action_space.shape)
         no_window = (math.nan, math.nan)
         if not pushes:
-            fell, o, a, ts, *_ = _walk(env, obs, t, max_steps, lambda _t: zero)
+            fell, _, o, a, ts, *_ = _walk(env, obs, t, max_steps, lambda _t: zero)
             return _demo(seed, "unsaved" if fell else "walked", o, a, ts, zero, no_window, 0,
                          pushes)  # fmt: skip
         # The zero run up to the first decision at or after the reaction time.
         react = pushes[0]["start_s"] + config.react_s
-        prefix: tuple[list, list, list] = ([], [], [])
-        while t < react - 1e-9 and len(prefix[0]) < max_steps:
-            fell, o, a, ts, obs, t = _walk(env, obs, t, 1, lambda _t: zero)
-            for column, new in zip(prefix, (o, a, ts), strict=True):
-                column += new
-            if fell or env._needs_reset:  # ended before a policy could react
-                return _demo(seed, "unsaved" if fell else "walked", *prefix, zero, no_window,
-                             0, pushes)  # fmt: skip
+        fell, ended, *prefix, obs, t = _walk(env, obs, t, max_steps, lambda _t: zero, react)
+        if ended:  # before a policy could react
+            return _demo(seed, "unsaved" if fell else "walked", *prefix, zero, no_window, 0,
+                         pushes)  # fmt: skip
         left = max_steps - len(prefix[0])
         snapshot = (_snapshot(env), obs, t)
         window = (t, t + config.hold_s)
-        fell, o, a, ts, *_ = _walk(env, obs, t, left, lambda _t: zero)
+        fell, _, o, a, ts, *_ = _walk(env, obs, t, left, lambda _t: zero)
         zero_run = tuple(p + n for p, n in zip(prefix, (o, a, ts), strict=True))
         if not fell:
             return _demo(seed, "walked", *zero_run, zero, window, 0, pushes)
@@ -221,7 +227,7 @@ def search_episode(seed: int, config: SearchConfig, env=None) -> Demonstration:
             def policy(time_s: float, held=held) -> np.ndarray:
                 return held if time_s < window[1] - 1e-9 else zero
 
-            fell, o, a, ts, *_ = _walk(trial, snapshot[1], snapshot[2], left, policy)
+            fell, _, o, a, ts, *_ = _walk(trial, snapshot[1], snapshot[2], left, policy)
             trial.close()
             if not fell:
                 run = tuple(p + n for p, n in zip(prefix, (o, a, ts), strict=True))
@@ -269,10 +275,10 @@ def demonstration_path(folder: Path, seed: int) -> Path:
 def collect(
     folder: str | Path, seeds: Iterable[int], config: SearchConfig, *, workers: int = 1,
     progress: bool = True,
-) -> dict[str, int]:
+) -> list[Demonstration]:
     """Search every seed not yet in ``folder`` (resumable), in ``workers`` processes;
-    the count of each outcome over all of ``seeds``. ``folder/search.json`` records the
-    config; a folder searched with another config is refused."""
+    the demonstrations of all of ``seeds``. ``folder/search.json`` records the config; a
+    folder searched with another config is refused."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if not (isinstance(workers, int) and workers >= 1):
@@ -299,8 +305,13 @@ def collect(
                 bar.update(1)
     if bar is not None:
         bar.close()
+    return load_demonstrations(folder, seeds)
+
+
+def outcome_counts(demos: Iterable[Demonstration]) -> dict[str, int]:
+    """How many of ``demos`` had each outcome (:data:`OUTCOMES`)."""
     counts = dict.fromkeys(OUTCOMES, 0)
-    for d in load_demonstrations(folder, seeds):
+    for d in demos:
         counts[d.outcome] += 1
     return counts
 
@@ -339,8 +350,8 @@ def main(argv: list[str] | None = None) -> int:
         config = SearchConfig(env_id=args.env, hold_s=args.hold_s, react_s=args.react_s,
                               min_fall_s=args.min_fall_s)
         seeds = range(args.first_seed, args.first_seed + args.episodes)
-        counts = collect(args.out, seeds, config, workers=args.workers,
-                         progress=not args.no_progress)  # fmt: skip
+        counts = outcome_counts(collect(args.out, seeds, config, workers=args.workers,
+                                        progress=not args.no_progress))  # fmt: skip
     except ValueError as exc:
         print(f"demonstrations: {exc}", file=sys.stderr)
         return 2

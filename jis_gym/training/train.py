@@ -476,18 +476,25 @@ def resolved_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, An
     return kwargs
 
 
-def _record(cfg: TrainConfig, model, wall_s: float, resumed) -> dict[str, Any]:
+def run_record(cfg: TrainConfig, timesteps: int) -> dict[str, Any]:
+    """What a policy records of the run that made it: the env and its resolved arguments,
+    the algorithm, seed, budget reached, hyperparameters and the command."""
     import gymnasium as gym
 
     return {
         "env_id": cfg.env_id, "env_kwargs": resolved_env_kwargs(cfg.env_id, cfg.env_kwargs),
         "max_episode_steps": gym.spec(cfg.env_id).max_episode_steps, "algo": cfg.algo,
-        "seed": cfg.seed, "timesteps": int(model.num_timesteps), "hyperparams": cfg.entry,
+        "seed": cfg.seed, "timesteps": int(timesteps), "hyperparams": cfg.entry,
         "hyperparams_file": cfg.hyperparams_path.name,
         "command": "jis-train " + " ".join(sys.argv[1:]),
+    }  # fmt: skip
+
+
+def _record(cfg: TrainConfig, model, wall_s: float, resumed) -> dict[str, Any]:
+    return run_record(cfg, model.num_timesteps) | {
         "resumed_from_steps": None if resumed is None else resumed[1],
         "wall_time_s_this_call": round(wall_s, 1),
-    }  # fmt: skip
+    }
 
 
 def append_wall(out: Path, record: dict[str, Any]) -> None:
