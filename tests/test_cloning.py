@@ -22,6 +22,7 @@ from jis_gym.training.demonstrations import (
     _snapshot,
     search_episode,
 )
+from jis_gym.training.policy import policy_digest
 
 #: jis-adapt's first failure from 60° on the paper's grid (the campaign's 8-step gait).
 PUSHED = dict(gait="push-recovery", settle_s=1.0, gait_overrides={"num_steps": 8},
@@ -139,7 +140,7 @@ def test_jis_train_bc_searches_fits_and_resumes(tmp_path, capsys):
 
     conf = tmp_path / "bc.yml"
     conf.write_text(
-        "jis_gym/HRP4Walk-v1:\n  n_episodes: 1\n  n_envs: 1\n"
+        "jis_gym/HRP4Walk-v1:\n  n_episodes: 1\n  n_envs: 1\n  refine_episodes: 1\n"
         "  search:\n    candidates: [[-1, 0, 0], [0, -1, 0]]\n"
         "  cloning:\n    hidden: [16]\n    epochs: 3\n    validation_fraction: 0.0\n"
     )
@@ -152,14 +153,20 @@ def test_jis_train_bc_searches_fits_and_resumes(tmp_path, capsys):
     assert main(args) == 0
     record = json.loads((out / "training.json").read_text())
     assert record["demonstrations"] == {"walked": 0, "saved": 1, "unsaved": 0}
+    assert sum(record["demonstrations_round1"].values()) == 1  # seed 1, by policy_round0
+    search1 = json.loads((out / "demonstrations-round1" / "search.json").read_text())
+    assert search1["candidates"][0] == [0.0, 0.0, 0.0]
+    assert search1["policy_digest"] == policy_digest(out / "policy_round0")
     policy = Policy.load(out / "policy_final")
     assert policy.metadata["algo"] == "bc" and policy.metadata["env_id"] == "jis_gym/HRP4Walk-v1"
     assert policy.metadata["env_kwargs"]["action"]["base"] == "adaptation"
     assert policy(np.zeros(policy.observation_size)).shape == (3,)
-    # Again: the demonstration is not searched again, the fit is repeated.
-    before = (out / "demonstrations" / "seed-000000.npz").stat().st_mtime_ns
+    # Again: nothing is searched again (round 0's fit is loaded), the final fit is repeated.
+    searched = [out / "demonstrations" / "seed-000000.npz",
+                out / "demonstrations-round1" / "seed-000001.npz"]
+    before = [p.stat().st_mtime_ns for p in searched]
     assert main(args) == 0
-    assert (out / "demonstrations" / "seed-000000.npz").stat().st_mtime_ns == before
+    assert [p.stat().st_mtime_ns for p in searched] == before
     assert json.loads((out / "training.json").read_text())["calls"].__len__() == 2
     capsys.readouterr()
     assert main([*args, "--timesteps", "10"]) == 2
@@ -189,3 +196,38 @@ def test_mirror_image_of_the_standard_gait_is_its_next_step():
     np.testing.assert_array_equal((now[:, perm] * sign)[:, perm] * sign, now)
     np.testing.assert_array_equal(mirror_action(np.array([0.1, 0.2, 0.3])), [0.1, -0.2, 0.3])
     np.testing.assert_array_equal(mirror_action(np.arange(5.0))[[1, 4]], [-1.0, -4.0])
+
+
+def test_search_of_a_policys_failure_labels_its_prefix_zero_and_tries_zero_first():
+    """A policy holding (1, 1, 0) falls on a 30-N push from 60° that the zero residual
+    walks; searched from its own state, the zero action (listed first) saves it, and the
+    demonstration says so: zero before the hold and over it, with the hold marked."""
+    kwargs = PUSHED | {"pushes": [Push(angle_deg=60.0, magnitude_n=30.0, start_s=3.0,
+                                       duration_s=0.1)]}  # fmt: skip
+    config = SearchConfig(env_id="jis_gym/HRP4Walk-v1", env_kwargs=kwargs,
+                          candidates=((0.0, 0.0, 0.0), (0.0, -1.0, 0.0)))  # fmt: skip
+
+    def harmful(observation):
+        assert observation.shape == (43,)
+        return np.array([1.0, 1.0, 0.0])
+
+    demo = search_episode(0, config, policy=harmful)
+    assert demo.outcome == "saved" and demo.tried == 1
+    assert not demo.actions.any()  # labels: zero throughout
+    t0, t1 = demo.hold_window_s
+    assert 3.05 <= t0 < 3.15 and demo.times_s[-1] > 9.0
+    # The prefix is the policy's own run: its residual shows in the observation.
+    env = gym.make("jis_gym/HRP4Walk-v1", **kwargs).unwrapped
+    obs, _ = env.reset(seed=0)
+    residual = env.observation_slices["residual"]
+    zero_run = [obs] + [env.step(np.zeros(3))[0] for _ in range(20)]
+    assert np.abs(demo.observations[20, residual] - zero_run[20][residual]).max() > 0.1
+    # The hold window of a saved episode is marked, the zero action's too.
+    data = build_dataset([demo], react_weight=0.5)
+    in_window = (demo.times_s >= t0 - 1e-9) & (demo.times_s < t1 - 1e-9)
+    np.testing.assert_array_equal(data.react, in_window)
+    assert data.react.sum() == 10
+    # Where the policy walks, only its decisions before the hold are kept, labelled zero.
+    walked = search_episode(0, config, policy=lambda o: np.array([0.0, 1.0, 0.0]))
+    assert walked.outcome == "walked" and not walked.actions.any()
+    assert np.all(walked.times_s < walked.hold_window_s[0]) and len(walked.times_s) > 20

@@ -8,9 +8,10 @@ weighted least squares on its ``tanh`` output:
 * **the samples**: every decision of the episodes that walk (label zero) or are saved (zero,
   the saving action over the hold window, zero again), and the decisions before the hold
   of the episodes that no action saves (what follows a push nobody saves teaches nothing);
-* **the weights**: the samples in a hold window have as much weight in all as the zero
-  ones times ``react_weight``, so that the rare pushes that need an action are not
-  drowned by the walking that needs none;
+* **the weights**: the samples in the hold window of a saved episode have as much weight
+  in all as the others times ``react_weight``, so that the rare pushes that need an action
+  are not drowned by the walking that needs none (nor, in a second round, the pushes on
+  which a first fit acts and should not, saved by the zero action);
 * **masked inputs**: the observation's ``previous_action`` and ``residual`` entries are
   normalised to zero (mean 0, variance 1e16), so the policy cannot copy its last action
   (a demonstration's action changes twice per episode, and a copy would be right at every
@@ -58,7 +59,7 @@ class CloningConfig:
         batch_size: samples per gradient step, >= 1.
         learning_rate: Adam's step size, > 0.
         weight_decay: Adam's L2 weight decay, >= 0.
-        react_weight: the hold windows' total weight over the zero samples' total, > 0.
+        react_weight: the saved hold windows' total weight over the others', > 0.
         masked: observation entries normalised to zero (names of the observation layout).
         validation_fraction: the share of episodes held out, in [0, 0.9].
         patience: stop after this many epochs without a lower validation loss, >= 1.
@@ -122,7 +123,8 @@ def build_dataset(demos: Sequence[Demonstration], react_weight: float) -> Datase
             keep = before if math.isfinite(start) else np.zeros(len(d.times_s), dtype=bool)
         else:
             keep = np.ones(len(d.times_s), dtype=bool)
-        in_hold = np.any(d.actions != 0.0, axis=1)
+        end = d.hold_window_s[1]
+        in_hold = (d.outcome == "saved") & (d.times_s >= start - 1e-9) & (d.times_s < end - 1e-9)
         obs.append(d.observations[keep])
         act.append(d.actions[keep])
         ep.append(np.full(int(keep.sum()), d.seed))
@@ -263,11 +265,16 @@ def _errors(policy: Policy, data: Dataset, val: np.ndarray) -> dict[str, float]:
 def train_cloning(cfg) -> dict[str, Any]:
     """``jis-train --algo bc``: search the demonstrations of the file's ``n_episodes``
     episodes into ``<out>/demonstrations`` (resumable; ``n_envs`` worker processes), fit
-    the policy, write ``<out>/policy_final`` and ``<out>/training.json``.
+    the policy; with ``refine_episodes``, save that fit as ``<out>/policy_round0`` (a
+    resumed run loads it), search
+    where it falls on as many further episodes (seeds ``n_episodes`` on, into
+    ``<out>/demonstrations-round1``, the zero action tried first) and fit again on both;
+    write ``<out>/policy_final`` and ``<out>/training.json``.
 
-    The file's entry: ``n_episodes``, ``n_envs``, ``search`` (fields of
-    :class:`~jis_gym.training.demonstrations.SearchConfig` but the env) and ``cloning``
-    (fields of :class:`CloningConfig` but the seed, which is ``--seed``).
+    The file's entry: ``n_episodes``, ``n_envs``, ``refine_episodes`` (default 0),
+    ``search`` (fields of :class:`~jis_gym.training.demonstrations.SearchConfig` but the
+    env) and ``cloning`` (fields of :class:`CloningConfig` but the seed, which is
+    ``--seed``).
     """
     import time
 
@@ -277,23 +284,45 @@ def train_cloning(cfg) -> dict[str, Any]:
     from jis_gym.training.train import append_wall, run_record
 
     entry = dict(cfg.entry)
-    unknown = set(entry) - {"n_episodes", "n_envs", "search", "cloning"}
+    keys = {"n_episodes", "n_envs", "refine_episodes", "search", "cloning"}
+    unknown = set(entry) - keys
     if unknown:
         raise ValueError(f"{cfg.hyperparams_path}: unknown keys for --algo bc: {sorted(unknown)}"
-                         "; valid: n_episodes, n_envs, search, cloning")  # fmt: skip
+                         f"; valid: {sorted(keys)}")  # fmt: skip
+    refine = entry.get("refine_episodes", 0)
+    if not (isinstance(refine, int) and refine >= 0):
+        raise ValueError(f"{cfg.hyperparams_path}: refine_episodes must be an integer >= 0, "
+                         f"got {refine!r}")  # fmt: skip
     search = SearchConfig(env_id=cfg.env_id, env_kwargs=cfg.env_kwargs, **entry.get("search", {}))
     cloning = CloningConfig(**entry.get("cloning", {}), seed=cfg.seed)
     t0 = time.perf_counter()
-    folder = cfg.out / "demonstrations"
     seeds = range(cfg.timesteps)  # n_episodes
-    demos = collect(folder, seeds, search, workers=cfg.n_envs, progress=cfg.progress)
+    demos = collect(cfg.out / "demonstrations", seeds, search, workers=cfg.n_envs,
+                    progress=cfg.progress)  # fmt: skip
     counts = outcome_counts(demos)
     print(f"jis-train: demonstrations {counts}")
     env = gym.make(cfg.env_id, **cfg.env_kwargs)
     slices = dict(env.unwrapped.observation_slices)
     env.close()
     record = run_record(cfg, len(demos)) | {"unit": "episodes", "demonstrations": counts}
-    policy, fit = fit_policy(demos, cloning, slices, metadata=record)
+    first = cfg.out / "policy_round0"
+    if refine and first.with_suffix(".json").is_file():  # a resumed run: the same fit
+        policy = Policy.load(first)
+        fit = policy.metadata["fit"]
+    else:
+        policy, fit = fit_policy(demos, cloning, slices, metadata=record)
+    if refine:
+        if not first.with_suffix(".json").is_file():
+            dataclasses.replace(policy, metadata=policy.metadata | {"fit": fit}).save(first)
+        zero = (0.0,) * len(search.candidates[0])
+        round1 = dataclasses.replace(search, candidates=(zero, *search.candidates))
+        seeds1 = range(cfg.timesteps, cfg.timesteps + refine)
+        more = collect(cfg.out / "demonstrations-round1", seeds1, round1, workers=cfg.n_envs,
+                       progress=cfg.progress, policy=first)  # fmt: skip
+        counts1 = outcome_counts(more)
+        print(f"jis-train: round 1, where policy_round0 falls: {counts1}")
+        record |= {"round0_fit": fit, "demonstrations_round1": counts1}
+        policy, fit = fit_policy(demos + more, cloning, slices, metadata=record)
     record |= {"fit": fit, "wall_time_s_this_call": round(time.perf_counter() - t0, 1)}
     policy = dataclasses.replace(policy, metadata=policy.metadata | record)
     policy.save(cfg.out / "policy_final")

@@ -15,6 +15,14 @@ the task's own distribution (its gaits, its random pushes, never the evaluation'
 3. keep the episode's observations and actions: a zero action throughout, or zero, the
    saving action over the hold, zero again.
 
+With a ``policy``, :func:`search_episode` searches where that policy falls instead: the
+policy, not the zero residual, walks the episode up to the snapshot and from it, and where
+it falls the candidates (the zero action among them, if listed) are tried from its own
+state. Its decisions before the snapshot are kept, labelled zero (before a push there is
+nothing to adapt: the unpushed gaits walk with a zero residual), and a saving candidate's
+run after them as above. This is a second round of the search on the states a first fit
+reaches (DAgger's idea, Ross et al. 2011, with the search as the expert at the push).
+
 :func:`collect` runs it over many seeds in worker processes, one ``.npz`` per seed, so that
 an interrupted collection resumes where it stopped. :mod:`jis_gym.training.cloning` fits a
 policy to the result.
@@ -106,7 +114,9 @@ class Demonstration:
         outcome: ``"walked"`` (the zero residual walks), ``"saved"`` (a candidate held over
             ``hold_window_s`` walks) or ``"unsaved"`` (it falls, and no candidate walks).
         observations: ``(T, n)`` the observation before each decision.
-        actions: ``(T, m)`` the action taken (of the zero run when unsaved).
+        actions: ``(T, m)`` the action taken (of the zero run when unsaved), the label:
+            with a search ``policy``, its decisions before the hold are labelled zero, and
+            those after the hold are kept only when saved.
         times_s: ``(T,)`` the simulated time of each observation.
         action: the saving action (zeros unless saved).
         hold_window_s: ``(start, end)`` of the hold [s] (NaN without a push).
@@ -157,14 +167,14 @@ def _snapshot(env):
 
 def _walk(env, obs: np.ndarray, t: float, steps: int, policy, until_s: float = math.inf):
     """Step ``env`` (whose last observation ``obs`` was taken at ``t``) with
-    ``policy(time_s)`` until it ends, ``steps`` decisions pass or an observation is taken
-    at ``until_s`` or later; (fell, ended, observations, actions, times, the last
-    observation, its time), each observation the one its action saw."""
+    ``policy(observation, time_s)`` until it ends, ``steps`` decisions pass or an
+    observation is taken at ``until_s`` or later; (fell, ended, observations, actions,
+    times, the last observation, its time), each observation the one its action saw."""
     observations, actions, times = [], [], []
     for _ in range(steps):
         if t >= until_s - 1e-9:
             break
-        action = policy(t)
+        action = policy(obs, t)
         observations.append(obs)
         actions.append(action)
         times.append(t)
@@ -184,9 +194,10 @@ def _max_steps(config: SearchConfig) -> int:
     return int(limit) if limit is not None else 10**6
 
 
-def search_episode(seed: int, config: SearchConfig, env=None) -> Demonstration:
+def search_episode(seed: int, config: SearchConfig, env=None, policy=None) -> Demonstration:
     """Search the episode of ``seed`` (see the module docstring). ``env``: an unwrapped
-    env of ``config`` to reuse (made and closed here if None)."""
+    env of ``config`` to reuse (made and closed here if None). ``policy``: the base run's
+    actor, ``policy(observation) -> action`` (None: the zero residual)."""
     import gymnasium as gym
 
     import jis_gym  # noqa: F401  (registers the envs)
@@ -199,43 +210,56 @@ def search_episode(seed: int, config: SearchConfig, env=None) -> Demonstration:
         obs, info = env.reset(seed=seed)
         t, pushes = float(info["time_s"]), info["pushes"]
         zero = np.zeros(env.action_space.shape)
+
+        def base(o: np.ndarray, _t: float) -> np.ndarray:
+            return zero if policy is None else np.asarray(policy(o), float).reshape(zero.shape)
+
         no_window = (math.nan, math.nan)
         if not pushes:
-            fell, _, o, a, ts, *_ = _walk(env, obs, t, max_steps, lambda _t: zero)
-            return _demo(seed, "unsaved" if fell else "walked", o, a, ts, zero, no_window, 0,
-                         pushes)  # fmt: skip
-        # The zero run up to the first decision at or after the reaction time.
+            fell, _, o, a, ts, *_ = _walk(env, obs, t, max_steps, base)
+            return _demo(seed, "unsaved" if fell else "walked", o, _labels(a, policy), ts, zero,
+                         no_window, 0, pushes)  # fmt: skip
+        # The base run up to the first decision at or after the reaction time.
         react = pushes[0]["start_s"] + config.react_s
-        fell, ended, *prefix, obs, t = _walk(env, obs, t, max_steps, lambda _t: zero, react)
+        fell, ended, o, a, ts, obs, t = _walk(env, obs, t, max_steps, base, react)
+        prefix = (o, _labels(a, policy), ts)
         if ended:  # before a policy could react
             return _demo(seed, "unsaved" if fell else "walked", *prefix, zero, no_window, 0,
                          pushes)  # fmt: skip
         left = max_steps - len(prefix[0])
         snapshot = (_snapshot(env), obs, t)
         window = (t, t + config.hold_s)
-        fell, _, o, a, ts, *_ = _walk(env, obs, t, left, lambda _t: zero)
-        zero_run = tuple(p + n for p, n in zip(prefix, (o, a, ts), strict=True))
+        fell, _, o, a, ts, *_ = _walk(env, obs, t, left, base)
+        # What is kept of the base run: all of the zero run; the policy's prefix only.
+        base_run = prefix if policy is not None else tuple(
+            p + n for p, n in zip(prefix, (o, a, ts), strict=True))  # fmt: skip
         if not fell:
-            return _demo(seed, "walked", *zero_run, zero, window, 0, pushes)
+            return _demo(seed, "walked", *base_run, zero, window, 0, pushes)
         fall_s = ts[-1] + env.dt if ts else t
         if fall_s < window[0] + config.min_fall_s - 1e-9:  # too fast to act on
-            return _demo(seed, "unsaved", *zero_run, zero, window, 0, pushes)
+            return _demo(seed, "unsaved", *base_run, zero, window, 0, pushes)
         for k, candidate in enumerate(config.candidates, start=1):
             held = np.asarray(candidate, dtype=np.float64).reshape(zero.shape)
             trial = _snapshot(snapshot[0])
 
-            def policy(time_s: float, held=held) -> np.ndarray:
+            def hold(_obs, time_s: float, held=held) -> np.ndarray:
                 return held if time_s < window[1] - 1e-9 else zero
 
-            fell, _, o, a, ts, *_ = _walk(trial, snapshot[1], snapshot[2], left, policy)
+            fell, _, o, a, ts, *_ = _walk(trial, snapshot[1], snapshot[2], left, hold)
             trial.close()
             if not fell:
                 run = tuple(p + n for p, n in zip(prefix, (o, a, ts), strict=True))
                 return _demo(seed, "saved", *run, held, window, k, pushes)
-        return _demo(seed, "unsaved", *zero_run, zero, window, len(config.candidates), pushes)
+        return _demo(seed, "unsaved", *base_run, zero, window, len(config.candidates), pushes)
     finally:
         if own:
             env.close()
+
+
+def _labels(actions: list[np.ndarray], policy) -> list[np.ndarray]:
+    """The labels of a base run's decisions: its actions (zero) for the zero residual,
+    zero for a policy's (module docstring)."""
+    return actions if policy is None else [np.zeros_like(a) for a in actions]
 
 
 def _demo(seed, outcome, o, a, t, action, window, tried, pushes) -> Demonstration:
@@ -250,20 +274,23 @@ def _demo(seed, outcome, o, a, t, action, window, tried, pushes) -> Demonstratio
 _WORKER_ENV: dict[str, Any] = {}
 
 
-def _search_job(job: tuple[int, dict[str, Any], str]) -> tuple[int, str]:
-    """Worker: search one seed with a per-process env, save it; (seed, outcome)."""
+def _search_job(job: tuple[int, dict[str, Any], str, str | None]) -> tuple[int, str]:
+    """Worker: search one seed with a per-process env (and policy), save it; (seed,
+    outcome)."""
     import gymnasium as gym
 
     import jis_gym  # noqa: F401
+    from jis_gym.training.policy import Policy
 
-    seed, config_dict, path = job
+    seed, config_dict, path, policy_path = job
     config = SearchConfig(**config_dict)
-    key = json.dumps(config_dict, sort_keys=True, default=str)
+    key = json.dumps([config_dict, policy_path], sort_keys=True, default=str)
     if _WORKER_ENV.get("key") != key:
         if "env" in _WORKER_ENV:
             _WORKER_ENV["env"].close()
-        _WORKER_ENV.update(key=key, env=gym.make(config.env_id, **config.env_kwargs).unwrapped)
-    demo = search_episode(seed, config, _WORKER_ENV["env"])
+        _WORKER_ENV.update(key=key, env=gym.make(config.env_id, **config.env_kwargs).unwrapped,
+                           policy=None if policy_path is None else Policy.load(policy_path))
+    demo = search_episode(seed, config, _WORKER_ENV["env"], _WORKER_ENV["policy"])
     demo.save(Path(path))
     return seed, demo.outcome
 
@@ -274,11 +301,12 @@ def demonstration_path(folder: Path, seed: int) -> Path:
 
 def collect(
     folder: str | Path, seeds: Iterable[int], config: SearchConfig, *, workers: int = 1,
-    progress: bool = True,
+    progress: bool = True, policy: str | Path | None = None,
 ) -> list[Demonstration]:
     """Search every seed not yet in ``folder`` (resumable), in ``workers`` processes;
-    the demonstrations of all of ``seeds``. ``folder/search.json`` records the config; a
-    folder searched with another config is refused."""
+    the demonstrations of all of ``seeds``. ``policy``: the prefix of a saved policy whose
+    failures are searched (:func:`search_episode`). ``folder/search.json`` records the
+    config (and the policy's digest); a folder searched with another is refused."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if not (isinstance(workers, int) and workers >= 1):
@@ -286,13 +314,18 @@ def collect(
     config_dict = asdict(config)
     record = folder / "search.json"
     stored = json.loads(json.dumps(config_dict))
+    if policy is not None:
+        from jis_gym.training.policy import policy_digest
+
+        stored["policy_digest"] = policy_digest(policy)
     if record.is_file() and json.loads(record.read_text()) != stored:
         raise ValueError(f"{folder} holds demonstrations of another search config "
                          f"({record}); use another folder")  # fmt: skip
     record.write_text(json.dumps(stored, indent=1))
     seeds = list(seeds)
     todo = [s for s in seeds if not demonstration_path(folder, s).is_file()]
-    jobs = [(s, config_dict, str(demonstration_path(folder, s))) for s in todo]
+    policy_path = None if policy is None else str(policy)
+    jobs = [(s, config_dict, str(demonstration_path(folder, s)), policy_path) for s in todo]
     bar = None
     if progress:
         from tqdm.auto import tqdm
