@@ -52,16 +52,20 @@ def main(argv: list[str] | None = None) -> int:
         path = run / "training.json"
         if not path.is_file():
             parser.error(f"{path} does not exist (not a jis-train --algo bc run)")
-        records.append((json.loads(path.read_text()), grid_figures(run / "grid")))
+        record = json.loads(path.read_text())
+        # Episodes searched: round 0's, and a second round's (refine_episodes) if any.
+        record["searched"] = record["timesteps"] + sum(
+            record.get("demonstrations_round1", {}).values())  # fmt: skip
+        records.append((record, grid_figures(run / "grid")))
     fig, (ax_loss, ax_grid) = plt.subplots(1, 2, figsize=(10, 3.8))
     history = records[-1][0]["fit"]["loss_history"]
     ax_loss.plot(history["train"], label="training")
     ax_loss.plot(history["validation"], label="validation (held-out episodes)")
     ax_loss.axvline(records[-1][0]["fit"]["best_epoch"], color="0.5", ls=":", label="kept")
     ax_loss.set(xlabel="epoch", ylabel="weighted squared error", yscale="log",
-                title=f"fit on {records[-1][0]['timesteps']} episodes")  # fmt: skip
+                title=f"fit on {records[-1][0]['searched']} episodes")  # fmt: skip
     ax_loss.legend(fontsize=8)
-    points = sorted((r["timesteps"], g) for r, g in records if g is not None)
+    points = sorted((r["searched"], g) for r, g in records if g is not None)
     if points:
         episodes = [p[0] for p in points]
         ax_grid.plot(episodes, [p[1][0] for p in points], "o-", label="grid mean [N]")

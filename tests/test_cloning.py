@@ -231,3 +231,15 @@ def test_search_of_a_policys_failure_labels_its_prefix_zero_and_tries_zero_first
     walked = search_episode(0, config, policy=lambda o: np.array([0.0, 1.0, 0.0]))
     assert walked.outcome == "walked" and not walked.actions.any()
     assert np.all(walked.times_s < walked.hold_window_s[0]) and len(walked.times_s) > 20
+
+
+def test_select_last_keeps_the_last_epoch_and_select_is_validated():
+    rng = np.random.default_rng(1)
+    demos = [_synthetic(s, "saved" if s % 3 else "walked", rng) for s in range(12)]
+    slices = {"state": slice(0, 5), "previous_action": slice(5, 8)}
+    config = CloningConfig(hidden=(8,), epochs=7, batch_size=64, masked=("previous_action",),
+                           mirror=False, select="last")  # fmt: skip
+    _, record = fit_policy(demos, config, slices, log=None)
+    assert record["epochs"] == 7 and record["best_epoch"] == 6
+    with pytest.raises(ValueError, match="cloning select must be"):
+        CloningConfig(select="best")

@@ -24,7 +24,10 @@ weighted least squares on its ``tanh`` output:
   the unpushed standard gait's observation one step later is its mirror image to within
   18 % of each entry's range (``tests/test_cloning.py``);
 * **validation**: a fraction of the episodes (by seed) is held out; the fit stops at the
-  epoch of the least validation loss.
+  epoch of the least validation loss (``select="validation"``), or runs a set number of
+  epochs and keeps the last (``"last"``): the validation loss is dominated by the held-out
+  hold windows, which it barely learns to predict, so it is flat within its noise after
+  the first epochs, and its minimum can fall on any of them.
 
 The result is a :class:`~jis_gym.training.policy.Policy` (``squash="tanh"``, ReLU hidden
 layers), saved and loaded as every exported policy is.
@@ -63,6 +66,8 @@ class CloningConfig:
         masked: observation entries normalised to zero (names of the observation layout).
         validation_fraction: the share of episodes held out, in [0, 0.9].
         patience: stop after this many epochs without a lower validation loss, >= 1.
+        select: the epoch kept: ``"validation"``, that of the least validation loss (early
+            stopping with ``patience``); ``"last"``, the last of ``epochs``.
         mirror: add the training samples' mirror images (module docstring).
         seed: of the split, the initial weights and the batches.
     """
@@ -76,6 +81,7 @@ class CloningConfig:
     masked: tuple[str, ...] = ("previous_action", "residual")
     validation_fraction: float = 0.2
     patience: int = 50
+    select: str = "validation"
     mirror: bool = True
     seed: int = 0
 
@@ -94,6 +100,8 @@ class CloningConfig:
                 raise ValueError(f"cloning {name} must be finite and > 0, got {value!r}")
         if not (math.isfinite(self.weight_decay) and self.weight_decay >= 0):
             raise ValueError(f"cloning weight_decay must be >= 0, got {self.weight_decay!r}")
+        if self.select not in ("validation", "last"):
+            raise ValueError(f"cloning select must be 'validation' or 'last', got {self.select!r}")
         if not isinstance(self.mirror, bool):
             raise ValueError(f"cloning mirror must be true or false, got {self.mirror!r}")
         if not 0.0 <= self.validation_fraction <= 0.9:
@@ -216,7 +224,7 @@ def fit_policy(
             train_loss = float(loss_of(torch.as_tensor(train_idx)))
             val_loss = float(loss_of(val_t)) if len(val_t) else train_loss
         history.append((train_loss, val_loss))
-        if val_loss < best[0]:
+        if config.select == "last" or val_loss < best[0]:
             best = (val_loss, [p.detach().clone() for p in net.parameters()], epoch)
         elif epoch - best[2] >= config.patience:
             break
@@ -268,7 +276,8 @@ def train_cloning(cfg) -> dict[str, Any]:
     the policy; with ``refine_episodes``, save that fit as ``<out>/policy_round0`` (a
     resumed run loads it), search
     where it falls on as many further episodes (seeds ``n_episodes`` on, into
-    ``<out>/demonstrations-round1``, the zero action tried first) and fit again on both;
+    ``<out>/demonstrations-round1``, the zero action tried first) and fit again on both,
+    for as many epochs as the first fit kept (``select="last"``);
     write ``<out>/policy_final`` and ``<out>/training.json``.
 
     The file's entry: ``n_episodes``, ``n_envs``, ``refine_episodes`` (default 0),
@@ -322,7 +331,10 @@ def train_cloning(cfg) -> dict[str, Any]:
         counts1 = outcome_counts(more)
         print(f"jis-train: round 1, where policy_round0 falls: {counts1}")
         record |= {"round0_fit": fit, "demonstrations_round1": counts1}
-        policy, fit = fit_policy(demos + more, cloning, slices, metadata=record)
+        # As many epochs as round 0 kept, the last kept: the validation loss is flat within
+        # its noise (module docstring; docs/deviations.md §15).
+        final = dataclasses.replace(cloning, epochs=fit["best_epoch"] + 1, select="last")
+        policy, fit = fit_policy(demos + more, final, slices, metadata=record)
     record |= {"fit": fit, "wall_time_s_this_call": round(time.perf_counter() - t0, 1)}
     policy = dataclasses.replace(policy, metadata=policy.metadata | record)
     policy.save(cfg.out / "policy_final")
