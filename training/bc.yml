@@ -4,8 +4,13 @@
 # 26 constant actions of {-1, 0, 1}^3 are tried from a snapshot taken when the push becomes
 # visible, each held for hold_s, until one walks the episode to its end. An MLP is fitted to
 # what was found (jis_gym/training/cloning.py). n_envs: the search's worker processes.
+# refine_episodes: a second round on as many further episodes, searched where the first
+# fit (policy_round0) falls, from its own state with the zero action tried first, then a
+# fit on both rounds. 500 were tried and not kept: a better grid, but the unpushed
+# standard and long-step gaits fell (docs/deviations.md §15).
 jis_gym/HRP4PushRecovery-v3: &bc
   n_episodes: 1000
+  refine_episodes: 0
   n_envs: 2
   search:
     hold_s: 1.0
