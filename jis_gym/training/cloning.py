@@ -320,11 +320,12 @@ def train_cloning(cfg) -> dict[str, Any]:
         fit = policy.metadata["fit"]
     else:
         policy, fit = fit_policy(demos, cloning, slices, metadata=record)
-    if refine:
-        if not first.with_suffix(".json").is_file():
+        if refine:
             dataclasses.replace(policy, metadata=policy.metadata | {"fit": fit}).save(first)
+    if refine:
         zero = (0.0,) * len(search.candidates[0])
-        round1 = dataclasses.replace(search, candidates=(zero, *search.candidates))
+        nonzero = tuple(c for c in search.candidates if any(c))
+        round1 = dataclasses.replace(search, candidates=(zero, *nonzero))
         seeds1 = range(cfg.timesteps, cfg.timesteps + refine)
         more = collect(cfg.out / "demonstrations-round1", seeds1, round1, workers=cfg.n_envs,
                        progress=cfg.progress, policy=first)  # fmt: skip
