@@ -14,7 +14,10 @@ push through ``HRP4Walk`` with a zero residual on the adaptation (which reproduc
 As the baseline it also walks the unpushed gaits and reports the largest offset they reach.
 
     python evaluation/adaptation_failures.py --out DIR [--probe] [--directions 0 30 ...]
-        [--campaign docs/push-campaign-four-controllers]
+        [--campaign docs/push-campaign-four-controllers] [--push-time 3.0 --push-duration 0.1]
+
+(``--push-time`` and ``--push-duration`` must be those of the campaign's pushes, e.g.
+``--campaign docs/push-offgrid/t2.5-d0.1 --push-time 2.5``.)
 
 Writes ``DIR/adaptation_failures.json`` and prints one line per run.
 """
@@ -99,6 +102,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--directions", type=float, nargs="+", default=None,
                         help="only these directions [deg] (default: every failing one)")
     parser.add_argument("--no-unpushed", action="store_true", help="skip the unpushed gaits")
+    parser.add_argument("--push-time", type=float, default=3.0,
+                        help="the campaign's push start [s] (default 3.0, the paper's grid)")
+    parser.add_argument("--push-duration", type=float, default=0.1,
+                        help="the campaign's push duration [s] (default 0.1)")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
 
@@ -115,7 +122,8 @@ def main(argv: list[str] | None = None) -> None:
     for direction, force in first_failures(args.campaign).items():
         if args.directions is not None and direction not in args.directions:
             continue
-        push = Push(angle_deg=direction, magnitude_n=force, start_s=3.0, duration_s=0.1)
+        push = Push(angle_deg=direction, magnitude_n=force, start_s=args.push_time,
+                    duration_s=args.push_duration)  # fmt: skip
         env = push_env(push)
         r = walk(env, push.start_s) | {"direction_deg": direction, "force_n": force}
         if args.probe:

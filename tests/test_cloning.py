@@ -4,6 +4,7 @@ jis_gym.training.cloning)."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 
@@ -243,3 +244,39 @@ def test_select_last_keeps_the_last_epoch_and_select_is_validated():
     assert record["epochs"] == 7 and record["best_epoch"] == 6
     with pytest.raises(ValueError, match="cloning select must be"):
         CloningConfig(select="best")
+
+
+def test_an_ensemble_acts_with_its_members_mean_action_and_keeps_member_zero(tmp_path):
+    rng = np.random.default_rng(2)
+    demos = [_synthetic(s, "saved" if s % 3 else "walked", rng) for s in range(12)]
+    slices = {"state": slice(0, 5), "previous_action": slice(5, 8)}
+    single = CloningConfig(hidden=(8, 8), epochs=5, batch_size=64, masked=("previous_action",),
+                           mirror=False)  # fmt: skip
+    one, _ = fit_policy(demos, single, slices, log=None)
+    three, record = fit_policy(demos, dataclasses.replace(single, members=3), slices, log=None)
+    assert three.members == 3 and one.members == 1
+    assert [w.shape for w in three.weights] == [(3, 8, 8), (3, 8, 8), (3, 3, 8)]
+    assert len(record["member_fits"]) == 3
+    # Member 0 is the single fit, weight for weight; the others differ from it.
+    for w1, w3 in zip(one.weights, three.weights, strict=True):
+        np.testing.assert_array_equal(w3[0], w1)
+        assert not np.array_equal(w3[1], w1)
+    members = [
+        Policy(weights=tuple(w[m] for w in three.weights), biases=tuple(b[m] for b in three.biases),
+               activations=three.activations, squash=three.squash, obs_mean=three.obs_mean,
+               obs_var=three.obs_var)
+        for m in range(3)
+    ]  # fmt: skip
+    obs = rng.normal(size=(4, 8))
+    want = np.mean([p(obs) for p in members], axis=0)
+    np.testing.assert_allclose(three(obs), want, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(three(obs[1]), want[1], rtol=0, atol=1e-12)
+    loaded = Policy.load(three.save(tmp_path / "ensemble"))
+    assert loaded.members == 3
+    assert json.loads((tmp_path / "ensemble.json").read_text())["members"] == 3
+    np.testing.assert_array_equal(loaded(obs), three(obs))
+    with pytest.raises(ValueError, match="members must be an integer >= 1"):
+        CloningConfig(members=0)
+    with pytest.raises(ValueError, match="as many members in every layer"):
+        Policy(weights=(three.weights[0], one.weights[1], one.weights[2]), biases=three.biases,
+               activations=three.activations)  # fmt: skip

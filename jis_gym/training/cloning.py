@@ -27,7 +27,12 @@ weighted least squares on its ``tanh`` output:
   epoch of the least validation loss (``select="validation"``), or runs a set number of
   epochs and keeps the last (``"last"``): the validation loss is dominated by the held-out
   hold windows, which it barely learns to predict, so it is flat within its noise after
-  the first epochs, and its minimum can fall on any of them.
+  the first epochs, and its minimum can fall on any of them;
+* **an ensemble**: with ``members`` > 1, as many networks are fitted on the same samples,
+  split and normalisation from different initial weights and batch orders, and the policy
+  acts with the mean of their actions (a deep ensemble, Lakshminarayanan et al. 2017):
+  where the demonstrations say little, the members disagree and their mean is near zero,
+  the base planner's plan.
 
 The result is a :class:`~jis_gym.training.policy.Policy` (``squash="tanh"``, ReLU hidden
 layers), saved and loaded as every exported policy is.
@@ -69,7 +74,9 @@ class CloningConfig:
         select: the epoch kept: ``"validation"``, that of the least validation loss (early
             stopping with ``patience``); ``"last"``, the last of ``epochs``.
         mirror: add the training samples' mirror images (module docstring).
-        seed: of the split, the initial weights and the batches.
+        members: networks fitted and averaged (module docstring), >= 1.
+        seed: of the split, the initial weights and the batches (member ``m``'s weights
+            from ``seed + m``).
     """
 
     hidden: tuple[int, ...] = (256, 256)
@@ -83,13 +90,15 @@ class CloningConfig:
     patience: int = 50
     select: str = "validation"
     mirror: bool = True
+    members: int = 1
     seed: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hidden", tuple(self.hidden))
         object.__setattr__(self, "masked", tuple(self.masked))
         ints = (("epochs", self.epochs), ("batch_size", self.batch_size),
-                ("patience", self.patience), ("seed", self.seed))  # fmt: skip
+                ("patience", self.patience), ("members", self.members),
+                ("seed", self.seed))  # fmt: skip
         for name, value in ints + tuple(("hidden", h) for h in self.hidden):
             low = 0 if name == "seed" else 1
             if not (isinstance(value, int) and value >= low):
@@ -165,9 +174,9 @@ def fit_policy(
     *, metadata: dict[str, Any] | None = None, log=print,
 ) -> tuple[Policy, dict[str, Any]]:
     """Fit the policy (module docstring); (policy, the fit's record: sample counts, losses,
-    the validation errors in and out of the hold windows)."""
+    the validation errors in and out of the hold windows). The record's epochs and losses
+    are the first member's; with ``members`` > 1, ``member_fits`` has each member's."""
     import torch
-    from torch import nn
 
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
@@ -176,9 +185,6 @@ def fit_policy(
     held_out = rng.permutation(seeds)[: int(round(config.validation_fraction * len(seeds)))]
     val = np.isin(data.episode, held_out)
     clip_obs, eps = 10.0, 1e-8
-
-    def tensor(x):
-        return torch.as_tensor(x, dtype=torch.float32)
 
     observations, actions, weights = data.observations, data.actions, data.weights
     train_idx = np.flatnonzero(~val)
@@ -192,8 +198,65 @@ def fit_policy(
         weights = np.concatenate([weights, weights[train_idx]])
         train_idx = np.concatenate([train_idx, len(data.actions) + np.arange(len(train_idx))])
     mean, var = _normalisation(observations[train_idx], observation_slices, config.masked)
-    x = tensor(np.clip((observations - mean) / np.sqrt(var + eps), -clip_obs, clip_obs))
-    y, w = tensor(actions), tensor(weights)
+    samples = _Samples(
+        x=torch.as_tensor(np.clip((observations - mean) / np.sqrt(var + eps), -clip_obs,
+                                  clip_obs), dtype=torch.float32),
+        y=torch.as_tensor(actions, dtype=torch.float32),
+        w=torch.as_tensor(weights, dtype=torch.float32),
+        train_idx=train_idx, val_idx=torch.as_tensor(np.flatnonzero(val)),
+    )  # fmt: skip
+    layers, fits = [], []
+    for m in range(config.members):
+        torch.manual_seed(config.seed + m)
+        member_rng = rng if m == 0 else np.random.default_rng((config.seed, m))
+        tag = "cloning" if config.members == 1 else f"cloning member {m}"
+        member_layers, fit = _fit_network(samples, config, member_rng, log=log, tag=tag)
+        layers.append(member_layers)
+        fits.append(fit)
+    if config.members == 1:
+        weights_, biases = layers[0]
+    else:  # each layer's arrays stacked over the members: (members, out, in), (members, out)
+        weights_ = tuple(np.stack(w) for w in zip(*(w for w, _ in layers), strict=True))
+        biases = tuple(np.stack(b) for b in zip(*(b for _, b in layers), strict=True))
+    policy = Policy(
+        weights=weights_, biases=biases, activations=("relu",) * len(config.hidden),
+        squash="tanh", obs_mean=mean, obs_var=var, clip_obs=clip_obs, epsilon=eps,
+        metadata={"algo": "bc", **(metadata or {}), "cloning": asdict(config)},
+    )  # fmt: skip
+    record = {
+        "samples": int(len(samples.y)), "hold_samples": int(data.react.sum()),
+        "episodes": int(len(seeds)), "validation_episodes": int(len(held_out)), **fits[0],
+        **_errors(policy, data, val),
+    }  # fmt: skip
+    if config.members > 1:
+        record["member_fits"] = [
+            {k: f[k] for k in ("epochs", "best_epoch", "best_validation_loss")} for f in fits
+        ]
+    return policy, record
+
+
+@dataclass(frozen=True)
+class _Samples:
+    """The fit's tensors: normalised observations, labels, weights; the training samples'
+    indices (numpy, for the batches) and the validation samples' (torch)."""
+
+    x: Any
+    y: Any
+    w: Any
+    train_idx: np.ndarray
+    val_idx: Any
+
+
+def _fit_network(samples: _Samples, config: CloningConfig, rng: np.random.Generator, *,
+                 log, tag: str) -> tuple[tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]],
+                                         dict[str, Any]]:  # fmt: skip
+    """One MLP fitted by weighted least squares on its ``tanh`` output (Adam, minibatches
+    drawn by ``rng``; torch's global seed sets the initial weights); its layers' (weights,
+    biases) and the record of its epochs."""
+    import torch
+    from torch import nn
+
+    x, y, w, train_idx = samples.x, samples.y, samples.w, samples.train_idx
     sizes = (x.shape[1], *config.hidden, y.shape[1])
     layers: list[nn.Module] = []
     for k in range(len(sizes) - 1):
@@ -203,7 +266,6 @@ def fit_policy(
     net = nn.Sequential(*layers)
     optimiser = torch.optim.Adam(net.parameters(), lr=config.learning_rate,
                                  weight_decay=config.weight_decay)  # fmt: skip
-    val_t = torch.as_tensor(np.flatnonzero(val))
 
     def loss_of(idx) -> torch.Tensor:
         err = (torch.tanh(net(x[idx])) - y[idx]) ** 2
@@ -222,6 +284,7 @@ def fit_policy(
         with torch.no_grad():
             net.eval()
             train_loss = float(loss_of(torch.as_tensor(train_idx)))
+            val_t = samples.val_idx
             val_loss = float(loss_of(val_t)) if len(val_t) else train_loss
         history.append((train_loss, val_loss))
         if config.select == "last" or val_loss < best[0]:
@@ -229,27 +292,19 @@ def fit_policy(
         elif epoch - best[2] >= config.patience:
             break
         if log is not None and epoch % 25 == 0:
-            log(f"cloning: epoch {epoch}: train loss {train_loss:.4f}, validation {val_loss:.4f}")
+            log(f"{tag}: epoch {epoch}: train loss {train_loss:.4f}, validation {val_loss:.4f}")
     with torch.no_grad():
         for p, q in zip(net.parameters(), best[1], strict=True):
             p.copy_(q)
     linears = [m for m in net if isinstance(m, nn.Linear)]
-    policy = Policy(
-        weights=tuple(m.weight.detach().numpy().astype(np.float64) for m in linears),
-        biases=tuple(m.bias.detach().numpy().astype(np.float64) for m in linears),
-        activations=("relu",) * len(config.hidden), squash="tanh", obs_mean=mean,
-        obs_var=var, clip_obs=clip_obs, epsilon=eps,
-        metadata={"algo": "bc", **(metadata or {}), "cloning": asdict(config)},
-    )  # fmt: skip
+    arrays = (tuple(m.weight.detach().numpy().astype(np.float64) for m in linears),
+              tuple(m.bias.detach().numpy().astype(np.float64) for m in linears))  # fmt: skip
     record = {
-        "samples": int(len(y)), "hold_samples": int(data.react.sum()),
-        "episodes": int(len(seeds)), "validation_episodes": int(len(held_out)),
         "epochs": len(history), "best_epoch": best[2], "best_validation_loss": best[0],
         "loss_history": {"train": [round(a, 6) for a, _ in history],
                          "validation": [round(b, 6) for _, b in history]},
-        **_errors(policy, data, val),
     }  # fmt: skip
-    return policy, record
+    return arrays, record
 
 
 def _errors(policy: Policy, data: Dataset, val: np.ndarray) -> dict[str, float]:

@@ -69,10 +69,12 @@ def policy_digest(path: str | Path | None = None) -> str:
 
 @dataclass(frozen=True)
 class Policy:
-    """A deterministic MLP policy with observation normalisation.
+    """A deterministic MLP policy with observation normalisation, or an ensemble of such
+    MLPs of one shape on one normalisation, which acts with the mean of their actions.
 
     Attributes:
-        weights, biases: per layer, ``(out, in)`` and ``(out,)``.
+        weights, biases: per layer, ``(out, in)`` and ``(out,)``; for an ensemble of ``M``
+            members, ``(M, out, in)`` and ``(M, out)``.
         activations: per hidden layer, a name of :data:`_ACTIVATIONS` (the last layer has
             none; its output goes through ``squash``).
         squash: ``"clip"`` (PPO: clip to [-1, 1]) or ``"tanh"`` (SAC).
@@ -97,6 +99,12 @@ class Policy:
     def __post_init__(self) -> None:
         if len(self.weights) != len(self.biases) or len(self.activations) != len(self.weights) - 1:
             raise ValueError("policy: need one bias per weight and one activation per hidden layer")
+        ndim = self.weights[0].ndim
+        for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            if w.ndim != ndim or ndim not in (2, 3) or b.shape != w.shape[:-1]:
+                raise ValueError(f"policy: layer {k}: weights {w.shape} and biases {b.shape} are "
+                                 "not (out, in) and (out,), or (members, out, in) and "
+                                 "(members, out) with as many members in every layer")  # fmt: skip
         for name in self.activations:
             if name not in _ACTIVATIONS:
                 valid = list(_ACTIVATIONS)
@@ -109,17 +117,23 @@ class Policy:
             raise ValueError(f"policy: mean_clip must be > 0 and finite or None, "
                              f"got {self.mean_clip!r}")  # fmt: skip
         for k in range(1, len(self.weights)):
-            if self.weights[k].shape[1] != self.weights[k - 1].shape[0]:
-                raise ValueError(f"policy: layer {k} takes {self.weights[k].shape[1]} inputs, "
-                                 f"layer {k - 1} gives {self.weights[k - 1].shape[0]}")  # fmt: skip
+            takes, gives = self.weights[k].shape[-1], self.weights[k - 1].shape[-2]
+            if takes != gives:
+                raise ValueError(f"policy: layer {k} takes {takes} inputs, "
+                                 f"layer {k - 1} gives {gives}")  # fmt: skip
+
+    @property
+    def members(self) -> int:
+        """Networks averaged: 1 for a single MLP."""
+        return 1 if self.weights[0].ndim == 2 else int(self.weights[0].shape[0])
 
     @property
     def observation_size(self) -> int:
-        return int(self.weights[0].shape[1])
+        return int(self.weights[0].shape[-1])
 
     @property
     def action_size(self) -> int:
-        return int(self.weights[-1].shape[0])
+        return int(self.weights[-1].shape[-2])
 
     @property
     def env_id(self) -> str:
@@ -138,13 +152,20 @@ class Policy:
         if self.obs_mean is not None:
             x = np.clip((x - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon),
                         -self.clip_obs, self.clip_obs)  # fmt: skip
+        if self.members > 1:  # (members, ..., features) through the stacked layers
+            x = np.broadcast_to(x, (self.members, *x.shape))
         for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            x = x @ w.T + b
+            if w.ndim == 2:
+                x = x @ w.T + b
+            else:  # member m's rows through member m's layer
+                x = np.einsum("m...i,moi->m...o", x, w) + b.reshape(
+                    b.shape[0], *(1,) * (x.ndim - 2), b.shape[1])
             if k < len(self.activations):
                 x = _ACTIVATIONS[self.activations[k]](x)
         if self.mean_clip is not None:
             x = np.clip(x, -self.mean_clip, self.mean_clip)
-        return np.tanh(x) if self.squash == "tanh" else np.clip(x, -1.0, 1.0)
+        action = np.tanh(x) if self.squash == "tanh" else np.clip(x, -1.0, 1.0)
+        return action if self.members == 1 else action.mean(axis=0)
 
     # ------------------------------------------------------------------ files
     @classmethod
@@ -189,7 +210,7 @@ class Policy:
         meta = {
             **self.metadata, "format": FORMAT, "layers": len(self.weights),
             "activations": list(self.activations), "squash": self.squash,
-            "mean_clip": self.mean_clip,
+            "mean_clip": self.mean_clip, **({"members": self.members} if self.members > 1 else {}),
             "normalization": None if self.obs_mean is None
             else {"clip_obs": self.clip_obs, "epsilon": self.epsilon},
         }  # fmt: skip
