@@ -5,7 +5,8 @@ Each run folder holds ``training.json`` (written by ``jis-train --algo bc``) and
 optionally, ``grid/`` (``jis-eval push-campaign --controller jis-policy --policy
 RUN/policy_final --out RUN/grid``). The left panel shows the last run's training and
 validation loss per epoch, the right one each run's mean maximum force on the grid and the
-pushes it survived, against its number of searched episodes.
+pushes it survived, against its number of searched episodes, each marked with the number of
+networks its policy averages (``cloning.members``).
 
     python evaluation/cloning_curve.py --runs RUN [RUN ...] --out docs/learning_curve_bc.png
 """
@@ -17,6 +18,11 @@ import json
 from pathlib import Path
 
 from jis_gym.evaluation.campaign import load_results, summarize_push_campaign
+
+
+def _members(record: dict) -> int:
+    """Networks in the run's policy (``cloning.members``, 1 if the file predates it)."""
+    return int(record.get("hyperparams", {}).get("cloning", {}).get("members", 1))
 
 
 def grid_figures(folder: Path) -> tuple[float, int] | None:
@@ -65,11 +71,14 @@ def main(argv: list[str] | None = None) -> int:
     ax_loss.set(xlabel="epoch", ylabel="weighted squared error", yscale="log",
                 title=f"fit on {records[-1][0]['searched']} episodes")  # fmt: skip
     ax_loss.legend(fontsize=8)
-    points = sorted((r["searched"], g) for r, g in records if g is not None)
+    points = sorted((r["searched"], g, _members(r)) for r, g in records if g is not None)
     if points:
         episodes = [p[0] for p in points]
-        ax_grid.plot(episodes, [p[1][0] for p in points], "o-", label="grid mean [N]")
-        ax_grid.plot(episodes, [p[1][1] for p in points], "s-", label="pushes survived, of 192")
+        ax_grid.plot(episodes, [p[1][0] for p in points], "o", label="grid mean [N]")
+        ax_grid.plot(episodes, [p[1][1] for p in points], "s", label="pushes survived, of 192")
+        for n, (mean, _), members in points:  # how many networks each policy averages
+            ax_grid.annotate(f"{members} fit{'s' if members > 1 else ''}", (n, mean),
+                             textcoords="offset points", xytext=(4, 6), fontsize=7)
         ax_grid.axhline(args.reference[0], color="C0", ls="--", lw=0.8, label="jis-adapt mean")
         ax_grid.axhline(args.reference[1], color="C1", ls="--", lw=0.8,
                         label="jis-adapt survived")  # fmt: skip
