@@ -7,7 +7,9 @@
 # refine_episodes: a second round on as many further episodes, searched where the first
 # fit (policy_round0) falls, from its own state with the zero action tried first, then a
 # fit on both rounds. 500 were tried and not kept: a better grid, but the unpushed
-# standard and long-step gaits fell (docs/deviations.md §15).
+# standard and long-step gaits fell (docs/deviations.md §15). cloning.members: networks
+# fitted from seeds seed, seed + 1, ... on the same samples; the policy acts with the mean
+# of their actions.
 jis_gym/HRP4PushRecovery-v3: &bc
   n_episodes: 1000
   refine_episodes: 0
@@ -26,5 +28,6 @@ jis_gym/HRP4PushRecovery-v3: &bc
     masked: [previous_action, residual]
     validation_fraction: 0.2
     patience: 50
+    members: 5
 
 jis_gym/HRP4PushRecovery-v2: *bc
