@@ -69,7 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     ax_loss.plot(history["validation"], label="validation (held-out episodes)")
     ax_loss.axvline(records[-1][0]["fit"]["best_epoch"], color="0.5", ls=":", label="kept")
     ax_loss.set(xlabel="epoch", ylabel="weighted squared error", yscale="log",
-                title=f"fit on {records[-1][0]['searched']} episodes")  # fmt: skip
+                title=f"fit on {records[-1][0]['searched']} episodes"
+                + (f" (member 0 of {last})" if (last := _members(records[-1][0])) > 1 else ""))
     ax_loss.legend(fontsize=8)
     points = sorted((r["searched"], g, _members(r)) for r, g in records if g is not None)
     if points:
