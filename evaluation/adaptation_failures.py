@@ -14,10 +14,10 @@ push through ``HRP4Walk`` with a zero residual on the adaptation (which reproduc
 As the baseline it also walks the unpushed gaits and reports the largest offset they reach.
 
     python evaluation/adaptation_failures.py --out DIR [--probe] [--directions 0 30 ...]
-        [--campaign docs/push-campaign-four-controllers] [--push-time 3.0 --push-duration 0.1]
+        [--campaign docs/push-campaign-four-controllers]
 
-(``--push-time`` and ``--push-duration`` must be those of the campaign's pushes, e.g.
-``--campaign docs/push-offgrid/t2.5-d0.1 --push-time 2.5``.)
+The pushes are re-run at the start and duration the campaign's runs recorded (an off-grid
+campaign such as ``docs/push-offgrid/t2.5-d0.1`` is probed at 2.5 s).
 
 Writes ``DIR/adaptation_failures.json`` and prints one line per run.
 """
@@ -38,6 +38,20 @@ from jis_gym.sim.simulator import Push
 
 CAMPAIGN = Path(__file__).resolve().parents[1] / "docs/push-campaign-four-controllers"
 UNPUSHED_GAITS = ("standard", "long-step", "short-step", "push-recovery")
+
+
+def push_timing(campaign: Path, controller: str = "jis-adapt") -> tuple[float, float]:
+    """``(start [s], duration [s])`` of the pushes ``controller``'s runs in the campaign
+    folder recorded; a campaign whose runs push at several timings is refused."""
+    timings = {
+        (float(p["start_s"]), float(p["duration_s"]))
+        for row in load_results(campaign)
+        if row["config"].get("controller") == controller and (p := row["config"].get("push"))
+    }
+    if len(timings) != 1:
+        raise SystemExit(f"{campaign}: {controller}'s runs push at {sorted(timings) or 'no'} "
+                         "timings; one (start, duration) is needed")  # fmt: skip
+    return timings.pop()
 
 
 def first_failures(campaign: Path, controller: str = "jis-adapt") -> dict[float, float]:
@@ -102,10 +116,6 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--directions", type=float, nargs="+", default=None,
                         help="only these directions [deg] (default: every failing one)")
     parser.add_argument("--no-unpushed", action="store_true", help="skip the unpushed gaits")
-    parser.add_argument("--push-time", type=float, default=3.0,
-                        help="the campaign's push start [s] (default 3.0, the paper's grid)")
-    parser.add_argument("--push-duration", type=float, default=0.1,
-                        help="the campaign's push duration [s] (default 0.1)")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
 
@@ -119,11 +129,12 @@ def main(argv: list[str] | None = None) -> None:
               f"{r['max_offset']:.2f}, p99 {r['p99_offset']:.2f}", flush=True)
 
     failures = {}
+    start_s, duration_s = push_timing(args.campaign)
     for direction, force in first_failures(args.campaign).items():
         if args.directions is not None and direction not in args.directions:
             continue
-        push = Push(angle_deg=direction, magnitude_n=force, start_s=args.push_time,
-                    duration_s=args.push_duration)  # fmt: skip
+        push = Push(angle_deg=direction, magnitude_n=force, start_s=start_s,
+                    duration_s=duration_s)  # fmt: skip
         env = push_env(push)
         r = walk(env, push.start_s) | {"direction_deg": direction, "force_n": force}
         if args.probe:
