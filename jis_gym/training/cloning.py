@@ -256,7 +256,7 @@ def _fit_network(samples: _Samples, config: CloningConfig, rng: np.random.Genera
     import torch
     from torch import nn
 
-    x, y, w, train_idx = samples.x, samples.y, samples.w, samples.train_idx
+    x, y, w, train_idx, val_t = samples.x, samples.y, samples.w, samples.train_idx, samples.val_idx
     sizes = (x.shape[1], *config.hidden, y.shape[1])
     layers: list[nn.Module] = []
     for k in range(len(sizes) - 1):
@@ -284,7 +284,6 @@ def _fit_network(samples: _Samples, config: CloningConfig, rng: np.random.Genera
         with torch.no_grad():
             net.eval()
             train_loss = float(loss_of(torch.as_tensor(train_idx)))
-            val_t = samples.val_idx
             val_loss = float(loss_of(val_t)) if len(val_t) else train_loss
         history.append((train_loss, val_loss))
         if config.select == "last" or val_loss < best[0]:
