@@ -33,13 +33,13 @@ GAIT = {"gait": "push-recovery", "gait_overrides": {"num_steps": 6}, "max_episod
 PUSH = [Push(angle_deg=90.0, magnitude_n=60.0, start_s=3.0, duration_s=0.1)]
 
 
-def _rollout(**kwargs):
+def _rollout(action_value: float = 0.0, **kwargs):
     env = gym.make("jis_gym/HRP4Walk-v1", **GAIT, **kwargs)
     env.reset(seed=0)
-    zero = None if kwargs.get("mode") == "mpc" else np.zeros(env.action_space.shape)
+    action = None if kwargs.get("mode") == "mpc" else np.full(env.action_space.shape, action_value)
     com = []
     while True:
-        *_, terminated, truncated, info = env.step(zero)
+        *_, terminated, truncated, info = env.step(action)
         com.append(info["com"])
         if terminated or truncated:
             break
@@ -65,6 +65,25 @@ def test_zero_action_without_filter_is_the_adaptation_bit_for_bit() -> None:
     assert len(mpc_env.mpc.adaptations) >= 1  # the push makes the adaptation act
     assert env.residual.adaptations == mpc_env.mpc.adaptations
     np.testing.assert_array_equal(residual, plain)
+
+
+@pytest.mark.slow
+def test_a_residual_tending_to_zero_tends_to_the_adaptation() -> None:
+    # A residual of 1e-5 m and 1e-5 s stays within a millimetre of the base's walk. Two ways
+    # it did not: the adaptation's move of the footprint in flight was re-blended as a
+    # redirection of the residual's (2.9 cm apart), and a touch-down advanced by a
+    # fraction of a tick moved the contact schedule by a whole tick (6 mm, unpushed).
+    zero, _, base = _rollout(action={"base": "adaptation", "feasibility_filter": False},
+                             pushes=PUSH)  # fmt: skip
+    tiny, _, env = _rollout(1e-4, action={"base": "adaptation", "feasibility_filter": False},
+                            pushes=PUSH)  # fmt: skip
+    assert len(base.residual.adaptations) >= 1
+    assert [a.time_s for a in env.residual.adaptations] == [
+        a.time_s for a in base.residual.adaptations
+    ]
+    assert np.abs(env.residual.applied.vector()).max() <= 2e-5
+    assert len(tiny) == len(zero)
+    np.testing.assert_allclose(tiny, zero, rtol=0, atol=1e-3)
 
 
 @pytest.mark.slow
@@ -137,11 +156,16 @@ def test_rate_limit_and_freeze() -> None:
     f = np.zeros(2)
     previous = AppliedResidual()
     executed = plan
+    t0 = t
     while t < float(executed.t_land[j]) - 1e-9:
         executed = res(executed, t, f)
         step = res.applied.vector() - previous.vector()
         assert np.all(np.abs(step[:2]) <= 0.2 * 0.01 + 1e-12)
-        assert abs(step[2]) <= 0.5 * 0.01 + 1e-12
+        # The advance follows 0.5 s/s in whole ticks: at most a tick per tick, and within
+        # half a tick of the rate-limited path.
+        advance = res.applied.advance_s
+        assert abs(step[2]) <= 0.01 + 1e-12 and abs(advance / 0.01 - round(advance / 0.01)) < 1e-9
+        assert advance <= 0.5 * (t - t0 + 0.01) + 0.005 + 1e-12
         if float(executed.t_land[j]) - t < cfg.freeze_s - 1e-9 and previous.footstep == j:
             assert res.applied == previous  # frozen
         previous = res.applied

@@ -27,12 +27,20 @@ base plan only on ticks where ``f`` would leave ``F``.
 :func:`jis_gym.gait.swing.redirect_swing`, whose reference keeps the position and velocity
 the foot was following. Closer than ``freeze_s`` to the touch-down nothing changes any
 more, as in the adaptation (``min_time_to_land_s``).
+
+**Continuous at zero.** A small residual walks close to the base, not only a zero one:
+
+* a change the base makes to the swing in flight (the adaptation's) goes through as the
+  base makes it, and only the residual's own change is blended in;
+* the touch-down advance is a whole number of control ticks (:func:`on_ticks`): the plan's
+  events lie on the tick grid, and one advanced by a fraction of a tick would move the
+  contact schedule by a whole tick.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -253,6 +261,16 @@ def _apply(plan: FootstepPlan, r: AppliedResidual, t: float) -> FootstepPlan:
     return shifted.retimed(r.advance_s, t=t) if r.advance_s else shifted
 
 
+def _with_redirect(plan: FootstepPlan, source: FootstepPlan, j: int) -> FootstepPlan:
+    """``plan`` with footprint ``j``'s swing redirection taken from ``source``."""
+    redirect = source.footsteps[j].redirect
+    if plan.footsteps[j].redirect == redirect:
+        return plan
+    steps = list(plan.footsteps)
+    steps[j] = replace(steps[j], redirect=redirect)
+    return FootstepPlan(footsteps=tuple(steps), config=plan.config)
+
+
 def _advance_bounds(plan: FootstepPlan, j: int, t: float, cfg: ActionConfig) -> tuple[float, float]:
     """``[Δ_min, Δ_max]`` of the touch-down advance of footprint ``j``'s swing at ``t``: at
     most ``max_retiming_s`` either way, a swing of ``min_swing_s`` at least and ``freeze_s``
@@ -264,6 +282,18 @@ def _advance_bounds(plan: FootstepPlan, j: int, t: float, cfg: ActionConfig) -> 
     return -cfg.max_retiming_s, max(hi, 0.0)
 
 
+def on_ticks(advance_s: float, lo: float, hi: float, tick_s: float | None) -> float:
+    """``advance_s`` within ``[lo, hi]``, rounded to a whole number of control ticks
+    (``tick_s`` None: not rounded). The plan's events lie on the tick grid, so a touch-down
+    advanced by a fraction of a tick lands on the next tick instead, and a residual of a
+    microsecond would shift the whole contact schedule by a tick (docs/deviations.md §15)."""
+    if tick_s is None:
+        return min(max(advance_s, lo), hi)
+    k = min(max(round(advance_s / tick_s), math.ceil(lo / tick_s - 1e-6)),
+            math.floor(hi / tick_s + 1e-6))  # fmt: skip
+    return k * tick_s if k else 0.0
+
+
 def filtered_residual(
     base: FootstepPlan,
     request: AppliedResidual,
@@ -272,6 +302,7 @@ def filtered_residual(
     preview: ZmpPreview,
     maps: FeasibilityMaps,
     cfg: ActionConfig,
+    tick_s: float | None = None,
 ) -> tuple[AppliedResidual, bool]:
     """The residual nearest to ``request`` for which ``f ∈ F`` (``F`` shrunk by
     ``cfg.filter_margin``), and whether ``f`` is inside with it.
@@ -281,12 +312,14 @@ def filtered_residual(
     interval of shifts ``d`` that put ``f`` inside, and the requested shift is projected
     onto it, then into the kinematic box. Among the candidates inside, the one of least
     ``‖(d − d_req) / max_shift‖² + ((Δ − Δ_req) / max_retiming)²``; if none is inside, the
-    one least outside. ``request.next_shift_m`` is kept as it is.
+    one least outside. ``request.next_shift_m`` is kept as it is. With ``tick_s``, every
+    advance is a whole number of ticks (:func:`on_ticks`).
     """
     j = request.footstep
     lo_adv, hi_adv = _advance_bounds(base, j, t, cfg)
-    advances = {min(max(request.advance_s, lo_adv), hi_adv)}
-    advances |= {min(max(a * cfg.max_retiming_s, lo_adv), hi_adv) for a in cfg.filter_advances}
+    advances = {on_ticks(a, lo_adv, hi_adv, tick_s)
+                for a in (request.advance_s, *(f * cfg.max_retiming_s for f in cfg.filter_advances))
+                }  # fmt: skip
     d_req = np.asarray(request.shift_m, dtype=float)
     scale_t = max(cfg.max_retiming_s, 1e-9)
     keep = 1.0 - cfg.filter_margin
@@ -350,6 +383,7 @@ class FootstepResidual:
         self._action = np.zeros(config.size)
         self.requested = AppliedResidual()
         self.applied = AppliedResidual()
+        self._advance_s = 0.0  # the rate-limited advance, before its rounding to ticks
         self._base_applied = plan
         self.authority = 1.0 if config.authority == "full" else 0.0
         self._authority_since = -math.inf
@@ -377,7 +411,8 @@ class FootstepResidual:
     def _requested(self, plan: FootstepPlan, j: int, t: float) -> AppliedResidual:
         """The action as a residual on footprint ``j``: shifts in the stance frame turned to
         the world, clipped to the kinematic box; the advance clipped to its bounds; both
-        moved from the applied residual towards their targets at most at the rate limits."""
+        moved from the applied residual towards their targets at most at the rate limits,
+        and the advance then rounded to whole control ticks (:func:`on_ticks`)."""
         cfg, a = self.config, self.authority * self._action
         stance_yaw = float(plan.yaws[j - 1]) if j >= 1 else 0.0
         c, s = math.cos(stance_yaw), math.sin(stance_yaw)
@@ -395,8 +430,9 @@ class FootstepResidual:
         lo, hi = _advance_bounds(self.base, j, t, cfg)
         step_t = cfg.max_retiming_rate * self.control_dt * scale
         want = cfg.max_retiming_s * float(a[2])
-        advance = self.applied.advance_s + min(max(want - self.applied.advance_s, -step_t), step_t)
-        advance = min(max(advance, lo), hi)
+        self._advance_s = min(max(self._advance_s + min(max(want - self._advance_s, -step_t),
+                                                        step_t), lo), hi)  # fmt: skip
+        advance = on_ticks(self._advance_s, lo, hi, self.control_dt)
         d2 = (0.0, 0.0)
         if cfg.adjusted_steps == 2 and j + 1 < len(plan):
             d2v = rot @ (cfg.max_shift_m * a[3:5])
@@ -430,6 +466,7 @@ class FootstepResidual:
             # A new footprint: the plan executed so far is the base of its residual.
             self.base = self._base_applied = plan
             self.applied = AppliedResidual(j)
+            self._advance_s = 0.0
         if cfg.base == "adaptation":
             self.base, adaptation = adapt_plan(self.base, t, f, self.preview, self.maps,
                                                cfg.adaptation)  # fmt: skip
@@ -451,8 +488,10 @@ class FootstepResidual:
             centre, reach = 0.5 * (lower + upper), (1 - cfg.filter_margin) * 0.5 * (upper - lower)
             if np.any(np.abs(f - centre) > reach):
                 residual, inside = filtered_residual(
-                    self.base, residual, t, f, self.preview, self.maps, cfg
+                    self.base, residual, t, f, self.preview, self.maps, cfg, self.control_dt
                 )
+                if residual.advance_s != self.requested.advance_s:
+                    self._advance_s = residual.advance_s  # the filter's advance
                 self.filtered_ticks += residual != self.requested
                 self.outside_ticks += not inside
             else:
@@ -461,9 +500,13 @@ class FootstepResidual:
             # The executed plan has been the base all along: it is the base's own plan.
             self.applied, self._base_applied = residual, self.base
             return self.base
-        if residual == self.applied and self.base is self._base_applied:
+        base_moved = self.base is not self._base_applied
+        if residual == self.applied and not base_moved:
             return plan  # nothing changed since the last tick
+        previous = plan
+        if base_moved:  # the base's own change goes through as the base makes it
+            previous = _with_redirect(_apply(self.base, self.applied, t), plan, j)
         self.applied, self._base_applied = residual, self.base
         if executed is None:
             executed = self.base if residual.is_zero else _apply(self.base, residual, t)
-        return redirect_swing(plan, executed, t)
+        return redirect_swing(previous, executed, t)
