@@ -284,9 +284,10 @@ def _advance_bounds(plan: FootstepPlan, j: int, t: float, cfg: ActionConfig) -> 
 
 def on_ticks(advance_s: float, lo: float, hi: float, tick_s: float | None) -> float:
     """``advance_s`` within ``[lo, hi]``, rounded to a whole number of control ticks
-    (``tick_s`` None: not rounded). The plan's events lie on the tick grid, so a touch-down
-    advanced by a fraction of a tick lands on the next tick instead, and a residual of a
-    microsecond would shift the whole contact schedule by a tick (docs/deviations.md §15)."""
+    (``tick_s`` None: not rounded). The plan's events lie on the tick grid, where each is
+    taken at the first tick at or after it, so an advance of a microsecond would move the
+    touch-down, and the contact schedule after it, by a whole tick (docs/deviations.md
+    §15)."""
     if tick_s is None:
         return min(max(advance_s, lo), hi)
     k = min(max(round(advance_s / tick_s), math.ceil(lo / tick_s - 1e-6)),
@@ -317,9 +318,8 @@ def filtered_residual(
     """
     j = request.footstep
     lo_adv, hi_adv = _advance_bounds(base, j, t, cfg)
-    advances = {on_ticks(a, lo_adv, hi_adv, tick_s)
-                for a in (request.advance_s, *(f * cfg.max_retiming_s for f in cfg.filter_advances))
-                }  # fmt: skip
+    tried = (request.advance_s, *(x * cfg.max_retiming_s for x in cfg.filter_advances))
+    advances = {on_ticks(a, lo_adv, hi_adv, tick_s) for a in tried}
     d_req = np.asarray(request.shift_m, dtype=float)
     scale_t = max(cfg.max_retiming_s, 1e-9)
     keep = 1.0 - cfg.filter_margin
