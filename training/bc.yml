@@ -9,7 +9,8 @@
 # fit on both rounds. 500 were tried and not kept: a better grid, but the unpushed
 # standard and long-step gaits fell (docs/deviations.md §15). cloning.members: networks
 # fitted from seeds seed, seed + 1, ... on the same samples; the policy acts with the mean
-# of their actions.
+# of their actions. Each runs 50 epochs and keeps the last (select: last): the validation
+# loss is flat within its noise, and its argmin fell on epochs 1-4 here (§15).
 jis_gym/HRP4PushRecovery-v3: &bc
   n_episodes: 1000
   refine_episodes: 0
@@ -20,7 +21,7 @@ jis_gym/HRP4PushRecovery-v3: &bc
     min_fall_s: 0.4
   cloning:
     hidden: [256, 256]
-    epochs: 300
+    epochs: 50
     batch_size: 512
     learning_rate: 1.0e-3
     weight_decay: 1.0e-5
@@ -28,6 +29,7 @@ jis_gym/HRP4PushRecovery-v3: &bc
     masked: [previous_action, residual]
     validation_fraction: 0.2
     patience: 50
+    select: last
     members: 5
 
 jis_gym/HRP4PushRecovery-v2: *bc
