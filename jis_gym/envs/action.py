@@ -70,6 +70,7 @@ __all__ = [
     "feasibility_authority",
     "filtered_residual",
     "mirror_action",
+    "on_ticks",
 ]
 
 #: The action's lateral shifts, ``a_y`` and ``a_y2``: those that change sign when left and
