@@ -280,3 +280,31 @@ def test_an_ensemble_acts_with_its_members_mean_action_and_keeps_member_zero(tmp
     with pytest.raises(ValueError, match="as many members in every layer"):
         Policy(weights=(three.weights[0], one.weights[1], one.weights[2]), biases=three.biases,
                activations=three.activations)  # fmt: skip
+
+
+def test_nearest_label_acts_with_the_nearest_demonstrated_value(tmp_path):
+    rng = np.random.default_rng(3)
+    demos = [_synthetic(s, "saved" if s % 3 else "walked", rng) for s in range(12)]
+    slices = {"state": slice(0, 5), "previous_action": slice(5, 8)}
+    config = CloningConfig(hidden=(8, 8), epochs=5, batch_size=64, masked=("previous_action",),
+                           mirror=False, members=2)  # fmt: skip
+    blend, _ = fit_policy(demos, config, slices, log=None)
+    nearest, record = fit_policy(demos, dataclasses.replace(config, nearest_label=True), slices,
+                                 log=None)  # fmt: skip
+    assert blend.action_levels is None and nearest.action_levels == (-1.0, 0.0, 1.0)
+    obs = rng.normal(0.0, 1.0, size=(64, 8))
+    mean = blend(obs)
+    assert not np.isin(mean, (-1.0, 0.0, 1.0)).all()
+    # The same fit, each component rounded to the nearest label: exactly zero below 0.5.
+    np.testing.assert_array_equal(nearest(obs), np.round(mean) + 0.0)
+    assert (nearest(obs)[np.abs(mean) < 0.5] == 0.0).all()
+    loaded = Policy.load(nearest.save(tmp_path / "nearest"))
+    assert loaded.action_levels == (-1.0, 0.0, 1.0)
+    np.testing.assert_array_equal(loaded(obs), nearest(obs))
+    assert Policy.load(blend.save(tmp_path / "blend")).action_levels is None
+    with pytest.raises(ValueError, match="action_levels must be strictly ascending"):
+        dataclasses.replace(nearest, action_levels=(1.0, 0.0))
+    with pytest.raises(ValueError, match="action_levels must be strictly ascending"):
+        dataclasses.replace(nearest, action_levels=(-2.0, 0.0))
+    with pytest.raises(ValueError, match="cloning nearest_label must be true or false"):
+        CloningConfig(nearest_label="yes")

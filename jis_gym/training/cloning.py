@@ -33,6 +33,12 @@ weighted least squares on its ``tanh`` output:
   acts with the mean of their actions (a deep ensemble, Lakshminarayanan et al. 2017):
   where the demonstrations say little, the members disagree and their mean is near zero,
   the base planner's plan.
+* **the nearest demonstrated action**: with ``nearest_label``, each component of the
+  (mean) action is rounded to the nearest value the labels take (``-1, 0, 1`` for the
+  search's corners; :attr:`Policy.action_levels`). A least-squares fit where the labels
+  disagree, zero for a push the base walks and a corner for a like one it does not, puts
+  out their blend, a small action that no demonstration took; rounded, the policy takes
+  the demonstrated action its fit is closest to, and exactly zero where that is zero.
 
 The result is a :class:`~jis_gym.training.policy.Policy` (``squash="tanh"``, ReLU hidden
 layers), saved and loaded as every exported policy is.
@@ -75,6 +81,8 @@ class CloningConfig:
             stopping with ``patience``); ``"last"``, the last of ``epochs``.
         mirror: add the training samples' mirror images (module docstring).
         members: networks fitted and averaged (module docstring), >= 1.
+        nearest_label: act with the nearest value the labels take, per component (module
+            docstring).
         seed: of the split, the initial weights and the batches (member ``m``'s weights
             from ``seed + m``).
     """
@@ -91,6 +99,7 @@ class CloningConfig:
     select: str = "validation"
     mirror: bool = True
     members: int = 1
+    nearest_label: bool = False
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -111,8 +120,10 @@ class CloningConfig:
             raise ValueError(f"cloning weight_decay must be >= 0, got {self.weight_decay!r}")
         if self.select not in ("validation", "last"):
             raise ValueError(f"cloning select must be 'validation' or 'last', got {self.select!r}")
-        if not isinstance(self.mirror, bool):
-            raise ValueError(f"cloning mirror must be true or false, got {self.mirror!r}")
+        for name in ("mirror", "nearest_label"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"cloning {name} must be true or false, "
+                                 f"got {getattr(self, name)!r}")  # fmt: skip
         if not 0.0 <= self.validation_fraction <= 0.9:
             raise ValueError("cloning validation_fraction must be in [0, 0.9], "
                              f"got {self.validation_fraction!r}")  # fmt: skip
@@ -221,6 +232,7 @@ def fit_policy(
     policy = Policy(
         weights=weights_, biases=biases, activations=("relu",) * len(config.hidden),
         squash="tanh", obs_mean=mean, obs_var=var, clip_obs=clip_obs, epsilon=eps,
+        action_levels=tuple(np.unique(data.actions)) if config.nearest_label else None,
         metadata={"algo": "bc", **(metadata or {}), "cloning": asdict(config)},
     )  # fmt: skip
     record = {

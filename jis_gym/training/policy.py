@@ -80,6 +80,10 @@ class Policy:
         squash: ``"clip"`` (PPO: clip to [-1, 1]) or ``"tanh"`` (SAC).
         mean_clip: the last layer's output is clipped to ``[-mean_clip, mean_clip]`` before
             ``squash`` (SB3's SAC actor with gSDE, ``clip_mean``); ``None``: not clipped.
+        action_levels: the values an action component can take, ascending: each component
+            of the (mean) action is replaced by the nearest of them (a policy cloned from
+            demonstrations whose actions take only these values acts with the nearest
+            demonstrated one, not with a blend of them); ``None``: not rounded.
         obs_mean, obs_var: normalisation statistics (``None``: no normalisation).
         clip_obs, epsilon: as SB3's ``VecNormalize``.
         metadata: the JSON file's contents (env id and kwargs, training record).
@@ -90,6 +94,7 @@ class Policy:
     activations: tuple[str, ...]
     squash: str = "clip"
     mean_clip: float | None = None
+    action_levels: tuple[float, ...] | None = None
     obs_mean: np.ndarray | None = None
     obs_var: np.ndarray | None = None
     clip_obs: float = 10.0
@@ -116,6 +121,14 @@ class Policy:
         ):
             raise ValueError(f"policy: mean_clip must be > 0 and finite or None, "
                              f"got {self.mean_clip!r}")  # fmt: skip
+        if self.action_levels is not None:
+            levels = tuple(self.action_levels)
+            if not (len(levels) >= 1
+                    and all(isinstance(v, (int, float)) and -1.0 <= v <= 1.0 for v in levels)
+                    and all(a < b for a, b in zip(levels, levels[1:]))):  # fmt: skip
+                raise ValueError("policy: action_levels must be strictly ascending "
+                                 f"values in [-1, 1] or None, got {self.action_levels!r}")
+            object.__setattr__(self, "action_levels", tuple(float(v) for v in levels))
         for k in range(1, len(self.weights)):
             takes, gives = self.weights[k].shape[-1], self.weights[k - 1].shape[-2]
             if takes != gives:
@@ -165,7 +178,11 @@ class Policy:
         if self.mean_clip is not None:
             x = np.clip(x, -self.mean_clip, self.mean_clip)
         action = np.tanh(x) if self.squash == "tanh" else np.clip(x, -1.0, 1.0)
-        return action if self.members == 1 else action.mean(axis=0)
+        action = action if self.members == 1 else action.mean(axis=0)
+        if self.action_levels is None:
+            return action
+        levels = np.asarray(self.action_levels)
+        return levels[np.argmin(np.abs(action[..., None] - levels), axis=-1)]
 
     # ------------------------------------------------------------------ files
     @classmethod
@@ -191,7 +208,8 @@ class Policy:
         norm = meta.get("normalization") or {}
         return cls(
             weights=weights, biases=biases, activations=tuple(meta["activations"]),
-            squash=meta["squash"], mean_clip=meta.get("mean_clip"), obs_mean=mean, obs_var=var,
+            squash=meta["squash"], mean_clip=meta.get("mean_clip"),
+            action_levels=meta.get("action_levels"), obs_mean=mean, obs_var=var,
             clip_obs=float(norm.get("clip_obs", 10.0)), epsilon=float(norm.get("epsilon", 1e-8)),
             metadata=meta,
         )  # fmt: skip
@@ -210,7 +228,8 @@ class Policy:
         meta = {
             **self.metadata, "format": FORMAT, "layers": len(self.weights),
             "activations": list(self.activations), "squash": self.squash,
-            "mean_clip": self.mean_clip, **({"members": self.members} if self.members > 1 else {}),
+            "mean_clip": self.mean_clip, "action_levels": self.action_levels,
+            **({"members": self.members} if self.members > 1 else {}),
             "normalization": None if self.obs_mean is None
             else {"clip_obs": self.clip_obs, "epsilon": self.epsilon},
         }  # fmt: skip
