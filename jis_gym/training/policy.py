@@ -123,9 +123,8 @@ class Policy:
                              f"got {self.mean_clip!r}")  # fmt: skip
         if self.action_levels is not None:
             levels = tuple(self.action_levels)
-            if not (len(levels) >= 1
-                    and all(isinstance(v, (int, float)) and -1.0 <= v <= 1.0 for v in levels)
-                    and all(a < b for a, b in zip(levels, levels[1:]))):  # fmt: skip
+            numbers = all(isinstance(v, (int, float)) and -1.0 <= v <= 1.0 for v in levels)
+            if not (levels and numbers and all(np.diff(levels) > 0)):
                 raise ValueError("policy: action_levels must be strictly ascending "
                                  f"values in [-1, 1] or None, got {self.action_levels!r}")
             object.__setattr__(self, "action_levels", tuple(float(v) for v in levels))
