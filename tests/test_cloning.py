@@ -289,8 +289,8 @@ def test_nearest_label_acts_with_the_nearest_demonstrated_value(tmp_path):
     config = CloningConfig(hidden=(8, 8), epochs=5, batch_size=64, masked=("previous_action",),
                            mirror=False, members=2)  # fmt: skip
     blend, _ = fit_policy(demos, config, slices, log=None)
-    nearest, record = fit_policy(demos, dataclasses.replace(config, nearest_label=True), slices,
-                                 log=None)  # fmt: skip
+    nearest, _ = fit_policy(demos, dataclasses.replace(config, nearest_label=True), slices,
+                            log=None)  # fmt: skip
     assert blend.action_levels is None and nearest.action_levels == (-1.0, 0.0, 1.0)
     obs = rng.normal(0.0, 1.0, size=(64, 8))
     mean = blend(obs)
