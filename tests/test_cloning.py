@@ -113,6 +113,26 @@ def test_dataset_keeps_what_teaches_and_balances_the_hold_windows():
     assert total == pytest.approx(len(data.actions))
 
 
+def test_hold_windows_saved_by_the_zero_action_can_be_weighed_apart():
+    rng = np.random.default_rng(0)
+    demos = [_synthetic(s, outcome, rng) for s, outcome in
+             ((1, "saved"), (2, "walked"), (3, "saved"))]  # fmt: skip
+    demos[2] = dataclasses.replace(demos[2], action=np.zeros(3),
+                                   actions=np.zeros_like(demos[2].actions))  # fmt: skip
+    pooled = build_dataset(demos, react_weight=0.5)
+    np.testing.assert_array_equal(pooled.react_zero, pooled.react & (pooled.episode == 3))
+    assert pooled.weights[pooled.react].sum() / pooled.weights[~pooled.react].sum() == (
+        pytest.approx(0.5))
+    split = build_dataset(demos, react_weight=0.1, zero_react_weight=0.4)
+    other = split.weights[~split.react].sum()
+    corner = split.react & ~split.react_zero
+    assert corner.sum() == 5 and split.react_zero.sum() == 5
+    assert split.weights[corner].sum() / other == pytest.approx(0.1)
+    assert split.weights[split.react_zero].sum() / other == pytest.approx(0.4)
+    with pytest.raises(ValueError, match="zero_react_weight"):
+        CloningConfig(zero_react_weight=0.0)
+
+
 def test_cloned_policy_acts_on_the_state_not_on_its_last_action():
     rng = np.random.default_rng(0)
     demos = [_synthetic(s, "saved" if s % 3 else "walked", rng) for s in range(40)]

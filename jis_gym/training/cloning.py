@@ -11,7 +11,10 @@ weighted least squares on its ``tanh`` output:
 * **the weights**: the samples in the hold window of a saved episode have as much weight
   in all as the others times ``react_weight``, so that the rare pushes that need an action
   are not drowned by the walking that needs none (nor, in a second round, the pushes on
-  which a first fit acts and should not, saved by the zero action);
+  which a first fit acts and should not, saved by the zero action); with
+  ``zero_react_weight``, the hold windows saved by the zero action get that share apart,
+  and ``react_weight`` is the share of those saved by a non-zero action alone (a
+  "do not act here" label can be weighed up without weighing up every corner);
 * **masked inputs**: the observation's ``previous_action`` and ``residual`` entries are
   normalised to zero (mean 0, variance 1e16), so the policy cannot copy its last action
   (a demonstration's action changes twice per episode, and a copy would be right at every
@@ -74,6 +77,9 @@ class CloningConfig:
         learning_rate: Adam's step size, > 0.
         weight_decay: Adam's L2 weight decay, >= 0.
         react_weight: the saved hold windows' total weight over the others', > 0.
+        zero_react_weight: None, the zero action's saved hold windows are among
+            ``react_weight``'s; a value > 0, their own total weight over the others'
+            (``react_weight`` is then the non-zero actions' windows' alone).
         masked: observation entries normalised to zero (names of the observation layout).
         validation_fraction: the share of episodes held out, in [0, 0.9].
         patience: stop after this many epochs without a lower validation loss, >= 1.
@@ -93,6 +99,7 @@ class CloningConfig:
     learning_rate: float = 1e-3
     weight_decay: float = 1e-5
     react_weight: float = 0.5
+    zero_react_weight: float | None = None
     masked: tuple[str, ...] = ("previous_action", "residual")
     validation_fraction: float = 0.2
     patience: int = 50
@@ -113,6 +120,8 @@ class CloningConfig:
             if not (isinstance(value, int) and value >= low):
                 raise ValueError(f"cloning {name} must be an integer >= {low}, got {value!r}")
         positive = (("learning_rate", self.learning_rate), ("react_weight", self.react_weight))
+        if self.zero_react_weight is not None:
+            positive += (("zero_react_weight", self.zero_react_weight),)
         for name, value in positive:
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"cloning {name} must be finite and > 0, got {value!r}")
@@ -132,18 +141,21 @@ class CloningConfig:
 @dataclass(frozen=True)
 class Dataset:
     """Samples of the demonstrations: observations, labels, weights, the episode of each,
-    and whether it lies in a hold window."""
+    whether it lies in a hold window, and whether that window was saved by the zero action."""
 
     observations: np.ndarray
     actions: np.ndarray
     weights: np.ndarray
     episode: np.ndarray
     react: np.ndarray
+    react_zero: np.ndarray
 
 
-def build_dataset(demos: Sequence[Demonstration], react_weight: float) -> Dataset:
+def build_dataset(
+    demos: Sequence[Demonstration], react_weight: float, zero_react_weight: float | None = None,
+) -> Dataset:
     """The samples and weights of the module docstring."""
-    obs, act, ep, react = [], [], [], []
+    obs, act, ep, react, by_zero = [], [], [], [], []
     for d in demos:
         start = d.hold_window_s[0]
         if d.outcome == "unsaved":
@@ -157,15 +169,20 @@ def build_dataset(demos: Sequence[Demonstration], react_weight: float) -> Datase
         act.append(d.actions[keep])
         ep.append(np.full(int(keep.sum()), d.seed))
         react.append(in_hold[keep])
+        by_zero.append(in_hold[keep] & (not np.any(d.action)))
     if not obs or sum(len(o) for o in obs) == 0:
         raise ValueError("no samples in the demonstrations")
     observations, actions = np.concatenate(obs), np.concatenate(act)
-    react_mask = np.concatenate(react)
+    react_mask, zero_mask = np.concatenate(react), np.concatenate(by_zero)
     weights = np.ones(len(actions))
-    n_react, n_zero = int(react_mask.sum()), int((~react_mask).sum())
-    if n_react and n_zero:
-        weights[react_mask] = react_weight * n_zero / n_react
-    return Dataset(observations, actions, weights / weights.mean(), np.concatenate(ep), react_mask)
+    n_other = int((~react_mask).sum())
+    shares = ((react_mask, react_weight),) if zero_react_weight is None else (
+        (react_mask & ~zero_mask, react_weight), (zero_mask, zero_react_weight))  # fmt: skip
+    for mask, share in shares:
+        if mask.any() and n_other:
+            weights[mask] = share * n_other / mask.sum()
+    return Dataset(observations, actions, weights / weights.mean(), np.concatenate(ep),
+                   react_mask, zero_mask)  # fmt: skip
 
 
 def _normalisation(x: np.ndarray, slices: dict[str, slice], masked: Sequence[str]):
@@ -191,7 +208,7 @@ def fit_policy(
 
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
-    data = build_dataset(demos, config.react_weight)
+    data = build_dataset(demos, config.react_weight, config.zero_react_weight)
     seeds = np.unique(data.episode)
     held_out = rng.permutation(seeds)[: int(round(config.validation_fraction * len(seeds)))]
     val = np.isin(data.episode, held_out)
@@ -237,6 +254,7 @@ def fit_policy(
     )  # fmt: skip
     record = {
         "samples": int(len(samples.y)), "hold_samples": int(data.react.sum()),
+        "zero_hold_samples": int(data.react_zero.sum()),
         "episodes": int(len(seeds)), "validation_episodes": int(len(held_out)), **fits[0],
         **_errors(policy, data, val),
     }  # fmt: skip
