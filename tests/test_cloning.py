@@ -328,3 +328,30 @@ def test_nearest_label_acts_with_the_nearest_demonstrated_value(tmp_path):
         dataclasses.replace(nearest, action_levels=(-2.0, 0.0))
     with pytest.raises(ValueError, match="cloning nearest_label must be true or false"):
         CloningConfig(nearest_label="yes")
+
+
+def test_action_deadzone_zeroes_the_small_components_and_keeps_the_others(tmp_path):
+    rng = np.random.default_rng(4)
+    demos = [_synthetic(s, "saved" if s % 3 else "walked", rng) for s in range(12)]
+    slices = {"state": slice(0, 5), "previous_action": slice(5, 8)}
+    config = CloningConfig(hidden=(8, 8), epochs=5, batch_size=64, masked=("previous_action",),
+                           mirror=False, members=2)  # fmt: skip
+    blend, _ = fit_policy(demos, config, slices, log=None)
+    dead, _ = fit_policy(demos, dataclasses.replace(config, action_deadzone=0.3), slices,
+                         log=None)  # fmt: skip
+    assert blend.action_deadzone is None and dead.action_deadzone == 0.3
+    obs = rng.normal(0.0, 1.0, size=(64, 8))
+    mean, acted = blend(obs), dead(obs)
+    small = np.abs(mean) < 0.3
+    assert small.any() and (~small).any()
+    assert (acted[small] == 0.0).all()
+    np.testing.assert_array_equal(acted[~small], mean[~small])
+    loaded = Policy.load(dead.save(tmp_path / "dead"))
+    assert loaded.action_deadzone == 0.3
+    np.testing.assert_array_equal(loaded(obs), acted)
+    assert Policy.load(blend.save(tmp_path / "blend")).action_deadzone is None
+    for bad in (1.0, -0.1, True):
+        with pytest.raises(ValueError, match="action_deadzone must be in"):
+            CloningConfig(action_deadzone=bad)
+        with pytest.raises(ValueError, match="action_deadzone must be in"):
+            dataclasses.replace(blend, action_deadzone=bad)

@@ -42,6 +42,10 @@ weighted least squares on its ``tanh`` output:
   disagree, zero for a push the base walks and a corner for a like one it does not, puts
   out their blend, a small action that no demonstration took; rounded, the policy takes
   the demonstrated action its fit is closest to, and exactly zero where that is zero.
+* **a dead zone**: with ``action_deadzone``, each component of the (mean) action below it
+  in magnitude is zero and the others are kept (:attr:`Policy.action_deadzone`): the
+  blend's small hedge is not applied, but where the fit commits it acts with its own
+  magnitude, not a corner's.
 
 The result is a :class:`~jis_gym.training.policy.Policy` (``squash="tanh"``, ReLU hidden
 layers), saved and loaded as every exported policy is.
@@ -89,6 +93,8 @@ class CloningConfig:
         members: networks fitted and averaged (module docstring), >= 1.
         nearest_label: act with the nearest value the labels take, per component (module
             docstring).
+        action_deadzone: act with zero where a component is below this in magnitude
+            (module docstring), in [0, 1); None: no dead zone.
         seed: of the split, the initial weights and the batches (member ``m``'s weights
             from ``seed + m``).
     """
@@ -107,6 +113,7 @@ class CloningConfig:
     mirror: bool = True
     members: int = 1
     nearest_label: bool = False
+    action_deadzone: float | None = None
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -133,6 +140,11 @@ class CloningConfig:
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"cloning {name} must be true or false, "
                                  f"got {getattr(self, name)!r}")  # fmt: skip
+        dz = self.action_deadzone
+        if dz is not None and not (
+            isinstance(dz, (int, float)) and not isinstance(dz, bool) and 0.0 <= dz < 1.0
+        ):
+            raise ValueError(f"cloning action_deadzone must be in [0, 1) or null, got {dz!r}")
         if not 0.0 <= self.validation_fraction <= 0.9:
             raise ValueError("cloning validation_fraction must be in [0, 0.9], "
                              f"got {self.validation_fraction!r}")  # fmt: skip
@@ -250,6 +262,7 @@ def fit_policy(
         weights=weights_, biases=biases, activations=("relu",) * len(config.hidden),
         squash="tanh", obs_mean=mean, obs_var=var, clip_obs=clip_obs, epsilon=eps,
         action_levels=tuple(np.unique(data.actions)) if config.nearest_label else None,
+        action_deadzone=config.action_deadzone,
         metadata={"algo": "bc", **(metadata or {}), "cloning": asdict(config)},
     )  # fmt: skip
     record = {

@@ -84,6 +84,11 @@ class Policy:
             of the (mean) action is replaced by the nearest of them (a policy cloned from
             demonstrations whose actions take only these values acts with the nearest
             demonstrated one, not with a blend of them); ``None``: not rounded.
+        action_deadzone: each component of the (mean) action smaller than this in
+            magnitude is zero, the others are kept (a cloned policy's hedge between a zero
+            label and a non-zero one, a small action no demonstration took, is not
+            applied; where the fit commits, its action is); in [0, 1), applied before
+            ``action_levels``; ``None``: none.
         obs_mean, obs_var: normalisation statistics (``None``: no normalisation).
         clip_obs, epsilon: as SB3's ``VecNormalize``.
         metadata: the JSON file's contents (env id and kwargs, training record).
@@ -95,6 +100,7 @@ class Policy:
     squash: str = "clip"
     mean_clip: float | None = None
     action_levels: tuple[float, ...] | None = None
+    action_deadzone: float | None = None
     obs_mean: np.ndarray | None = None
     obs_var: np.ndarray | None = None
     clip_obs: float = 10.0
@@ -128,6 +134,11 @@ class Policy:
                 raise ValueError("policy: action_levels must be strictly ascending "
                                  f"values in [-1, 1] or None, got {self.action_levels!r}")
             object.__setattr__(self, "action_levels", tuple(float(v) for v in levels))
+        dz = self.action_deadzone
+        if dz is not None:
+            if not (isinstance(dz, (int, float)) and not isinstance(dz, bool) and 0.0 <= dz < 1.0):
+                raise ValueError(f"policy: action_deadzone must be in [0, 1) or None, got {dz!r}")
+            object.__setattr__(self, "action_deadzone", float(dz))
         for k in range(1, len(self.weights)):
             takes, gives = self.weights[k].shape[-1], self.weights[k - 1].shape[-2]
             if takes != gives:
@@ -178,6 +189,8 @@ class Policy:
             x = np.clip(x, -self.mean_clip, self.mean_clip)
         action = np.tanh(x) if self.squash == "tanh" else np.clip(x, -1.0, 1.0)
         action = action if self.members == 1 else action.mean(axis=0)
+        if self.action_deadzone is not None:
+            action = np.where(np.abs(action) < self.action_deadzone, 0.0, action)
         if self.action_levels is None:
             return action
         levels = np.asarray(self.action_levels)
@@ -208,7 +221,8 @@ class Policy:
         return cls(
             weights=weights, biases=biases, activations=tuple(meta["activations"]),
             squash=meta["squash"], mean_clip=meta.get("mean_clip"),
-            action_levels=meta.get("action_levels"), obs_mean=mean, obs_var=var,
+            action_levels=meta.get("action_levels"),
+            action_deadzone=meta.get("action_deadzone"), obs_mean=mean, obs_var=var,
             clip_obs=float(norm.get("clip_obs", 10.0)), epsilon=float(norm.get("epsilon", 1e-8)),
             metadata=meta,
         )  # fmt: skip
@@ -228,6 +242,7 @@ class Policy:
             **self.metadata, "format": FORMAT, "layers": len(self.weights),
             "activations": list(self.activations), "squash": self.squash,
             "mean_clip": self.mean_clip, "action_levels": self.action_levels,
+            "action_deadzone": self.action_deadzone,
             **({"members": self.members} if self.members > 1 else {}),
             "normalization": None if self.obs_mean is None
             else {"clip_obs": self.clip_obs, "epsilon": self.epsilon},
