@@ -162,6 +162,7 @@ def test_jis_train_bc_searches_fits_and_resumes(tmp_path, capsys):
     conf = tmp_path / "bc.yml"
     conf.write_text(
         "jis_gym/HRP4Walk-v1:\n  n_episodes: 1\n  n_envs: 1\n  refine_episodes: 1\n"
+        "  refine_rounds: 2\n"
         "  search:\n    candidates: [[-1, 0, 0], [0, -1, 0]]\n"
         "  cloning:\n    hidden: [16]\n    epochs: 3\n    validation_fraction: 0.0\n"
     )
@@ -178,13 +179,20 @@ def test_jis_train_bc_searches_fits_and_resumes(tmp_path, capsys):
     search1 = json.loads((out / "demonstrations-round1" / "search.json").read_text())
     assert search1["candidates"][0] == [0.0, 0.0, 0.0]
     assert search1["policy_digest"] == policy_digest(out / "policy_round0")
+    # Round 2 (DAgger): seed 2, searched where round 1's fit falls.
+    assert sum(record["demonstrations_round2"].values()) == 1
+    search2 = json.loads((out / "demonstrations-round2" / "search.json").read_text())
+    assert search2["policy_digest"] == policy_digest(out / "policy_round1")
+    assert (out / "demonstrations-round2" / "seed-000002.npz").is_file()
+    assert record["round1_fit"]["epochs"] == record["fit"]["epochs"]
     policy = Policy.load(out / "policy_final")
     assert policy.metadata["algo"] == "bc" and policy.metadata["env_id"] == "jis_gym/HRP4Walk-v1"
     assert policy.metadata["env_kwargs"]["action"]["base"] == "adaptation"
     assert policy(np.zeros(policy.observation_size)).shape == (3,)
     # Again: nothing is searched again (round 0's fit is loaded), the final fit is repeated.
     searched = [out / "demonstrations" / "seed-000000.npz",
-                out / "demonstrations-round1" / "seed-000001.npz"]
+                out / "demonstrations-round1" / "seed-000001.npz",
+                out / "policy_round1.npz", out / "demonstrations-round2" / "seed-000002.npz"]
     before = [p.stat().st_mtime_ns for p in searched]
     assert main(args) == 0
     assert [p.stat().st_mtime_ns for p in searched] == before

@@ -6,7 +6,8 @@
 # what was found (jis_gym/training/cloning.py). n_envs: the search's worker processes.
 # refine_episodes: a second round on as many further episodes, searched where the first
 # fit (policy_round0) falls, from its own state with the zero action tried first, then a
-# fit on both rounds. 500 were tried and not kept: a better grid, but the unpushed
+# fit on both rounds (refine_rounds: DAgger iterations of it, default 1). 500 were tried
+# and not kept: a better grid, but the unpushed
 # standard and long-step gaits fell (docs/deviations.md §15). cloning.members: networks
 # fitted from seeds seed, seed + 1, ... on the same samples; the policy acts with the mean
 # of their actions. Each runs 50 epochs and keeps the last (select: last): the validation

@@ -370,17 +370,18 @@ def _errors(policy: Policy, data: Dataset, val: np.ndarray) -> dict[str, float]:
 def train_cloning(cfg) -> dict[str, Any]:
     """``jis-train --algo bc``: search the demonstrations of the file's ``n_episodes``
     episodes into ``<out>/demonstrations`` (resumable; ``n_envs`` worker processes), fit
-    the policy; with ``refine_episodes``, save that fit as ``<out>/policy_round0`` (a
-    resumed run loads it), search
-    where it falls on as many further episodes (seeds ``n_episodes`` on, into
-    ``<out>/demonstrations-round1``, the zero action tried first) and fit again on both,
-    for as many epochs as the first fit kept (``select="last"``);
-    write ``<out>/policy_final`` and ``<out>/training.json``.
+    the policy; with ``refine_episodes``, ``refine_rounds`` rounds of DAgger (Ross et al.
+    2011) follow: round ``r`` saves the last fit as ``<out>/policy_round{r-1}`` (a resumed
+    run loads it), searches where it falls on ``refine_episodes`` further episodes (the
+    seeds after the last round's, into ``<out>/demonstrations-round{r}``, the zero action
+    tried first, from the policy's own state) and fits again on all rounds, for as many
+    epochs as the first fit kept (``select="last"``); write ``<out>/policy_final`` and
+    ``<out>/training.json``.
 
     The file's entry: ``n_episodes``, ``n_envs``, ``refine_episodes`` (default 0),
-    ``search`` (fields of :class:`~jis_gym.training.demonstrations.SearchConfig` but the
-    env) and ``cloning`` (fields of :class:`CloningConfig` but the seed, which is
-    ``--seed``).
+    ``refine_rounds`` (default 1; used with ``refine_episodes``), ``search`` (fields of
+    :class:`~jis_gym.training.demonstrations.SearchConfig` but the env) and ``cloning``
+    (fields of :class:`CloningConfig` but the seed, which is ``--seed``).
     """
     import time
 
@@ -390,15 +391,16 @@ def train_cloning(cfg) -> dict[str, Any]:
     from jis_gym.training.train import append_wall, run_record
 
     entry = dict(cfg.entry)
-    keys = {"n_episodes", "n_envs", "refine_episodes", "search", "cloning"}
+    keys = {"n_episodes", "n_envs", "refine_episodes", "refine_rounds", "search", "cloning"}
     unknown = set(entry) - keys
     if unknown:
         raise ValueError(f"{cfg.hyperparams_path}: unknown keys for --algo bc: {sorted(unknown)}"
                          f"; valid: {sorted(keys)}")  # fmt: skip
-    refine = entry.get("refine_episodes", 0)
-    if not (isinstance(refine, int) and refine >= 0):
-        raise ValueError(f"{cfg.hyperparams_path}: refine_episodes must be an integer >= 0, "
-                         f"got {refine!r}")  # fmt: skip
+    refine, rounds = entry.get("refine_episodes", 0), entry.get("refine_rounds", 1)
+    for name, value, low in (("refine_episodes", refine, 0), ("refine_rounds", rounds, 1)):
+        if not (isinstance(value, int) and not isinstance(value, bool) and value >= low):
+            raise ValueError(f"{cfg.hyperparams_path}: {name} must be an integer >= {low}, "
+                             f"got {value!r}")  # fmt: skip
     search = SearchConfig(env_id=cfg.env_id, env_kwargs=cfg.env_kwargs, **entry.get("search", {}))
     cloning = CloningConfig(**entry.get("cloning", {}), seed=cfg.seed)
     t0 = time.perf_counter()
@@ -422,17 +424,29 @@ def train_cloning(cfg) -> dict[str, Any]:
     if refine:
         zero = (0.0,) * len(search.candidates[0])
         nonzero = tuple(c for c in search.candidates if any(c))
-        round1 = dataclasses.replace(search, candidates=(zero, *nonzero))
-        seeds1 = range(cfg.timesteps, cfg.timesteps + refine)
-        more = collect(cfg.out / "demonstrations-round1", seeds1, round1, workers=cfg.n_envs,
-                       progress=cfg.progress, policy=first)  # fmt: skip
-        counts1 = outcome_counts(more)
-        print(f"jis-train: round 1, where policy_round0 falls: {counts1}")
-        record |= {"round0_fit": fit, "demonstrations_round1": counts1}
+        dagger = dataclasses.replace(search, candidates=(zero, *nonzero))
+        record["round0_fit"] = fit
         # As many epochs as round 0 kept, the last kept: the validation loss is flat within
         # its noise (module docstring; docs/deviations.md §15).
         final = dataclasses.replace(cloning, epochs=fit["best_epoch"] + 1, select="last")
-        policy, fit = fit_policy(demos + more, final, slices, metadata=record)
+        for r in range(1, rounds + 1):
+            previous = cfg.out / f"policy_round{r - 1}"
+            seeds_r = range(cfg.timesteps + (r - 1) * refine, cfg.timesteps + r * refine)
+            more = collect(cfg.out / f"demonstrations-round{r}", seeds_r, dagger,
+                           workers=cfg.n_envs, progress=cfg.progress, policy=previous)  # fmt: skip
+            counts_r = outcome_counts(more)
+            print(f"jis-train: round {r}, where {previous.name} falls: {counts_r}")
+            record[f"demonstrations_round{r}"] = counts_r
+            demos = demos + more
+            this = cfg.out / f"policy_round{r}"
+            if r < rounds and this.with_suffix(".json").is_file():  # resumed: the same fit
+                policy = Policy.load(this)
+                record[f"round{r}_fit"] = policy.metadata["fit"]
+                continue
+            policy, fit = fit_policy(demos, final, slices, metadata=record)
+            if r < rounds:
+                record[f"round{r}_fit"] = fit
+                dataclasses.replace(policy, metadata=policy.metadata | {"fit": fit}).save(this)
     record |= {"fit": fit, "wall_time_s_this_call": round(time.perf_counter() - t0, 1)}
     policy = dataclasses.replace(policy, metadata=policy.metadata | record)
     policy.save(cfg.out / "policy_final")
