@@ -310,15 +310,21 @@ def test_an_ensemble_acts_with_its_members_mean_action_and_keeps_member_zero(tmp
                activations=three.activations)  # fmt: skip
 
 
-def test_nearest_label_acts_with_the_nearest_demonstrated_value(tmp_path):
-    rng = np.random.default_rng(3)
+def _blend_and_variant(seed: int, **option):
+    """A small two-member fit of synthetic demonstrations, and the same fit with the
+    cloning ``option``; (blend, variant, rng)."""
+    rng = np.random.default_rng(seed)
     demos = [_synthetic(s, "saved" if s % 3 else "walked", rng) for s in range(12)]
     slices = {"state": slice(0, 5), "previous_action": slice(5, 8)}
     config = CloningConfig(hidden=(8, 8), epochs=5, batch_size=64, masked=("previous_action",),
                            mirror=False, members=2)  # fmt: skip
     blend, _ = fit_policy(demos, config, slices, log=None)
-    nearest, _ = fit_policy(demos, dataclasses.replace(config, nearest_label=True), slices,
-                            log=None)  # fmt: skip
+    variant, _ = fit_policy(demos, dataclasses.replace(config, **option), slices, log=None)
+    return blend, variant, rng
+
+
+def test_nearest_label_acts_with_the_nearest_demonstrated_value(tmp_path):
+    blend, nearest, rng = _blend_and_variant(3, nearest_label=True)
     assert blend.action_levels is None and nearest.action_levels == (-1.0, 0.0, 1.0)
     obs = rng.normal(0.0, 1.0, size=(64, 8))
     mean = blend(obs)
@@ -339,14 +345,7 @@ def test_nearest_label_acts_with_the_nearest_demonstrated_value(tmp_path):
 
 
 def test_action_deadzone_zeroes_the_small_components_and_keeps_the_others(tmp_path):
-    rng = np.random.default_rng(4)
-    demos = [_synthetic(s, "saved" if s % 3 else "walked", rng) for s in range(12)]
-    slices = {"state": slice(0, 5), "previous_action": slice(5, 8)}
-    config = CloningConfig(hidden=(8, 8), epochs=5, batch_size=64, masked=("previous_action",),
-                           mirror=False, members=2)  # fmt: skip
-    blend, _ = fit_policy(demos, config, slices, log=None)
-    dead, _ = fit_policy(demos, dataclasses.replace(config, action_deadzone=0.3), slices,
-                         log=None)  # fmt: skip
+    blend, dead, rng = _blend_and_variant(4, action_deadzone=0.3)
     assert blend.action_deadzone is None and dead.action_deadzone == 0.3
     obs = rng.normal(0.0, 1.0, size=(64, 8))
     mean, acted = blend(obs), dead(obs)
