@@ -62,7 +62,7 @@ from typing import Any
 import numpy as np
 
 from jis_gym.training.demonstrations import Demonstration
-from jis_gym.training.policy import Policy
+from jis_gym.training.policy import Policy, checked_action_deadzone
 
 __all__ = ["CloningConfig", "Dataset", "build_dataset", "fit_policy"]
 
@@ -140,11 +140,8 @@ class CloningConfig:
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"cloning {name} must be true or false, "
                                  f"got {getattr(self, name)!r}")  # fmt: skip
-        dz = self.action_deadzone
-        if dz is not None and not (
-            isinstance(dz, (int, float)) and not isinstance(dz, bool) and 0.0 <= dz < 1.0
-        ):
-            raise ValueError(f"cloning action_deadzone must be in [0, 1) or null, got {dz!r}")
+        object.__setattr__(self, "action_deadzone",
+                           checked_action_deadzone(self.action_deadzone, "cloning"))  # fmt: skip
         if not 0.0 <= self.validation_fraction <= 0.9:
             raise ValueError("cloning validation_fraction must be in [0, 0.9], "
                              f"got {self.validation_fraction!r}")  # fmt: skip

@@ -49,6 +49,16 @@ def shipped_policy_path(name: str = SHIPPED_POLICY) -> Path:
     return path.with_suffix("")
 
 
+def checked_action_deadzone(value: Any, owner: str) -> float | None:
+    """``value`` as a dead zone (:attr:`Policy.action_deadzone`): None, or a number in
+    [0, 1) as a float; a ValueError naming ``owner`` otherwise."""
+    if value is None:
+        return None
+    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and 0.0 <= value < 1.0):
+        raise ValueError(f"{owner} action_deadzone must be in [0, 1) or None, got {value!r}")
+    return float(value)
+
+
 def policy_digest(path: str | Path | None = None) -> str:
     """SHA-256 (16 hex digits) of a policy's two files (by default the shipped policy's):
     what it computes, so that a run of ``jis-policy`` is keyed by the policy itself, not by
@@ -134,11 +144,8 @@ class Policy:
                 raise ValueError("policy: action_levels must be strictly ascending "
                                  f"values in [-1, 1] or None, got {self.action_levels!r}")
             object.__setattr__(self, "action_levels", tuple(float(v) for v in levels))
-        dz = self.action_deadzone
-        if dz is not None:
-            if not (isinstance(dz, (int, float)) and not isinstance(dz, bool) and 0.0 <= dz < 1.0):
-                raise ValueError(f"policy: action_deadzone must be in [0, 1) or None, got {dz!r}")
-            object.__setattr__(self, "action_deadzone", float(dz))
+        object.__setattr__(self, "action_deadzone",
+                           checked_action_deadzone(self.action_deadzone, "policy:"))  # fmt: skip
         for k in range(1, len(self.weights)):
             takes, gives = self.weights[k].shape[-1], self.weights[k - 1].shape[-2]
             if takes != gives:
