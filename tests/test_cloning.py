@@ -362,3 +362,23 @@ def test_action_deadzone_zeroes_the_small_components_and_keeps_the_others(tmp_pa
             CloningConfig(action_deadzone=bad)
         with pytest.raises(ValueError, match="action_deadzone must be in"):
             dataclasses.replace(blend, action_deadzone=bad)
+
+
+def test_action_deadzone_over_the_whole_action_keeps_a_committed_action_whole(tmp_path):
+    blend, dead, rng = _blend_and_variant(4, action_deadzone=0.3, deadzone_mode="action")
+    assert dead.deadzone_mode == "action" and blend.deadzone_mode == "component"
+    obs = rng.normal(0.0, 1.0, size=(64, 8))
+    mean, acted = blend(obs), dead(obs)
+    idle = (np.abs(mean) < 0.3).all(axis=1)  # no axis commits: the whole action is zero
+    mixed = ~idle & (np.abs(mean) < 0.3).any(axis=1)  # one commits: kept, small parts too
+    assert idle.any() and mixed.any()
+    assert (acted[idle] == 0.0).all()
+    np.testing.assert_array_equal(acted[~idle], mean[~idle])
+    np.testing.assert_array_equal(dead(obs[0]), acted[0])  # one observation as in a batch
+    loaded = Policy.load(dead.save(tmp_path / "dead"))
+    assert loaded.deadzone_mode == "action"
+    np.testing.assert_array_equal(loaded(obs), acted)
+    with pytest.raises(ValueError, match="deadzone_mode must be one of"):
+        CloningConfig(deadzone_mode="norm")
+    with pytest.raises(ValueError, match="deadzone_mode must be one of"):
+        dataclasses.replace(blend, deadzone_mode=None)

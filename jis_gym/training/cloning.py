@@ -45,7 +45,9 @@ weighted least squares on its ``tanh`` output:
 * **a dead zone**: with ``action_deadzone``, each component of the (mean) action below it
   in magnitude is zero and the others are kept (:attr:`Policy.action_deadzone`): the
   blend's small hedge is not applied, but where the fit commits it acts with its own
-  magnitude, not a corner's.
+  magnitude, not a corner's. With ``deadzone_mode="action"`` the test is on the whole
+  action: it is zero when every component is below the dead zone, and kept whole when one
+  is not.
 
 The result is a :class:`~jis_gym.training.policy.Policy` (``squash="tanh"``, ReLU hidden
 layers), saved and loaded as every exported policy is.
@@ -62,7 +64,7 @@ from typing import Any
 import numpy as np
 
 from jis_gym.training.demonstrations import Demonstration
-from jis_gym.training.policy import Policy, checked_action_deadzone
+from jis_gym.training.policy import Policy, checked_action_deadzone, checked_deadzone_mode
 
 __all__ = ["CloningConfig", "Dataset", "build_dataset", "fit_policy"]
 
@@ -95,6 +97,7 @@ class CloningConfig:
             docstring).
         action_deadzone: act with zero where a component is below this in magnitude
             (module docstring), in [0, 1); None: no dead zone.
+        deadzone_mode: ``"component"`` or ``"action"`` (:attr:`Policy.deadzone_mode`).
         seed: of the split, the initial weights and the batches (member ``m``'s weights
             from ``seed + m``).
     """
@@ -114,6 +117,7 @@ class CloningConfig:
     members: int = 1
     nearest_label: bool = False
     action_deadzone: float | None = None
+    deadzone_mode: str = "component"
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -142,6 +146,8 @@ class CloningConfig:
                                  f"got {getattr(self, name)!r}")  # fmt: skip
         object.__setattr__(self, "action_deadzone",
                            checked_action_deadzone(self.action_deadzone, "cloning"))  # fmt: skip
+        object.__setattr__(self, "deadzone_mode",
+                           checked_deadzone_mode(self.deadzone_mode, "cloning"))  # fmt: skip
         if not 0.0 <= self.validation_fraction <= 0.9:
             raise ValueError("cloning validation_fraction must be in [0, 0.9], "
                              f"got {self.validation_fraction!r}")  # fmt: skip
@@ -259,7 +265,7 @@ def fit_policy(
         weights=weights_, biases=biases, activations=("relu",) * len(config.hidden),
         squash="tanh", obs_mean=mean, obs_var=var, clip_obs=clip_obs, epsilon=eps,
         action_levels=tuple(np.unique(data.actions)) if config.nearest_label else None,
-        action_deadzone=config.action_deadzone,
+        action_deadzone=config.action_deadzone, deadzone_mode=config.deadzone_mode,
         metadata={"algo": "bc", **(metadata or {}), "cloning": asdict(config)},
     )  # fmt: skip
     record = {

@@ -59,6 +59,18 @@ def checked_action_deadzone(value: Any, owner: str) -> float | None:
     return float(value)
 
 
+#: How :attr:`Policy.action_deadzone` is read: per component, or over the whole action.
+DEADZONE_MODES = ("component", "action")
+
+
+def checked_deadzone_mode(value: Any, owner: str) -> str:
+    """``value`` as a :data:`DEADZONE_MODES` entry; a ValueError naming ``owner`` otherwise."""
+    if value not in DEADZONE_MODES:
+        raise ValueError(f"{owner} deadzone_mode must be one of {list(DEADZONE_MODES)}, "
+                         f"got {value!r}")  # fmt: skip
+    return str(value)
+
+
 def policy_digest(path: str | Path | None = None) -> str:
     """SHA-256 (16 hex digits) of a policy's two files (by default the shipped policy's):
     what it computes, so that a run of ``jis-policy`` is keyed by the policy itself, not by
@@ -99,6 +111,11 @@ class Policy:
             label and a non-zero one, a small action no demonstration took, is not
             applied; where the fit commits, its action is); in [0, 1), applied before
             ``action_levels``; ``None``: none.
+        deadzone_mode: ``"component"``: each component below ``action_deadzone`` is zero
+            on its own; ``"action"``: the whole action is zero when every component is
+            below it (its max-norm, the nearest label of every axis being zero) and kept
+            whole otherwise, so that a committed action keeps the smaller components it
+            is blended with.
         obs_mean, obs_var: normalisation statistics (``None``: no normalisation).
         clip_obs, epsilon: as SB3's ``VecNormalize``.
         metadata: the JSON file's contents (env id and kwargs, training record).
@@ -111,6 +128,7 @@ class Policy:
     mean_clip: float | None = None
     action_levels: tuple[float, ...] | None = None
     action_deadzone: float | None = None
+    deadzone_mode: str = "component"
     obs_mean: np.ndarray | None = None
     obs_var: np.ndarray | None = None
     clip_obs: float = 10.0
@@ -146,6 +164,8 @@ class Policy:
             object.__setattr__(self, "action_levels", tuple(float(v) for v in levels))
         object.__setattr__(self, "action_deadzone",
                            checked_action_deadzone(self.action_deadzone, "policy:"))  # fmt: skip
+        object.__setattr__(self, "deadzone_mode",
+                           checked_deadzone_mode(self.deadzone_mode, "policy:"))  # fmt: skip
         for k in range(1, len(self.weights)):
             takes, gives = self.weights[k].shape[-1], self.weights[k - 1].shape[-2]
             if takes != gives:
@@ -197,7 +217,10 @@ class Policy:
         action = np.tanh(x) if self.squash == "tanh" else np.clip(x, -1.0, 1.0)
         action = action if self.members == 1 else action.mean(axis=0)
         if self.action_deadzone is not None:
-            action = np.where(np.abs(action) < self.action_deadzone, 0.0, action)
+            small = np.abs(action) < self.action_deadzone
+            if self.deadzone_mode == "action":
+                small = small.all(axis=-1, keepdims=True)
+            action = np.where(small, 0.0, action)
         if self.action_levels is None:
             return action
         levels = np.asarray(self.action_levels)
@@ -229,7 +252,8 @@ class Policy:
             weights=weights, biases=biases, activations=tuple(meta["activations"]),
             squash=meta["squash"], mean_clip=meta.get("mean_clip"),
             action_levels=meta.get("action_levels"),
-            action_deadzone=meta.get("action_deadzone"), obs_mean=mean, obs_var=var,
+            action_deadzone=meta.get("action_deadzone"),
+            deadzone_mode=meta.get("deadzone_mode", "component"), obs_mean=mean, obs_var=var,
             clip_obs=float(norm.get("clip_obs", 10.0)), epsilon=float(norm.get("epsilon", 1e-8)),
             metadata=meta,
         )  # fmt: skip
@@ -249,7 +273,7 @@ class Policy:
             **self.metadata, "format": FORMAT, "layers": len(self.weights),
             "activations": list(self.activations), "squash": self.squash,
             "mean_clip": self.mean_clip, "action_levels": self.action_levels,
-            "action_deadzone": self.action_deadzone,
+            "action_deadzone": self.action_deadzone, "deadzone_mode": self.deadzone_mode,
             **({"members": self.members} if self.members > 1 else {}),
             "normalization": None if self.obs_mean is None
             else {"clip_obs": self.clip_obs, "epsilon": self.epsilon},
