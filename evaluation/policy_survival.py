@@ -4,6 +4,8 @@ zero residual on the same episodes.
     python evaluation/policy_survival.py --seeds 100000 100250 --out runs/survival
     python evaluation/policy_survival.py --policy runs/bc/policy_final --seeds 100000 100250 \\
         --out runs/survival
+    python evaluation/policy_survival.py --env-kwargs gait:push-recovery \\
+        "pushes:{magnitude_n: [40, 120], window_s: [2, 5], duration_s: [0.1, 0.1]}" --out DIR
 
 The push campaigns test a few instants and directions on a force grid, where a residual's
 small change of a borderline run moves a direction's maximum by 20 N either way. This asks
@@ -41,16 +43,17 @@ def _controller(name: str):
     return Policy.load(None if name == "shipped" else name)
 
 
-def walk_episode(env_id: str, seed: int, name: str) -> dict[str, Any]:
+def walk_episode(env_id: str, env_kwargs: dict[str, Any], seed: int, name: str) -> dict[str, Any]:
     """Walk the episode of ``seed`` with the controller ``name`` to its end (worker)."""
     import gymnasium as gym
 
     import jis_gym  # noqa: F401  (registers the envs)
 
-    if _WORKER.get("key") != (env_id, name):
+    key = json.dumps([env_id, env_kwargs, name], sort_keys=True)
+    if _WORKER.get("key") != key:
         if "env" in _WORKER:
             _WORKER["env"].close()
-        _WORKER.update(key=(env_id, name), env=gym.make(env_id).unwrapped,
+        _WORKER.update(key=key, env=gym.make(env_id, **env_kwargs).unwrapped,
                        actor=_controller(name))  # fmt: skip
     env, actor = _WORKER["env"], _WORKER["actor"]
     obs, info = env.reset(seed=seed)
@@ -70,7 +73,7 @@ def walk_episode(env_id: str, seed: int, name: str) -> dict[str, Any]:
     }  # fmt: skip
 
 
-def _job(job: tuple[str, int, str]) -> dict[str, Any]:
+def _job(job: tuple[str, dict[str, Any], int, str]) -> dict[str, Any]:
     return walk_episode(*job)
 
 
@@ -97,6 +100,8 @@ def summarize(records: list[dict[str, Any]], names: list[str]) -> dict[str, Any]
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--env", default="jis_gym/HRP4PushRecovery-v3", help="the task")
+    parser.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY:VALUE",
+                        help="env arguments beyond the registered ones (jis-train)")  # fmt: skip
     parser.add_argument("--policy", nargs="+", default=["shipped"],
                         help="policy prefixes ('shipped': the shipped one)")  # fmt: skip
     parser.add_argument("--seeds", nargs=2, type=int, default=(100000, 100250),
@@ -111,6 +116,12 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--seeds: need 0 <= FIRST < END, got {first} {end}")
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    from jis_gym.training.train import parse_env_kwargs
+
+    try:
+        env_kwargs = parse_env_kwargs(args.env_kwargs)
+    except ValueError as exc:
+        parser.error(str(exc))
     names = [ZERO, *[str(p) for p in args.policy]]
     for name in names[1:]:  # a missing or malformed policy fails here, not in a worker
         try:
@@ -119,10 +130,16 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--policy {name}: {exc}")
 
     args.out.mkdir(parents=True, exist_ok=True)
+    task = {"env": args.env, "env_kwargs": env_kwargs}
+    record = args.out / "task.json"
+    if record.is_file() and json.loads(record.read_text()) != json.loads(json.dumps(task)):
+        parser.error(f"{args.out} holds episodes of another task ({record}); use another --out")
+    record.write_text(json.dumps(task, indent=1))
     log = args.out / "episodes.jsonl"
     records = [json.loads(line) for line in log.read_text().splitlines()] if log.is_file() else []
     done = {(r["controller"], r["seed"]) for r in records}
-    jobs = [(args.env, s, n) for n in names for s in range(first, end) if (n, s) not in done]
+    jobs = [(args.env, env_kwargs, s, n)
+            for n in names for s in range(first, end) if (n, s) not in done]  # fmt: skip
     bar = None
     if not args.no_progress:
         from tqdm.auto import tqdm
@@ -143,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
         bar.close()
     wanted = set(range(first, end))
     summary = summarize([r for r in records if r["seed"] in wanted], names)
-    summary |= {"env": args.env, "seeds": [first, end]}
+    summary |= {**task, "seeds": [first, end]}
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
     print(json.dumps(summary, indent=1))
     return 0

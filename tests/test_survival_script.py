@@ -34,5 +34,8 @@ def test_bad_input_names_the_option(tmp_path, capsys) -> None:
         survival.main(["--out", str(tmp_path), "--workers", "0"])
     assert "--workers must be >= 1" in capsys.readouterr().err
     with pytest.raises(SystemExit):
+        survival.main(["--out", str(tmp_path), "--env-kwargs", "gait"])
+    assert "--env-kwargs: expected key:value" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
         survival.main(["--out", str(tmp_path), "--policy", str(tmp_path / "none")])
     assert "--policy" in (err := capsys.readouterr().err) and "does not exist" in err
