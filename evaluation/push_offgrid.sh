@@ -9,15 +9,18 @@
 #   OUT=DIR CONTROLLERS="jis jis-adapt jis-policy ismpc" WORKERS=2 [POLICY=PREFIX] \
 #     bash evaluation/push_offgrid.sh
 # (POLICY: the jis-policy to run, by default the shipped one)
-for spec in "2.5 0.1 30 50 70 90 110 130 150" "3.5 0.1 30 50 70 90 110 130 150" \
-            "2.85 0.1 30 50 70 90 110 130 150" "3.3 0.1 30 50 70 90 110 130 150" \
-            "3.0 0.2 15 25 35 45 55 65 75"; do
+# SPECS ("TIME DURATION FORCE..." per case, separated by ';') and DIRECTIONS replace the
+# cases and directions above (evaluation/push_offgrid_full.sh sets them).
+SPECS=${SPECS:-"2.5 0.1 30 50 70 90 110 130 150; 3.5 0.1 30 50 70 90 110 130 150;
+2.85 0.1 30 50 70 90 110 130 150; 3.3 0.1 30 50 70 90 110 130 150; 3.0 0.2 15 25 35 45 55 65 75"}
+IFS=';' read -r -a cases <<< "${SPECS//$'\n'/ }"
+for spec in "${cases[@]}"; do
   set -- $spec
   time=$1 duration=$2
   shift 2
   jis-eval push-campaign --controller ${CONTROLLERS:-jis jis-adapt jis-policy ismpc} --no-progress \
     ${POLICY:+--policy "$POLICY"} \
     --workers "${WORKERS:-2}" --push-time "$time" --push-duration "$duration" \
-    --directions 0 60 120 180 240 300 --forces "$@" \
+    --directions ${DIRECTIONS:-0 60 120 180 240 300} --forces "$@" \
     --out "${OUT:-push-offgrid}/t$time-d$duration"
 done

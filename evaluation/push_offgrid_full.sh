@@ -9,13 +9,6 @@
 #     bash evaluation/push_offgrid_full.sh
 # (POLICY: the jis-policy to run, by default the shipped one). Resumable, as every campaign.
 set -eu
-for spec in "2.85 0.1 $(seq -s ' ' 30 10 180)" "3.3 0.1 $(seq -s ' ' 30 10 180)" \
-            "3.0 0.2 $(seq -s ' ' 15 5 90)"; do
-  set -- $spec
-  time=$1 duration=$2
-  shift 2
-  jis-eval push-campaign --controller ${CONTROLLERS:-jis jis-adapt jis-policy ismpc} --no-progress \
-    ${POLICY:+--policy "$POLICY"} \
-    --workers "${WORKERS:-2}" --push-time "$time" --push-duration "$duration" --forces "$@" \
-    --out "${OUT:-push-offgrid-full}/t$time-d$duration"
-done
+SPECS="2.85 0.1 $(seq -s ' ' 30 10 180); 3.3 0.1 $(seq -s ' ' 30 10 180); 3.0 0.2 $(seq -s ' ' 15 5 90)" \
+DIRECTIONS="$(seq -s ' ' 0 30 330)" OUT="${OUT:-push-offgrid-full}" \
+  exec bash "$(dirname "$0")/push_offgrid.sh"
