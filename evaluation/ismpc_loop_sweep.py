@@ -35,7 +35,7 @@ def register_loop_variant(tau_s: float) -> str:
             config = IsMpcConfig.from_mpc_config(self.config, com_feedback_time_constant_s=tau_s)
             return IsMpc(self.model, plan, config, q0, self.control_dt)
 
-    register_controller(LoopVariant.name, LoopVariant)
+    register_controller(LoopVariant.name, LoopVariant, replace=True)
     return LoopVariant.name
 
 
