@@ -190,13 +190,16 @@ def add_settings_arguments(
 
 def scenario_settings(args: argparse.Namespace) -> dict[str, Any]:
     """The ScenarioConfig fields (``setup``, ``mpc``, ``world``, ``gait_config``) that the
-    options of :func:`add_settings_arguments` give."""
+    options of :func:`add_settings_arguments` give, and ``fall_tilt_deg`` where the command
+    has :func:`_add_fall_argument`'s option."""
     from jis_gym.config import config_changes
 
     mpc = config_changes(args, "mpc")
     if getattr(args, "adapt_steps", False):
         mpc.setdefault("step_adaptation", {})
     fields = {"setup": args.setup, "mpc": mpc, "world": config_changes(args, "world")}
+    if getattr(args, "fall_tilt_deg", None) is not None:
+        fields["fall_tilt_deg"] = args.fall_tilt_deg
     gait = config_changes(args, "gait")
     return fields | ({"gait_config": gait} if gait else {})
 
@@ -215,6 +218,16 @@ def _add_push_arguments(parser: argparse.ArgumentParser, *, push_time: bool) -> 
                         help="push start [s] (default 3)")  # fmt: skip
     parser.add_argument("--push-duration", type=_positive_float, default=0.1,
                         help="push duration [s] (default 0.1)")  # fmt: skip
+
+
+def _add_fall_argument(parser: argparse.ArgumentParser) -> None:
+    """``--fall-tilt-deg``: :attr:`ScenarioConfig.fall_tilt_deg
+    <jis_gym.evaluation.scenario.ScenarioConfig>` (default: its own, 45°)."""
+    parser.add_argument(
+        "--fall-tilt-deg", type=_positive_float, default=None, metavar="DEG",
+        help="the torso tilt past which a walk has fallen [deg], in (0, 180] (default 45; "
+        "180: only the CoM height and the contacts decide)",
+    )  # fmt: skip
 
 
 def _add_policy_argument(parser: argparse.ArgumentParser) -> None:
@@ -255,6 +268,7 @@ def _eval_parser() -> argparse.ArgumentParser:
     gait.add_argument("--json", default=None, help="write metrics, footsteps and the log (JSON)")
     gait.add_argument("--plot", default=None, help="footsteps/CoM/ZMP plot (PNG)")
     gait.add_argument("--progress", action="store_true", help="progress bar over the ticks")
+    _add_fall_argument(gait)
     add_settings_arguments(gait)
 
     camp = sub.add_parser(
@@ -293,6 +307,7 @@ def _eval_parser() -> argparse.ArgumentParser:
     )
     camp.add_argument("--retry-errors", action="store_true", help="rerun runs that raised")
     camp.add_argument("--no-progress", action="store_true")
+    _add_fall_argument(camp)
     add_settings_arguments(camp, gait=False)
 
     summ = sub.add_parser("summarize", help="rewrite a push campaign's summary and plot")

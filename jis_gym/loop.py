@@ -30,12 +30,15 @@ FALL_TILT_DEG = 45.0
 # ... or a robot geom other than the soles touches the floor (Measurement.other_contact).
 
 
-def fall_reason(m: Measurement, torso_tilt_rad: float) -> str | None:
-    """Why the robot counts as fallen at ``m`` (``None``: it has not)."""
+def fall_reason(
+    m: Measurement, torso_tilt_rad: float, max_tilt_deg: float = FALL_TILT_DEG
+) -> str | None:
+    """Why the robot counts as fallen at ``m`` (``None``: it has not); ``max_tilt_deg``
+    replaces :data:`FALL_TILT_DEG` (180: no tilt criterion)."""
     if m.com[2] < FALL_COM_HEIGHT_M:
         return f"CoM height {m.com[2]:.3f} m < {FALL_COM_HEIGHT_M} m"
-    if torso_tilt_rad > math.radians(FALL_TILT_DEG):
-        return f"torso tilt {math.degrees(torso_tilt_rad):.1f} deg > {FALL_TILT_DEG:g} deg"
+    if torso_tilt_rad > math.radians(max_tilt_deg):
+        return f"torso tilt {math.degrees(torso_tilt_rad):.1f} deg > {max_tilt_deg:g} deg"
     if m.other_contact:
         return "a robot geom other than the soles touches the floor"
     return None
@@ -69,12 +72,17 @@ class ClosedLoop:
         sim: the simulator, reset (its pushes set).
         controller: reset on ``measurement`` and the plan.
         measurement: the state the first tick starts from.
+        fall_tilt_deg: the torso tilt past which the walk has fallen [deg] (:func:`fall_reason`).
     """
 
-    def __init__(self, sim: Simulator, controller: Controller, measurement: Measurement) -> None:
+    def __init__(
+        self, sim: Simulator, controller: Controller, measurement: Measurement,
+        fall_tilt_deg: float = FALL_TILT_DEG,
+    ) -> None:  # fmt: skip
         from jis_gym.robot import description as desc
 
         self.sim, self.controller, self.measurement = sim, controller, measurement
+        self.fall_tilt_deg = fall_tilt_deg
         self._torso = sim.model.body(desc.TORSO_FRAME).id
 
     def torso_tilt(self) -> float:
@@ -96,5 +104,5 @@ class ClosedLoop:
                 and np.all(np.isfinite(m.com))):  # fmt: skip
             return Tick(m, out, "diverged", "non-finite state")
         tilt = self.torso_tilt()
-        reason = fall_reason(m, tilt)
+        reason = fall_reason(m, tilt, self.fall_tilt_deg)
         return Tick(m, out, None if reason is None else "fall", reason or "", tilt)

@@ -110,6 +110,9 @@ _BAD_SETTINGS = [
     ({"setup": "servo", "world": {"contact": "rigid"}}, "world.contact"),  # position servos
     ({"world": {"physics_dt_s": 0.01}}, "world.physics_dt_s"),  # 5 ms at most, soft contacts
     ({"world": {"physics_dt_s": "fast"}}, "world.physics_dt_s"),
+    ({"fall_tilt_deg": 0.0}, "fall_tilt_deg must be in (0, 180] deg"),
+    ({"fall_tilt_deg": 200.0}, "fall_tilt_deg must be in (0, 180] deg"),
+    ({"fall_tilt_deg": "flat"}, "fall_tilt_deg must be in (0, 180] deg"),
 ]  # fmt: skip
 
 
@@ -191,6 +194,39 @@ def test_scenario_key_takes_30_and_30_0_as_the_same_setting() -> None:
     weights = {"angular_momentum": (1e-4, 1e-4, 1)}  # the default, its last value an int
     assert ScenarioConfig(mpc={"weights": weights}).key() == ScenarioConfig().key()
     assert ScenarioConfig(world={"friction": 1}).key() == ScenarioConfig().key()
+
+
+def test_the_fall_tilt_keeps_recorded_runs_their_key_and_changes_it_otherwise() -> None:
+    """A run recorded before ``fall_tilt_deg`` existed (its config has no such field) keeps
+    its key; another tilt is another run, and says so in its label."""
+    from pathlib import Path
+
+    results = Path(__file__).resolve().parents[1] / "docs/push-offgrid-speed/v0.3"
+    with (results / "results.jsonl").open() as f:
+        row = json.loads(f.readline())
+    assert "fall_tilt_deg" not in row["config"]
+    recorded = ScenarioConfig.from_dict(row["config"])
+    assert recorded.key() == row["key"]
+    assert ScenarioConfig.from_dict(recorded.to_dict()).key() == row["key"]
+    upright = dataclasses.replace(recorded, fall_tilt_deg=180.0)
+    assert upright.key() != row["key"] and "fall_tilt_deg=180.0" in upright.label
+    assert ScenarioConfig.from_dict(upright.to_dict()) == upright
+
+
+def test_a_tilted_torso_is_a_fall_only_past_the_scenarios_tilt() -> None:
+    """:func:`jis_gym.loop.fall_reason` at a 60° torso: a fall at the default 45°, none with
+    the tilt criterion off (the CoM and the contacts still decide)."""
+    from types import SimpleNamespace
+
+    from jis_gym.loop import FALL_TILT_DEG, fall_reason
+
+    standing = SimpleNamespace(com=np.array([0.0, 0.0, 0.7]), other_contact=False)
+    tilt = math.radians(60.0)
+    assert FALL_TILT_DEG == 45.0
+    assert "torso tilt 60.0 deg > 45 deg" in fall_reason(standing, tilt)
+    assert fall_reason(standing, tilt, max_tilt_deg=180.0) is None
+    lying = SimpleNamespace(com=np.array([0.0, 0.0, 0.3]), other_contact=False)
+    assert "CoM height" in fall_reason(lying, tilt, max_tilt_deg=180.0)
 
 
 def test_scenario_config_key_and_roundtrip() -> None:

@@ -117,6 +117,10 @@ class ScenarioConfig:
             ``<name>.npz``); None: the shipped policy.
         max_duration_s: cap on the simulated time [s]; None: plan end + settle_after_s.
         settle_after_s: simulated time after the plan's end [s].
+        fall_tilt_deg: the torso tilt from the vertical past which the walk has fallen
+            [deg], in (0, 180]; 180 leaves the fall to the CoM height and the contacts
+            (:func:`jis_gym.loop.fall_reason`). Left out of :meth:`key` at its default, so
+            the runs recorded before it existed keep their identity.
         name: label; derived from the settings when empty (:attr:`label`).
     """
 
@@ -130,6 +134,7 @@ class ScenarioConfig:
     policy: str | None = None
     max_duration_s: float | None = None
     settle_after_s: float = 1.0
+    fall_tilt_deg: float = FALL_TILT_DEG
     name: str = ""
 
     def __post_init__(self) -> None:
@@ -179,6 +184,8 @@ class ScenarioConfig:
             raise ValueError(f"max_duration_s must be > 0 s or None, got {self.max_duration_s!r}")
         if not (_is_number(self.settle_after_s) and 0 <= self.settle_after_s <= 60):
             raise ValueError(f"settle_after_s must be in [0, 60] s, got {self.settle_after_s!r}")
+        if not (_is_number(self.fall_tilt_deg) and 0 < self.fall_tilt_deg <= 180):
+            raise ValueError(f"fall_tilt_deg must be in (0, 180] deg, got {self.fall_tilt_deg!r}")
         if not isinstance(self.name, str):
             raise ValueError(f"name must be a string, got {self.name!r}")
 
@@ -196,6 +203,8 @@ class ScenarioConfig:
             ("world", loop_setup(self.setup).world),
         ):  # fmt: skip
             out.update(changed_fields(getattr(self, name), reference, prefix=f"{name}."))
+        if self.fall_tilt_deg != FALL_TILT_DEG:
+            out["fall_tilt_deg"] = self.fall_tilt_deg
         return out
 
     @property
@@ -237,6 +246,8 @@ class ScenarioConfig:
         one, or a file rewritten in place) runs again instead of reusing the old rows."""
         d = self.to_dict()
         d.pop("name")
+        if d["fall_tilt_deg"] == FALL_TILT_DEG:
+            d.pop("fall_tilt_deg")
         if self.controller == "jis-policy":
             from jis_gym.training.policy import policy_digest
 
@@ -485,7 +496,7 @@ def run_scenario(
         from tqdm import tqdm
 
         bar = tqdm(total=n_ticks, desc=config.label, unit="tick", leave=False)
-    loop = ClosedLoop(sim, controller, m)
+    loop = ClosedLoop(sim, controller, m, fall_tilt_deg=config.fall_tilt_deg)
     try:
         for _ in range(n_ticks):
             t0 = time.perf_counter()
