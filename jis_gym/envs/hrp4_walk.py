@@ -79,10 +79,6 @@ RENDER_MODES: tuple[str, ...] = ("human", "rgb_array")
 #: Time limit in env steps set in the registry (30 s at the default decision period).
 DEFAULT_MAX_EPISODE_STEPS = 300
 
-#: Fall detection thresholds.
-FALL_COM_HEIGHT_M = 0.5
-FALL_TILT_RAD = math.radians(45.0)
-
 
 # ----------------------------------------------------------------------------- options
 @dataclass(frozen=True, kw_only=True)
@@ -245,8 +241,9 @@ class HRP4WalkEnv(gym.Env, EzPickle):
 
     ## Episode End
 
-    Terminated (``info["termination_reason"]``): ``"fall"`` (CoM below 0.5 m, torso tilt
-    over 45°, or a robot geom other than the soles touching the floor), ``"diverged"``
+    Terminated (``info["termination_reason"]``): ``"fall"`` (:func:`jis_gym.loop.fall_reason`:
+    CoM below 0.5 m, torso tilt over 45°, or a robot geom other than the soles touching the
+    floor), ``"diverged"``
     (:class:`SimulationDiverged` or a non-finite state or controller output), or
     ``"qp_failure"`` (``max_qp_failures`` consecutive QP failures, default 5). Truncated
     (``info["truncation_reason"] == "plan_end"``) ``settle_s`` after the footstep plan has
