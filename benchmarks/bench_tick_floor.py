@@ -19,7 +19,7 @@ difference (the MPC iteration less the floor) is the glue: numpy calls on small 
 dataclasses, the Python of the tick. Issue 17's target, an MPC iteration of at most 2.5
 simulator ticks, leaves ``2.5 − floor`` ticks for all the glue. The wrappers add about
 0.3 µs per call (~110 calls a tick), which the MPC iteration includes and the floor does
-not; one ``integrate`` (~0.6 µs, the servo references') runs after the iteration's clock
+not; one ``integrate`` (~0.6 µs, the model's next state) runs after the iteration's clock
 stops and is in the floor. The machine is printed with the figures.
 """
 
