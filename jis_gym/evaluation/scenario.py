@@ -110,7 +110,7 @@ class ScenarioConfig:
         controller: registered controller name (:func:`make_controller`).
         gait_config: the gait's parameters (default: the named gait's).
         mpc: JIS-MPC's settings (default: the setup's, with the gait's CoM height; IS-MPC
-            takes its horizons and height from it).
+            takes its horizons, height and CoM filter from it).
         world: the simulated world (default: the setup's).
         push: a push on the torso, or None.
         policy: with ``controller="jis-policy"``, the path of its policy (``<name>.json`` +
@@ -246,14 +246,24 @@ class ScenarioConfig:
         one, or a file rewritten in place) runs again instead of reusing the old rows."""
         d = self.to_dict()
         d.pop("name")
-        if d["fall_tilt_deg"] == FALL_TILT_DEG:
-            d.pop("fall_tilt_deg")
+        for *parents, leaf, default in _ADDED_SETTINGS:
+            holder = d
+            for name in parents:
+                holder = holder[name]
+            if holder[leaf] == default:
+                del holder[leaf]
         if self.controller == "jis-policy":
             from jis_gym.training.policy import policy_digest
 
             d["policy_digest"] = policy_digest(self.policy)
         text = json.dumps(_same_numbers(d), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+#: Settings added after campaigns were recorded, as (path..., default): a run leaves each
+#: out of its key at its default, so that the recorded runs keep their keys and a resumed
+#: campaign does not run them again.
+_ADDED_SETTINGS = (("fall_tilt_deg", FALL_TILT_DEG), ("mpc", "com_filter", "kalman"))
 
 
 @dataclass

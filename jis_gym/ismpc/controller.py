@@ -104,7 +104,7 @@ from jis_gym.ismpc.tracking import (
     TrackingWeights,
     WholeBodyTracker,
 )
-from jis_gym.mpc.config import FEEDBACK_MODES, Feedback, MPCConfig
+from jis_gym.mpc.config import COM_FILTERS, FEEDBACK_MODES, ComFilter, Feedback, MPCConfig
 from jis_gym.mpc.controller import (
     ControlOutput,
     FeasibilityRegion,
@@ -137,6 +137,9 @@ class IsMpcConfig:
             state the LIP starts from, ``c_own + K · LP_τ(c_meas − c_own)`` (module
             docstring, "Closing the loop"); ``τ = 0`` is no filter, ``K = 1, τ = 0`` the
             paper's loop (falls at 4.1 s), ``K = 0`` no CoM feedback (JIS-MPC's default).
+        com_filter: the CoM estimate the loop above is fed, ``"kalman"`` or ``"none"``
+            (``MPCConfig.com_filter``, from which :meth:`from_mpc_config` takes it, so that
+            both controllers start from the same estimate).
         heading_feedback_s: with ``feedback="internal"``, time constant [s] with which the
             tracker's base yaw follows the measured heading, pivoting about the soles in
             contact (as ``MPCConfig.heading_feedback_s``, from which
@@ -166,6 +169,7 @@ class IsMpcConfig:
     com_feedback_gain: float = 1.0
     com_feedback_time_constant_s: float = 1.0
     heading_feedback_s: float = 2.0
+    com_filter: ComFilter = "kalman"
 
     def __post_init__(self) -> None:
         if not 0.01 <= self.delta_t <= 0.5:
@@ -181,6 +185,8 @@ class IsMpcConfig:
             raise ValueError(f"com_height must be in [0.3, 1.0] m, got {self.com_height}")
         if self.feedback not in FEEDBACK_MODES:
             raise ValueError(f"feedback must be one of {FEEDBACK_MODES}, got {self.feedback!r}")
+        if self.com_filter not in COM_FILTERS:
+            raise ValueError(f"com_filter must be one of {COM_FILTERS}, got {self.com_filter!r}")
         if not (math.isfinite(self.com_feedback_gain) and self.com_feedback_gain >= 0.0):
             raise ValueError(f"com_feedback_gain must be >= 0, got {self.com_feedback_gain}")
         for name in ("com_feedback_time_constant_s", "heading_feedback_s"):
@@ -207,7 +213,7 @@ class IsMpcConfig:
             preview_steps=config.preview_steps, com_height=config.com_height,
             gravity=config.gravity, solver=config.solver,
             joint_limit_margin=config.joint_limit_margin,
-            heading_feedback_s=config.heading_feedback_s,
+            heading_feedback_s=config.heading_feedback_s, com_filter=config.com_filter,
         )  # fmt: skip
         values.update(overrides)
         return cls(**values)
@@ -322,10 +328,13 @@ class IsMpc(FootstepPlanHolder):
         cfg, C, model, h = self.config, self.C, self.model, self.control_dt
         q_meas, v_meas = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
 
-        # 1. CoM through the Kalman filter.
-        self.kalman.predict(self._last_com_acc, h)
+        # 1. CoM through the Kalman filter, or as measured (com_filter).
         com_meas, vel_meas = self._measured_com(q_meas, v_meas)
-        com, com_vel = self.kalman.update(com_meas, vel_meas)
+        if cfg.com_filter == "kalman":
+            self.kalman.predict(self._last_com_acc, h)
+            com, com_vel = self.kalman.update(com_meas, vel_meas)
+        else:
+            com, com_vel = com_meas, vel_meas  # (fresh arrays)
 
         # 2. References over the horizon.
         sample = self.preview(self._plan, t)

@@ -21,6 +21,8 @@ DoubleSupportContact = Literal["support", "both"]
 ContactSampling = Literal["sample", "interval"]
 #: The CoM height in the ZMP rows (12) (see :class:`MPCConfig`).
 ZmpHeight = Literal["constant", "auxiliary"]
+#: How the measured CoM is estimated before the prediction (see :class:`MPCConfig`).
+ComFilter = Literal["kalman", "none"]
 
 TRACKING_MODES: tuple[Tracking, ...] = get_args(Tracking)
 SOLVERS: tuple[Solver, ...] = get_args(Solver)
@@ -28,6 +30,7 @@ FEEDBACK_MODES: tuple[Feedback, ...] = get_args(Feedback)
 DOUBLE_SUPPORT_CONTACTS: tuple[DoubleSupportContact, ...] = get_args(DoubleSupportContact)
 CONTACT_SAMPLINGS: tuple[ContactSampling, ...] = get_args(ContactSampling)
 ZMP_HEIGHTS: tuple[ZmpHeight, ...] = get_args(ZmpHeight)
+COM_FILTERS: tuple[ComFilter, ...] = get_args(ComFilter)
 
 def _joint_regulation_weights() -> tuple[float, ...]:
     """``W_qj`` of Section VII in the joint order of :data:`ACTUATED_JOINTS`.
@@ -171,6 +174,13 @@ class MPCConfig:
             the plan keeps its height, and (10) when ``z̄_i = z_c``, ``z̄̈_i = 0``. The
             stability constraint (15) and the feasibility region (18) keep the constant
             ``η``: they are the LIP's, and define Prop. 1.
+        com_filter: how the measured CoM is estimated. ``"kalman"`` (default, Section VII):
+            through :class:`~jis_gym.mpc.kalman.ComKalmanFilter`, a double integrator with
+            the planned CoM acceleration as input. ``"none"``: the measured CoM position and
+            velocity as they are; the paper reports that JIS-MPC works without the filter,
+            added "to make the comparison fair". IS-MPC takes this setting too
+            (:meth:`~jis_gym.ismpc.controller.IsMpcConfig.from_mpc_config`), so the two
+            controllers always start from the same CoM estimate (docs/deviations.md §16).
         step_adaptation: feasibility-driven adaptation of the next footstep and its timing
             (:mod:`jis_gym.mpc.adaptation`; the planner the paper defers to, [14], [16]):
             when ``f`` leaves ``F``, the swing in progress lands earlier and its footprint
@@ -197,6 +207,7 @@ class MPCConfig:
     contact_sampling: ContactSampling = "sample"
     relanding_tilt_rad: float = 0.007
     zmp_height: ZmpHeight = "constant"
+    com_filter: ComFilter = "kalman"
     step_adaptation: StepAdaptationConfig | None = None
 
     def __post_init__(self) -> None:
@@ -236,6 +247,8 @@ class MPCConfig:
             )
         if self.zmp_height not in ZMP_HEIGHTS:
             raise ValueError(f"zmp_height must be one of {ZMP_HEIGHTS}, got {self.zmp_height!r}")
+        if self.com_filter not in COM_FILTERS:
+            raise ValueError(f"com_filter must be one of {COM_FILTERS}, got {self.com_filter!r}")
         if not 0.0 <= self.relanding_tilt_rad <= 0.2:
             raise ValueError(
                 f"relanding_tilt_rad must be in [0, 0.2] rad, got {self.relanding_tilt_rad}"

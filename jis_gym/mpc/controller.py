@@ -390,13 +390,17 @@ class JisMpc(FootstepPlanHolder):
             )
         t_kin = time.perf_counter()
 
-        # CoM through the Kalman filter (double integrator, CoM acceleration input).
-        self.kalman.predict(self._last_com_acc, self.control_dt)
+        # CoM through the Kalman filter (double integrator, CoM acceleration input), or
+        # as measured (MPCConfig.com_filter).
         if cfg.feedback == "measured":
             com_meas, com_vel_meas = kin0.com, kin0.com_velocity
         else:
             com_meas, com_vel_meas = model.com_state(q_meas, v_meas)
-        com_filtered, com_vel_filtered = self.kalman.update(com_meas, com_vel_meas)
+        if cfg.com_filter == "kalman":
+            self.kalman.predict(self._last_com_acc, self.control_dt)
+            com_filtered, com_vel_filtered = self.kalman.update(com_meas, com_vel_meas)
+        else:
+            com_filtered, com_vel_filtered = com_meas.copy(), com_vel_meas.copy()
         com, com_vel = self._com_for_prediction(com_filtered, com_vel_filtered, kin0)
 
         if cfg.step_adaptation is not None:

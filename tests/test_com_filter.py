@@ -1,0 +1,78 @@
+"""MPCConfig.com_filter: both controllers start from the Kalman-filtered or the measured CoM."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from jis_gym.gait.config import gait_preset
+from jis_gym.gait.footsteps import plan_from_velocity
+from jis_gym.ismpc.controller import IsMpc, IsMpcConfig
+from jis_gym.mpc.config import MPCConfig
+from jis_gym.mpc.controller import JisMpc
+from jis_gym.robot.model import RobotModel
+from jis_gym.setups import loop_setup
+from jis_gym.sim.simulator import Push, Simulator
+
+
+def _sole(meas, side: int) -> tuple[float, float, float]:
+    rotation = meas.sole_rotations[side]
+    x, y = meas.sole_positions[side, :2]
+    return float(x), float(y), float(np.arctan2(rotation[1, 0], rotation[0, 0]))
+
+
+@pytest.mark.parametrize("config", [MPCConfig, IsMpcConfig])
+def test_unknown_filter_is_rejected_by_name(config) -> None:
+    with pytest.raises(ValueError, match=r"com_filter must be one of \('kalman', 'none'\)"):
+        config(com_filter="ekf")
+
+
+def test_ismpc_takes_the_filter_of_the_mpc_settings() -> None:
+    """The two controllers start from the same CoM estimate."""
+    assert IsMpcConfig.from_mpc_config(MPCConfig(com_filter="none")).com_filter == "none"
+    assert IsMpcConfig.from_mpc_config(MPCConfig()).com_filter == "kalman"
+
+
+def _f_gap(controller: str, com_filter: str) -> float:
+    """Largest gap between the controller's reported ``f`` and ``f`` of the measured CoM
+    over 0.2 s of the paper setup's standard gait, pushed from t = 0.05 s."""
+    setup = loop_setup("paper")
+    sim = Simulator(setup.world)
+    meas = sim.reset()
+    plan = plan_from_velocity(gait_preset("standard", num_steps=2), _sole(meas, 0), _sole(meas, 1))
+    model = RobotModel()
+    mpc_config = setup.mpc_config(com_filter=com_filter)
+    if controller == "jis":
+        ctrl = JisMpc(model, plan, mpc_config, meas.q, sim.dt)
+    else:
+        ctrl = IsMpc(model, plan, IsMpcConfig.from_mpc_config(mpc_config), meas.q, sim.dt)
+    sim.set_pushes([Push(angle_deg=0.0, magnitude_n=60.0, start_s=0.05, duration_s=0.1)])
+    gap = 0.0
+    for _ in range(20):
+        out = ctrl.step(meas.q, meas.v, meas.time_s)
+        com, com_velocity = model.com_state(meas.q, meas.v)
+        gap = max(gap, float(np.abs(out.region.f - ctrl.maps.f(com[:2], com_velocity[:2])).max()))
+        meas = sim.step(out.q_ref, out.qdot_ref, out.joint_acceleration)
+    return gap
+
+
+@pytest.mark.parametrize("controller", ["jis", "ismpc"])
+def test_unfiltered_estimate_is_the_measured_com(controller) -> None:
+    """With ``com_filter="none"`` the reported ``f`` (of the CoM estimate) is that of the
+    measured CoM at every tick; the Kalman filter's lags it under the push."""
+    assert _f_gap(controller, "none") < 1e-12
+    assert _f_gap(controller, "kalman") > 1e-3
+
+
+def test_the_unfiltered_estimate_is_another_run() -> None:
+    """Runs recorded before ``com_filter`` existed keep their keys (the default is left out
+    of the key); ``"none"`` is another run, and its label says so."""
+    from jis_gym.evaluation.scenario import ScenarioConfig
+
+    kalman = ScenarioConfig(gait="push-recovery", controller="ismpc")
+    unfiltered = ScenarioConfig(
+        gait="push-recovery", controller="ismpc", mpc={"com_filter": "none"}
+    )
+    assert "com_filter" not in kalman.label and "com_filter=none" in unfiltered.label
+    assert kalman.key() != unfiltered.key()
+    assert ScenarioConfig.from_dict(unfiltered.to_dict()).key() == unfiltered.key()
