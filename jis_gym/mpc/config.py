@@ -32,6 +32,7 @@ CONTACT_SAMPLINGS: tuple[ContactSampling, ...] = get_args(ContactSampling)
 ZMP_HEIGHTS: tuple[ZmpHeight, ...] = get_args(ZmpHeight)
 COM_FILTERS: tuple[ComFilter, ...] = get_args(ComFilter)
 
+
 def _joint_regulation_weights() -> tuple[float, ...]:
     """``W_qj`` of Section VII in the joint order of :data:`ACTUATED_JOINTS`.
 
