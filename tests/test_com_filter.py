@@ -5,20 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from jis_gym.gait.config import gait_preset
-from jis_gym.gait.footsteps import plan_from_velocity
+from jis_gym.evaluation.scenario import ScenarioConfig, plan_for
 from jis_gym.ismpc.controller import IsMpc, IsMpcConfig
 from jis_gym.mpc.config import MPCConfig
 from jis_gym.mpc.controller import JisMpc
 from jis_gym.robot.model import RobotModel
-from jis_gym.setups import loop_setup
 from jis_gym.sim.simulator import Push, Simulator
-
-
-def _sole(meas, side: int) -> tuple[float, float, float]:
-    rotation = meas.sole_rotations[side]
-    x, y = meas.sole_positions[side, :2]
-    return float(x), float(y), float(np.arctan2(rotation[1, 0], rotation[0, 0]))
 
 
 @pytest.mark.parametrize("config", [MPCConfig, IsMpcConfig])
@@ -36,12 +28,15 @@ def test_ismpc_takes_the_filter_of_the_mpc_settings() -> None:
 def _f_gap(controller: str, com_filter: str) -> float:
     """Largest gap between the controller's reported ``f`` and ``f`` of the measured CoM
     over 0.2 s of the paper setup's standard gait, pushed from t = 0.05 s."""
-    setup = loop_setup("paper")
-    sim = Simulator(setup.world)
+    scenario = ScenarioConfig(
+        gait="standard", setup="paper", gait_config={"num_steps": 2},
+        mpc={"com_filter": com_filter},
+    )  # fmt: skip
+    sim = Simulator(scenario.world)
     meas = sim.reset()
-    plan = plan_from_velocity(gait_preset("standard", num_steps=2), _sole(meas, 0), _sole(meas, 1))
+    plan = plan_for(scenario, meas)
     model = RobotModel()
-    mpc_config = setup.mpc_config(com_filter=com_filter)
+    mpc_config = scenario.mpc
     if controller == "jis":
         ctrl = JisMpc(model, plan, mpc_config, meas.q, sim.dt)
     else:
@@ -67,8 +62,6 @@ def test_unfiltered_estimate_is_the_measured_com(controller) -> None:
 def test_the_unfiltered_estimate_is_another_run() -> None:
     """Runs recorded before ``com_filter`` existed keep their keys (the default is left out
     of the key); ``"none"`` is another run, and its label says so."""
-    from jis_gym.evaluation.scenario import ScenarioConfig
-
     kalman = ScenarioConfig(gait="push-recovery", controller="ismpc")
     unfiltered = ScenarioConfig(
         gait="push-recovery", controller="ismpc", mpc={"com_filter": "none"}

@@ -331,8 +331,7 @@ class IsMpc(FootstepPlanHolder):
         # 1. CoM through the Kalman filter, or as measured (com_filter).
         com_meas, vel_meas = self._measured_com(q_meas, v_meas)
         if cfg.com_filter == "kalman":
-            self.kalman.predict(self._last_com_acc, h)
-            com, com_vel = self.kalman.update(com_meas, vel_meas)
+            com, com_vel = self.kalman.step(com_meas, vel_meas, self._last_com_acc, h)
         else:
             com, com_vel = com_meas, vel_meas  # (fresh arrays)
 

@@ -397,8 +397,9 @@ class JisMpc(FootstepPlanHolder):
         else:
             com_meas, com_vel_meas = model.com_state(q_meas, v_meas)
         if cfg.com_filter == "kalman":
-            self.kalman.predict(self._last_com_acc, self.control_dt)
-            com_filtered, com_vel_filtered = self.kalman.update(com_meas, com_vel_meas)
+            com_filtered, com_vel_filtered = self.kalman.step(
+                com_meas, com_vel_meas, self._last_com_acc, self.control_dt
+            )
         else:
             com_filtered, com_vel_filtered = com_meas.copy(), com_vel_meas.copy()
         com, com_vel = self._com_for_prediction(com_filtered, com_vel_filtered, kin0)
