@@ -31,6 +31,7 @@ from jis_gym.evaluation.metrics import (
 from jis_gym.gait.config import GAIT_NAMES, GaitConfig, GaitName, gait_preset
 from jis_gym.loop import FALL_COM_HEIGHT_M, FALL_TILT_DEG
 from jis_gym.mpc.config import MPCConfig
+from jis_gym.mpc.kalman import KalmanConfig
 from jis_gym.setups import DEFAULT_SETUP, SetupName, loop_setup
 from jis_gym.sim.simulator import Push
 from jis_gym.sim.world import WorldConfig
@@ -263,7 +264,10 @@ class ScenarioConfig:
 #: Settings added after campaigns were recorded, as (path..., default): a run leaves each
 #: out of its key at its default, so that the recorded runs keep their keys and a resumed
 #: campaign does not run them again.
-_ADDED_SETTINGS = (("fall_tilt_deg", FALL_TILT_DEG), ("mpc", "com_filter", "kalman"))
+_ADDED_SETTINGS = (
+    ("fall_tilt_deg", FALL_TILT_DEG), ("mpc", "com_filter", "kalman"),
+    ("mpc", "kalman", json_safe(dataclasses.asdict(KalmanConfig()))),
+)  # fmt: skip
 
 
 @dataclass

@@ -111,7 +111,7 @@ from jis_gym.mpc.controller import (
     FootstepPlanHolder,
     turn_towards_heading,
 )
-from jis_gym.mpc.kalman import ComKalmanFilter
+from jis_gym.mpc.kalman import ComKalmanFilter, KalmanConfig
 from jis_gym.mpc.prediction import FeasibilityMaps
 from jis_gym.robot.model import RobotModel
 
@@ -140,6 +140,8 @@ class IsMpcConfig:
         com_filter: the CoM estimate the loop above is fed, ``"kalman"`` or ``"none"``
             (``MPCConfig.com_filter``, from which :meth:`from_mpc_config` takes it, so that
             both controllers start from the same estimate).
+        kalman: that filter's noise variances (``MPCConfig.kalman``, from which
+            :meth:`from_mpc_config` takes them).
         heading_feedback_s: with ``feedback="internal"``, time constant [s] with which the
             tracker's base yaw follows the measured heading, pivoting about the soles in
             contact (as ``MPCConfig.heading_feedback_s``, from which
@@ -170,6 +172,7 @@ class IsMpcConfig:
     com_feedback_time_constant_s: float = 1.0
     heading_feedback_s: float = 2.0
     com_filter: ComFilter = "kalman"
+    kalman: KalmanConfig = field(default_factory=KalmanConfig)
 
     def __post_init__(self) -> None:
         if not 0.01 <= self.delta_t <= 0.5:
@@ -187,6 +190,8 @@ class IsMpcConfig:
             raise ValueError(f"feedback must be one of {FEEDBACK_MODES}, got {self.feedback!r}")
         if self.com_filter not in COM_FILTERS:
             raise ValueError(f"com_filter must be one of {COM_FILTERS}, got {self.com_filter!r}")
+        if not isinstance(self.kalman, KalmanConfig):
+            raise ValueError(f"kalman must be a KalmanConfig, got {type(self.kalman).__name__}")
         if not (math.isfinite(self.com_feedback_gain) and self.com_feedback_gain >= 0.0):
             raise ValueError(f"com_feedback_gain must be >= 0, got {self.com_feedback_gain}")
         for name in ("com_feedback_time_constant_s", "heading_feedback_s"):
@@ -214,6 +219,7 @@ class IsMpcConfig:
             gravity=config.gravity, solver=config.solver,
             joint_limit_margin=config.joint_limit_margin,
             heading_feedback_s=config.heading_feedback_s, com_filter=config.com_filter,
+            kalman=config.kalman,
         )  # fmt: skip
         values.update(overrides)
         return cls(**values)
@@ -268,7 +274,7 @@ class IsMpc(FootstepPlanHolder):
             preview_steps=config.preview_steps,
         )  # fmt: skip
         self.maps = FeasibilityMaps.build(C, config.delta_t, config.eta)
-        self.kalman = ComKalmanFilter()
+        self.kalman = ComKalmanFilter(config.kalman)
         self._servo_lower, self._servo_upper = model.joint_lower, model.joint_upper
         self.reset(q0)
 

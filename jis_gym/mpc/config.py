@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from typing import Literal, get_args
 
 from jis_gym.mpc.adaptation import StepAdaptationConfig
+from jis_gym.mpc.kalman import KalmanConfig
 from jis_gym.robot import description as desc
 
 #: What the cost tracks (see :class:`MPCConfig`).
@@ -182,6 +183,11 @@ class MPCConfig:
             added "to make the comparison fair". IS-MPC takes this setting too
             (:meth:`~jis_gym.ismpc.controller.IsMpcConfig.from_mpc_config`), so the two
             controllers always start from the same CoM estimate (docs/deviations.md §16).
+        kalman: the filter's noise variances (:class:`~jis_gym.mpc.kalman.KalmanConfig`;
+            default: the reference implementation's). IS-MPC takes them too. Only their
+            ratios set the gains: scaling both measurement variances by ``s`` trusts the
+            measurement more (``s < 1``) or less. The long step walks only near the default
+            (docs/deviations.md §8).
         step_adaptation: feasibility-driven adaptation of the next footstep and its timing
             (:mod:`jis_gym.mpc.adaptation`; the planner the paper defers to, [14], [16]):
             when ``f`` leaves ``F``, the swing in progress lands earlier and its footprint
@@ -209,6 +215,7 @@ class MPCConfig:
     relanding_tilt_rad: float = 0.007
     zmp_height: ZmpHeight = "constant"
     com_filter: ComFilter = "kalman"
+    kalman: KalmanConfig = field(default_factory=KalmanConfig)
     step_adaptation: StepAdaptationConfig | None = None
 
     def __post_init__(self) -> None:
@@ -219,6 +226,8 @@ class MPCConfig:
                 "step_adaptation must be a StepAdaptationConfig or None, got "
                 f"{type(self.step_adaptation).__name__}"
             )
+        if not isinstance(self.kalman, KalmanConfig):
+            raise ValueError(f"kalman must be a KalmanConfig, got {type(self.kalman).__name__}")
         if not isinstance(self.weights, MPCWeights):
             raise ValueError(f"weights must be an MPCWeights, got {type(self.weights).__name__}")
         for name in ("joint_limits", "touchdown_constraint"):

@@ -226,7 +226,7 @@ class JisMpc(FootstepPlanHolder):
             preview_steps=config.preview_steps,
         )  # fmt: skip
         self.solver = make_solver(config.solver)
-        self.kalman = ComKalmanFilter()
+        self.kalman = ComKalmanFilter(config.kalman)
         self._hk = HorizonKinematics.allocate(C, nv, heights=config.zmp_height == "auxiliary")
         self._v_bars = np.empty((C, nv))  # ν̄^i of the auxiliary trajectory
         # Rows of the previous solution a shift of s samples takes (the last one held).
